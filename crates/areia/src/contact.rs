@@ -1,0 +1,471 @@
+//! Contact geometry and the report's generalized normal contact law.
+//!
+//! Geometry is computed once per touching pair ([`PairGeometry`]); the law
+//! ([`NormalLaw`]) is a small value type evaluated on it. Sign convention of
+//! the report (SPEC §1): the normal `N` points from particle 1 to particle 2,
+//! `ξ̇ = (v1 − v2)·N` is positive while the particles approach, and the scalar
+//! force `f_n` acts on particle 1 along `N` (particle 2 gets `−f_n N`), so a
+//! repulsive force has `f_n < 0`.
+
+use crate::math::{Vector, pow};
+
+/// Geometry of one touching pair (or of a particle and a wall), computed once
+/// and shared by every sub-model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairGeometry<V> {
+    /// Overlap ξ = R1 + R2 − |x2 − x1| (m), > 0.
+    pub overlap: f64,
+    /// Unit normal N from particle 1 towards particle 2 (towards the wall).
+    pub normal: V,
+    /// Normal approach velocity ξ̇ = (v1 − v2)·N (m/s), > 0 while approaching.
+    pub normal_velocity: f64,
+    /// Reduced mass m1 m2 / (m1 + m2) (kg); the mobile particle's mass against
+    /// a wall or a frozen particle.
+    pub m_eff: f64,
+    /// Reduced radius R1 R2 / (R1 + R2) (m); R1 against a wall.
+    pub r_eff: f64,
+}
+
+/// Geometry of particles 1 and 2, or `None` if they do not overlap
+/// (ξ ≤ 0) or both are immobile (`inv_m1 + inv_m2 == 0`).
+///
+/// Coincident centres (no defined normal) get the normal along the first axis;
+/// the overlap check of the simulation reports such a state as a blow-up.
+///
+/// ```
+/// use glam::DVec2;
+/// let g = areia::contact::pair_geometry(
+///     DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0), 1.0, 1.0,
+///     DVec2::new(1.0, 0.0), DVec2::ZERO, 1.0, 1.0).unwrap();
+/// assert_eq!(g.overlap, 0.5);
+/// assert_eq!(g.normal_velocity, 1.0);
+/// assert_eq!(g.m_eff, 0.5);
+/// ```
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn pair_geometry<V: Vector>(
+    x1: V,
+    x2: V,
+    r1: f64,
+    r2: f64,
+    v1: V,
+    v2: V,
+    inv_m1: f64,
+    inv_m2: f64,
+) -> Option<PairGeometry<V>> {
+    let d = x2 - x1;
+    let rsum = r1 + r2;
+    let d2 = d.length_squared();
+    if d2 >= rsum * rsum {
+        return None;
+    }
+    let inv_sum = inv_m1 + inv_m2;
+    if inv_sum == 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let normal = if dist > 0.0 {
+        d / dist
+    } else {
+        let mut n = V::ZERO;
+        n.set(0, 1.0);
+        n
+    };
+    Some(PairGeometry {
+        overlap: rsum - dist,
+        normal,
+        normal_velocity: (v1 - v2).dot(normal),
+        m_eff: 1.0 / inv_sum,
+        r_eff: r1 * r2 / rsum,
+    })
+}
+
+/// How the elastic constant `k_r` of a pair is obtained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stiffness {
+    /// The same `k_r` for every pair (N/m^β).
+    Constant(f64),
+    /// Hertz: `k_r = 4/3 E* √R*` (N/m^{3/2}) from the effective modulus
+    /// `E*` (Pa), `1/E* = (1−ν1²)/E1 + (1−ν2²)/E2`, and the reduced radius
+    /// R* of the pair (Johnson, *Contact Mechanics*, 1985, §4.2).
+    Hertz {
+        /// Effective Young's modulus E* (Pa).
+        e_star: f64,
+    },
+}
+
+/// How the viscous constant `k_v` of a pair is obtained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Damping {
+    /// No dashpot, `k_v = 0`.
+    None,
+    /// The report's `k_v`, the same for every pair (N s/m^{α+1}).
+    Viscous(f64),
+    /// Mass-scaled rate γ_n (1/s): `k_v = m_eff γ_n`, the LAMMPS `gran/hooke`
+    /// convention (force term `m_eff γ_n ξ̇`).
+    MassScaled(f64),
+    /// Damping ratio ζ (dimensionless) of the linear law:
+    /// `k_v = 2 ζ √(k_r m_eff)`. Obtained from a restitution coefficient with
+    /// [`damping_ratio_from_restitution`].
+    Ratio(f64),
+}
+
+/// The report's normal law `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)` (SPEC §1, eq. 2).
+///
+/// `α = 0, β = 1` is the linear spring-dashpot; `β = 3/2` Hertzian
+/// elasticity; `α = 1/2, β = 3/2` the Kuwabara–Kono law. By default the force
+/// is not clamped: at the end of a damped contact `f_n` can turn slightly
+/// attractive (as in LAMMPS `gran/hooke` and LIGGGHTS); `repulsive_only`
+/// clamps it to `f_n ≤ 0`.
+///
+/// ```
+/// use areia::contact::{NormalLaw, Damping};
+/// let law = NormalLaw::linear(1e5, Damping::None);
+/// let f = law.eval(1e-4, 0.0, 1.0, 0.005);
+/// assert!((f.f_n + 10.0).abs() < 1e-12);            // −k_r ξ = −10 N (repulsive)
+/// assert!((f.elastic_energy - 5e-4).abs() < 1e-16);  // k_r ξ²/2
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalLaw {
+    /// Elastic constant k_r.
+    pub stiffness: Stiffness,
+    /// Exponent α of the viscous term.
+    pub alpha: f64,
+    /// Exponent β of the elastic term.
+    pub beta: f64,
+    /// Viscous constant k_v.
+    pub damping: Damping,
+    /// Clamp `f_n` to be repulsive only (`f_n ≤ 0`). Default false.
+    pub repulsive_only: bool,
+}
+
+/// Result of one evaluation of a [`NormalLaw`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalForce {
+    /// Scalar normal force on particle 1 along N (N); negative is repulsive.
+    pub f_n: f64,
+    /// Elastic energy stored in the contact, `k_r ξ^{β+1}/(β+1)` (J).
+    pub elastic_energy: f64,
+    /// Rate at which the dashpot removes mechanical energy,
+    /// `−f_d ξ̇` with `f_d` the applied non-elastic part of `f_n` (W);
+    /// `k_v ξ^α ξ̇²` when unclamped.
+    pub dissipation_rate: f64,
+}
+
+impl NormalLaw {
+    /// Linear spring-dashpot: α = 0, β = 1, `k_r` in N/m.
+    pub fn linear(k_r: f64, damping: Damping) -> Self {
+        Self {
+            stiffness: Stiffness::Constant(k_r),
+            alpha: 0.0,
+            beta: 1.0,
+            damping,
+            repulsive_only: false,
+        }
+    }
+
+    /// Hertz elasticity (β = 3/2) with a linear-in-ξ̇ dashpot (α = 0).
+    pub fn hertz(stiffness: Stiffness, damping: Damping) -> Self {
+        Self {
+            stiffness,
+            alpha: 0.0,
+            beta: 1.5,
+            damping,
+            repulsive_only: false,
+        }
+    }
+
+    /// Kuwabara–Kono: α = 1/2, β = 3/2
+    /// (Kuwabara & Kono, Jpn. J. Appl. Phys. 26, 1230, 1987).
+    pub fn kuwabara_kono(stiffness: Stiffness, damping: Damping) -> Self {
+        Self {
+            stiffness,
+            alpha: 0.5,
+            beta: 1.5,
+            damping,
+            repulsive_only: false,
+        }
+    }
+
+    /// True for the linear law (α = 0, β = 1), the one with closed forms.
+    pub fn is_linear(&self) -> bool {
+        self.alpha == 0.0 && self.beta == 1.0
+    }
+
+    /// `k_r` for a pair of reduced radius `r_eff`.
+    #[inline]
+    pub fn k_r(&self, r_eff: f64) -> f64 {
+        match self.stiffness {
+            Stiffness::Constant(k) => k,
+            Stiffness::Hertz { e_star } => 4.0 / 3.0 * e_star * r_eff.sqrt(),
+        }
+    }
+
+    /// `k_v` for a pair of reduced mass `m_eff` and stiffness `k_r`.
+    #[inline]
+    pub fn k_v(&self, k_r: f64, m_eff: f64) -> f64 {
+        match self.damping {
+            Damping::None => 0.0,
+            Damping::Viscous(kv) => kv,
+            Damping::MassScaled(g) => g * m_eff,
+            Damping::Ratio(z) => 2.0 * z * (k_r * m_eff).sqrt(),
+        }
+    }
+
+    /// True when the law has a dashpot (k_v > 0 for some pair).
+    pub fn is_damped(&self) -> bool {
+        match self.damping {
+            Damping::None => false,
+            Damping::Viscous(v) | Damping::MassScaled(v) | Damping::Ratio(v) => v > 0.0,
+        }
+    }
+
+    /// Evaluates the law at overlap `xi` (m, ≥ 0), approach velocity `xi_dot`
+    /// (m/s), reduced mass `m_eff` (kg) and reduced radius `r_eff` (m).
+    #[inline]
+    pub fn eval(&self, xi: f64, xi_dot: f64, m_eff: f64, r_eff: f64) -> NormalForce {
+        let k_r = self.k_r(r_eff);
+        let k_v = self.k_v(k_r, m_eff);
+        let xb = pow(xi, self.beta);
+        let f_el = -k_r * xb;
+        let mut f_n = f_el - k_v * pow(xi, self.alpha) * xi_dot;
+        if self.repulsive_only && f_n > 0.0 {
+            f_n = 0.0;
+        }
+        NormalForce {
+            f_n,
+            elastic_energy: k_r * xb * xi / (self.beta + 1.0),
+            dissipation_rate: -(f_n - f_el) * xi_dot,
+        }
+    }
+
+    /// Evaluates the law on a [`PairGeometry`].
+    #[inline]
+    pub fn eval_geometry<V>(&self, g: &PairGeometry<V>) -> NormalForce {
+        self.eval(g.overlap, g.normal_velocity, g.m_eff, g.r_eff)
+    }
+
+    /// Numerically integrated head-on collision of a pair of reduced mass
+    /// `m_eff` and radius `r_eff` meeting at approach speed `v` (> 0) under this
+    /// law alone: contact time, restitution and peak overlap.
+    ///
+    /// Classical RK4 on `m_eff ξ̈ = f_n(ξ, ξ̇)` with 20 000 steps across the
+    /// contact (the step is re-sized from a first pass), the exit time
+    /// interpolated linearly. Used for `areia check` and the suggested time
+    /// step, for any α, β; tests check it against the closed forms.
+    pub fn collision(&self, m_eff: f64, r_eff: f64, v: f64) -> Collision {
+        // first guess of the duration from the undamped law
+        let k_r = self.k_r(r_eff);
+        let b = self.beta;
+        let xi_max = ((b + 1.0) * m_eff * v * v / (2.0 * k_r)).powf(1.0 / (b + 1.0));
+        let mut h = 4.0 * xi_max / v / 20_000.0;
+        let mut out = Collision {
+            duration: f64::NAN,
+            restitution: f64::NAN,
+            max_overlap: 0.0,
+        };
+        for _pass in 0..2 {
+            let acc = |x: f64, u: f64| self.eval(x.max(0.0), u, m_eff, r_eff).f_n / m_eff;
+            let (mut x, mut u, mut t) = (0.0_f64, v, 0.0_f64);
+            let mut max_x = 0.0_f64;
+            let mut ended = false;
+            for _ in 0..10_000_000 {
+                let (k1x, k1u) = (u, acc(x, u));
+                let (k2x, k2u) = (u + 0.5 * h * k1u, acc(x + 0.5 * h * k1x, u + 0.5 * h * k1u));
+                let (k3x, k3u) = (u + 0.5 * h * k2u, acc(x + 0.5 * h * k2x, u + 0.5 * h * k2u));
+                let (k4x, k4u) = (u + h * k3u, acc(x + h * k3x, u + h * k3u));
+                let nx = x + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+                let nu = u + h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u);
+                if nx <= 0.0 && t > 0.0 {
+                    let s = x / (x - nx);
+                    out.duration = t + s * h;
+                    out.restitution = -(u + s * (nu - u)) / v;
+                    ended = true;
+                    break;
+                }
+                // a clamped law can stop the pair inside the overlap
+                if nu <= 0.0 && self.eval(nx, nu, m_eff, r_eff).f_n == 0.0 && nx > 0.0 {
+                    out.duration = f64::INFINITY;
+                    out.restitution = 0.0;
+                    ended = true;
+                    x = nx;
+                    max_x = max_x.max(x);
+                    break;
+                }
+                x = nx;
+                u = nu;
+                t += h;
+                max_x = max_x.max(x);
+            }
+            out.max_overlap = max_x;
+            if !ended || !out.duration.is_finite() {
+                break;
+            }
+            h = out.duration / 20_000.0;
+        }
+        out
+    }
+}
+
+/// A head-on collision under one law: see [`NormalLaw::collision`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Collision {
+    /// Contact duration t_c (s); infinite if the particles stay stuck.
+    pub duration: f64,
+    /// Coefficient of restitution e = −ξ̇_out / ξ̇_in.
+    pub restitution: f64,
+    /// Peak overlap (m).
+    pub max_overlap: f64,
+}
+
+/// Damping ratio ζ of the linear spring-dashpot that gives restitution `e`
+/// (0 < e ≤ 1): `ζ = −ln e / √(π² + ln² e)`, inverse of
+/// `e = exp(−π ζ / √(1 − ζ²))`.
+///
+/// ```
+/// let z = areia::contact::damping_ratio_from_restitution(1.0);
+/// assert_eq!(z, 0.0);
+/// let e = 0.5_f64;
+/// let z = areia::contact::damping_ratio_from_restitution(e);
+/// let back = (-std::f64::consts::PI * z / (1.0 - z * z).sqrt()).exp();
+/// assert!((back - e).abs() < 1e-14);
+/// ```
+pub fn damping_ratio_from_restitution(e: f64) -> f64 {
+    let l = e.ln();
+    -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
+}
+
+/// Closed forms of the linear spring-dashpot (unclamped) for reduced mass
+/// `m_eff`, stiffness `k_r`, viscous constant `k_v`: `(ζ, t_c, e)` with
+/// `ω₀ = √(k_r/m_eff)`, `ζ = k_v / (2√(k_r m_eff))`,
+/// `t_c = π / (ω₀√(1−ζ²))`, `e = exp(−πζ/√(1−ζ²))`. `None` when overdamped
+/// (ζ ≥ 1).
+pub fn linear_closed_form(m_eff: f64, k_r: f64, k_v: f64) -> Option<(f64, f64, f64)> {
+    let w0 = (k_r / m_eff).sqrt();
+    let z = k_v / (2.0 * (k_r * m_eff).sqrt());
+    if z >= 1.0 {
+        return None;
+    }
+    let s = (1.0 - z * z).sqrt();
+    Some((z, std::f64::consts::PI / (w0 * s), (-std::f64::consts::PI * z / s).exp()))
+}
+
+/// Effective Young's modulus of two materials:
+/// `1/E* = (1−ν1²)/E1 + (1−ν2²)/E2` (Pa). A rigid wall is `E2 = ∞`.
+pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
+    let inv2 = if e2.is_infinite() { 0.0 } else { (1.0 - nu2 * nu2) / e2 };
+    1.0 / ((1.0 - nu1 * nu1) / e1 + inv2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{DVec2, DVec3};
+
+    #[test]
+    fn zero_when_apart_and_symmetric() {
+        let a = DVec3::new(0.0, 0.0, 0.0);
+        let b = DVec3::new(2.0, 0.0, 0.0);
+        assert!(pair_geometry(a, b, 1.0, 1.0, DVec3::X, DVec3::ZERO, 1.0, 1.0).is_none());
+        let b = DVec3::new(1.2, 0.9, -0.3);
+        let (v1, v2) = (DVec3::new(0.3, -1.0, 2.0), DVec3::new(-0.5, 0.1, 0.0));
+        let g12 = pair_geometry(a, b, 1.0, 0.7, v1, v2, 2.0, 0.5).unwrap();
+        let g21 = pair_geometry(b, a, 0.7, 1.0, v2, v1, 0.5, 2.0).unwrap();
+        assert_eq!(g12.overlap, g21.overlap);
+        assert!((g12.normal + g21.normal).length() < 1e-15);
+        assert!((g12.normal_velocity - g21.normal_velocity).abs() < 1e-15);
+        let law = NormalLaw::kuwabara_kono(Stiffness::Constant(3.0), Damping::Viscous(0.4));
+        let f12 = law.eval_geometry(&g12);
+        let f21 = law.eval_geometry(&g21);
+        // force on 1 = f12 N12, force on 2 = f21 N21 = -(force on 1)
+        let force1 = g12.normal * f12.f_n;
+        let force2 = g21.normal * f21.f_n;
+        assert!((force1 + force2).length() < 1e-14);
+    }
+
+    #[test]
+    fn sign_convention_repulsive_and_damping_opposes_approach() {
+        let law = NormalLaw::linear(100.0, Damping::Viscous(2.0));
+        // approaching: more repulsive than the spring alone
+        assert!(law.eval(0.01, 1.0, 1.0, 1.0).f_n < -1.0);
+        // separating fast: attractive (unclamped default)
+        assert!(law.eval(0.01, -1.0, 1.0, 1.0).f_n > 0.0);
+        let clamped = NormalLaw {
+            repulsive_only: true,
+            ..law
+        };
+        let f = clamped.eval(0.01, -1.0, 1.0, 1.0);
+        assert_eq!(f.f_n, 0.0);
+        // the clamped dashpot still dissipates: -(0 - (-1)) * (-1) = 1 W
+        assert!((f.dissipation_rate - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn elastic_force_is_minus_energy_gradient() {
+        for (alpha, beta) in [(0.0, 1.0), (0.0, 1.5), (0.5, 1.5), (0.3, 2.2)] {
+            let law = NormalLaw {
+                stiffness: Stiffness::Hertz { e_star: 1e7 },
+                alpha,
+                beta,
+                damping: Damping::None,
+                repulsive_only: false,
+            };
+            let (xi, h, r) = (2e-4, 1e-9, 0.003);
+            let u = |x| law.eval(x, 0.0, 1.0, r).elastic_energy;
+            let dudxi = (u(xi + h) - u(xi - h)) / (2.0 * h);
+            let f = law.eval(xi, 0.0, 1.0, r).f_n;
+            assert!((f + dudxi).abs() < 1e-6 * f.abs(), "alpha={alpha} beta={beta}");
+        }
+    }
+
+    #[test]
+    fn dissipation_rate_of_unclamped_law() {
+        let law = NormalLaw::kuwabara_kono(Stiffness::Constant(10.0), Damping::Viscous(3.0));
+        let f = law.eval(0.04, 0.7, 1.0, 1.0);
+        let expect = 3.0 * 0.04_f64.sqrt() * 0.7 * 0.7;
+        assert!((f.dissipation_rate - expect).abs() < 1e-14);
+    }
+
+    #[test]
+    fn numerical_collision_matches_linear_closed_form() {
+        for z in [0.0, 0.1, 0.4, 0.8] {
+            let (m, k) = (2e-3, 1e5);
+            let law = NormalLaw::linear(k, Damping::Ratio(z));
+            let c = law.collision(m, 0.005, 0.5);
+            let (_, tc, e) = linear_closed_form(m, k, law.k_v(k, m)).unwrap();
+            assert!((c.duration / tc - 1.0).abs() < 1e-6, "z={z} {} {tc}", c.duration);
+            assert!((c.restitution - e).abs() < 1e-6, "z={z}");
+        }
+    }
+
+    #[test]
+    fn numerical_collision_matches_hertz_closed_form() {
+        // elastic Hertz: xi_max = (15 m* v^2 / (16 E* sqrt R*))^(2/5),
+        // t_c = 2.9432 xi_max / v (Johnson 1985, §11.1)
+        let (m, r, e_star, v) = (0.01, 0.01, 1e8, 1.0);
+        let law = NormalLaw::hertz(Stiffness::Hertz { e_star }, Damping::None);
+        let c = law.collision(m, r, v);
+        let xi_max = (15.0 * m * v * v / (16.0 * e_star * r.sqrt())).powf(0.4);
+        assert!((c.max_overlap / xi_max - 1.0).abs() < 1e-6);
+        assert!((c.duration / (2.9432 * xi_max / v) - 1.0).abs() < 1e-4);
+        assert!((c.restitution - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn geometry_2d_normal_is_unit() {
+        let g = pair_geometry(
+            DVec2::ZERO,
+            DVec2::new(0.3, 0.4),
+            0.3,
+            0.3,
+            DVec2::ZERO,
+            DVec2::ZERO,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        assert!((g.normal.length() - 1.0).abs() < 1e-15);
+        assert!((g.overlap - 0.1).abs() < 1e-15);
+        assert_eq!(g.m_eff, 1.0);
+    }
+}

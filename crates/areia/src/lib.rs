@@ -1,0 +1,56 @@
+//! # areia — soft-sphere DEM for granular matter, in 2D and 3D
+//!
+//! Grains are elastic discs (2D) or spheres (3D) that may overlap slightly;
+//! the overlap gives the report's normal force
+//! `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)` ([`contact::NormalLaw`]), Newton's law moves
+//! them ([`integrate`]). Physics is generic over [`math::Dim`]; scenario
+//! files ([`scenario`]) are parsed outside the core and turned into a
+//! [`sim::Simulation`].
+//!
+//! ```
+//! use areia::prelude::*;
+//! use glam::DVec2;
+//!
+//! // two discs meeting head-on, linear spring without damping
+//! let law = NormalLaw::linear(1e4, Damping::None);
+//! let params = SimParams::<D2> {
+//!     box_min: DVec2::ZERO, box_max: DVec2::splat(1.0), dt: 1e-5,
+//!     integrator: Integrator::VelocityVerlet, particle_law: law, wall_law: law,
+//!     fields: Fields { gravity: DVec2::ZERO, electric: DVec2::ZERO },
+//!     walls: vec![], search: SearchKind::CellGrid { cell_size: None }, overlap_limit: 0.5,
+//! };
+//! let mut p = Particles::new();
+//! p.push(ParticleInit::new(DVec2::new(0.45, 0.5), 0.01, 1e-3).with_vel(DVec2::new(1.0, 0.0)));
+//! p.push(ParticleInit::new(DVec2::new(0.55, 0.5), 0.01, 1e-3).with_vel(DVec2::new(-1.0, 0.0)));
+//! let mut sim = Simulation::new(params, p).unwrap();
+//! let e0 = sim.energies().total();
+//! sim.run(10_000).unwrap();
+//! assert!(sim.particles.vel[0].x < -0.99); // bounced back elastically
+//! // energy returns to its initial value up to the O((Δt/t_c)²) error of the
+//! // discrete contact (t_c = 0.70 ms is resolved in 70 steps)
+//! let err = (sim.energies().total() - e0).abs() / e0;
+//! assert!(err < 1e-3, "{err}");
+//! ```
+#![warn(missing_docs)]
+
+pub mod body;
+pub mod contact;
+pub mod integrate;
+pub mod math;
+pub mod neighbor;
+pub mod output;
+pub mod particles;
+pub mod scenario;
+pub mod sim;
+pub mod wall;
+
+/// The types most programs need.
+pub mod prelude {
+    pub use crate::body::{BodyForce, BodyInput, Fields};
+    pub use crate::contact::{Damping, NormalLaw, Stiffness};
+    pub use crate::integrate::Integrator;
+    pub use crate::math::{D2, D3, Dim, Vector};
+    pub use crate::particles::{ParticleInit, Particles};
+    pub use crate::sim::{Sample, SearchKind, SimParams, Simulation, StepError};
+    pub use crate::wall::{BoxSide, Plane};
+}

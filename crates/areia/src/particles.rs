@@ -1,0 +1,179 @@
+//! Particle storage as a structure of arrays.
+
+use crate::math::{Dim, Vector};
+
+/// One particle's initial data, used to add particles to [`Particles`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleInit<V> {
+    /// Centre position (m).
+    pub pos: V,
+    /// Velocity (m/s).
+    pub vel: V,
+    /// Radius (m), > 0.
+    pub radius: f64,
+    /// Mass (kg), > 0. Ignored for the dynamics of frozen particles.
+    pub mass: f64,
+    /// Electric charge (C), used by a uniform electric field (F = q E).
+    pub charge: f64,
+    /// Frozen particles take part in contacts but are never moved.
+    pub frozen: bool,
+    /// Type or material index (0-based), carried to the output.
+    pub kind: u32,
+}
+
+impl<V: Vector> ParticleInit<V> {
+    /// A mobile, uncharged particle of type 0 at rest.
+    pub fn new(pos: V, radius: f64, mass: f64) -> Self {
+        Self {
+            pos,
+            vel: V::ZERO,
+            radius,
+            mass,
+            charge: 0.0,
+            frozen: false,
+            kind: 0,
+        }
+    }
+    /// The same particle with velocity `vel`.
+    pub fn with_vel(mut self, vel: V) -> Self {
+        self.vel = vel;
+        self
+    }
+    /// The same particle, frozen (immobile).
+    pub fn frozen(mut self) -> Self {
+        self.frozen = true;
+        self
+    }
+}
+
+/// All particles of a simulation: one `Vec` per field, all of equal length.
+///
+/// Index `i` is a particle's current slot; slots change when particles are
+/// removed, `id` never does. `inv_mass` is 0 for frozen particles, so that a
+/// contact with a frozen particle has the reduced mass of the mobile one,
+/// exactly as a contact with an analytic wall.
+#[derive(Clone, Debug, Default)]
+pub struct Particles<D: Dim> {
+    /// Centre positions (m).
+    pub pos: Vec<D::Vector>,
+    /// Velocities (m/s).
+    pub vel: Vec<D::Vector>,
+    /// Total force of the last force evaluation (N).
+    pub force: Vec<D::Vector>,
+    /// Radii (m).
+    pub radius: Vec<f64>,
+    /// Masses (kg).
+    pub mass: Vec<f64>,
+    /// Inverse masses (1/kg); 0 for frozen particles.
+    pub inv_mass: Vec<f64>,
+    /// Charges (C).
+    pub charge: Vec<f64>,
+    /// Frozen flags.
+    pub frozen: Vec<bool>,
+    /// Stable identifiers, 0-based in order of creation.
+    pub id: Vec<u64>,
+    /// Type or material index.
+    pub kind: Vec<u32>,
+    next_id: u64,
+}
+
+impl<D: Dim> Particles<D> {
+    /// No particles.
+    pub fn new() -> Self {
+        Self {
+            pos: Vec::new(),
+            vel: Vec::new(),
+            force: Vec::new(),
+            radius: Vec::new(),
+            mass: Vec::new(),
+            inv_mass: Vec::new(),
+            charge: Vec::new(),
+            frozen: Vec::new(),
+            id: Vec::new(),
+            kind: Vec::new(),
+            next_id: 0,
+        }
+    }
+
+    /// Number of particles (mobile and frozen).
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Number of mobile (not frozen) particles.
+    pub fn mobile_count(&self) -> usize {
+        self.frozen.iter().filter(|f| !**f).count()
+    }
+
+    /// Adds a particle and returns its id.
+    pub fn push(&mut self, p: ParticleInit<D::Vector>) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.pos.push(p.pos);
+        self.vel.push(if p.frozen { D::Vector::ZERO } else { p.vel });
+        self.force.push(D::Vector::ZERO);
+        self.radius.push(p.radius);
+        self.mass.push(p.mass);
+        self.inv_mass
+            .push(if p.frozen { 0.0 } else { 1.0 / p.mass });
+        self.charge.push(p.charge);
+        self.frozen.push(p.frozen);
+        self.id.push(id);
+        self.kind.push(p.kind);
+        id
+    }
+
+    /// Largest radius (0 when empty).
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Keeps the particles for which `keep[i]` is true, preserving order.
+    /// `keep.len()` must equal [`Self::len`].
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.len());
+        retain_vec(&mut self.pos, keep);
+        retain_vec(&mut self.vel, keep);
+        retain_vec(&mut self.force, keep);
+        retain_vec(&mut self.radius, keep);
+        retain_vec(&mut self.mass, keep);
+        retain_vec(&mut self.inv_mass, keep);
+        retain_vec(&mut self.charge, keep);
+        retain_vec(&mut self.frozen, keep);
+        retain_vec(&mut self.id, keep);
+        retain_vec(&mut self.kind, keep);
+    }
+}
+
+/// Keeps `v[i]` where `keep[i]`, in order.
+pub fn retain_vec<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| *k.next().expect("mask as long as vector"));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::D2;
+    use glam::DVec2;
+
+    #[test]
+    fn retain_keeps_fields_aligned() {
+        let mut p = Particles::<D2>::new();
+        for i in 0..5 {
+            p.push(ParticleInit::new(DVec2::splat(i as f64), 1.0 + i as f64, 2.0));
+        }
+        p.push(ParticleInit::new(DVec2::ZERO, 9.0, 1.0).frozen());
+        p.retain(&[true, false, true, false, true, true]);
+        assert_eq!(p.id, vec![0, 2, 4, 5]);
+        assert_eq!(p.radius, vec![1.0, 3.0, 5.0, 9.0]);
+        assert_eq!(p.pos[1], DVec2::splat(2.0));
+        assert_eq!(p.inv_mass, vec![0.5, 0.5, 0.5, 0.0]);
+        assert_eq!(p.mobile_count(), 3);
+    }
+}

@@ -347,13 +347,21 @@ pub fn linear_closed_form(m_eff: f64, k_r: f64, k_v: f64) -> Option<(f64, f64, f
         return None;
     }
     let s = (1.0 - z * z).sqrt();
-    Some((z, std::f64::consts::PI / (w0 * s), (-std::f64::consts::PI * z / s).exp()))
+    Some((
+        z,
+        std::f64::consts::PI / (w0 * s),
+        (-std::f64::consts::PI * z / s).exp(),
+    ))
 }
 
 /// Effective Young's modulus of two materials:
 /// `1/E* = (1−ν1²)/E1 + (1−ν2²)/E2` (Pa). A rigid wall is `E2 = ∞`.
 pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
-    let inv2 = if e2.is_infinite() { 0.0 } else { (1.0 - nu2 * nu2) / e2 };
+    let inv2 = if e2.is_infinite() {
+        0.0
+    } else {
+        (1.0 - nu2 * nu2) / e2
+    };
     1.0 / ((1.0 - nu1 * nu1) / e1 + inv2)
 }
 
@@ -414,7 +422,10 @@ mod tests {
             let u = |x| law.eval(x, 0.0, 1.0, r).elastic_energy;
             let dudxi = (u(xi + h) - u(xi - h)) / (2.0 * h);
             let f = law.eval(xi, 0.0, 1.0, r).f_n;
-            assert!((f + dudxi).abs() < 1e-6 * f.abs(), "alpha={alpha} beta={beta}");
+            assert!(
+                (f + dudxi).abs() < 1e-6 * f.abs(),
+                "alpha={alpha} beta={beta}"
+            );
         }
     }
 
@@ -433,7 +444,11 @@ mod tests {
             let law = NormalLaw::linear(k, Damping::Ratio(z));
             let c = law.collision(m, 0.005, 0.5);
             let (_, tc, e) = linear_closed_form(m, k, law.k_v(k, m)).unwrap();
-            assert!((c.duration / tc - 1.0).abs() < 1e-6, "z={z} {} {tc}", c.duration);
+            assert!(
+                (c.duration / tc - 1.0).abs() < 1e-6,
+                "z={z} {} {tc}",
+                c.duration
+            );
             assert!((c.restitution - e).abs() < 1e-6, "z={z}");
         }
     }

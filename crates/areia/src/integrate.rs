@@ -49,7 +49,13 @@ impl Integrator {
 }
 
 /// First half of velocity Verlet: `v += f/m Δt/2; x += v Δt`.
-pub fn verlet_first_half<V: Vector>(x: &mut [V], v: &mut [V], f: &[V], inv_m: &[f64], dt: f64) -> bool {
+pub fn verlet_first_half<V: Vector>(
+    x: &mut [V],
+    v: &mut [V],
+    f: &[V],
+    inv_m: &[f64],
+    dt: f64,
+) -> bool {
     let mut finite = true;
     for i in 0..x.len() {
         v[i] += f[i] * (0.5 * dt * inv_m[i]);

@@ -40,6 +40,7 @@ pub mod math;
 pub mod neighbor;
 pub mod output;
 pub mod particles;
+pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod wall;

@@ -251,7 +251,10 @@ mod tests {
         let mut seen = HashSet::new();
         for o in half {
             assert!(seen.insert(*o), "duplicate offset");
-            assert!(!seen.contains(&[-o[0], -o[1], -o[2]]), "offset and its opposite");
+            assert!(
+                !seen.contains(&[-o[0], -o[1], -o[2]]),
+                "offset and its opposite"
+            );
         }
         assert_eq!(2 * half.len(), D::NEIGHBOR_CELLS);
         // every non-zero neighbour offset is in the half stencil or its negation

@@ -28,16 +28,62 @@ fn ordered(i: usize, j: usize) -> Pair {
     }
 }
 
-/// Tests every pair: N(N−1)/2 distance checks per call.
+/// Tests every pair that can interact: each mobile particle against every
+/// other particle (N_mobile · N distance checks; N(N−1)/2 without frozen
+/// particles).
 pub fn brute_force<D: Dim>(p: &Particles<D>, out: &mut Vec<Pair>) {
     out.clear();
     let n = p.len();
     for i in 0..n {
-        for j in i + 1..n {
-            if touching(p, i, j) {
-                out.push([i as u32, j as u32]);
+        if p.frozen[i] {
+            continue;
+        }
+        for j in 0..n {
+            if (j > i || p.frozen[j]) && j != i && touching(p, i, j) {
+                out.push(ordered(i, j));
             }
         }
+    }
+}
+
+/// Particle indices sorted by cell (counting sort): cell `c` holds
+/// `items[start[c]..start[c + 1]]`.
+#[derive(Clone, Debug, Default)]
+struct CellLists {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellLists {
+    fn build(&mut self, ncell: usize, cells: impl Iterator<Item = (usize, usize)> + Clone) {
+        self.start.clear();
+        self.start.resize(ncell + 1, 0);
+        let mut n = 0;
+        for (_, c) in cells.clone() {
+            self.start[c + 1] += 1;
+            n += 1;
+        }
+        for c in 0..ncell {
+            self.start[c + 1] += self.start[c];
+        }
+        self.items.clear();
+        self.items.resize(n, 0);
+        // place each particle at its cell's cursor; afterwards start[c] is
+        // the end of cell c, so shift it back by one cell
+        for (i, c) in cells {
+            let s = &mut self.start[c];
+            self.items[*s as usize] = i as u32;
+            *s += 1;
+        }
+        for c in (1..=ncell).rev() {
+            self.start[c] = self.start[c - 1];
+        }
+        self.start[0] = 0;
+    }
+
+    #[inline]
+    fn cell(&self, c: usize) -> &[u32] {
+        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
     }
 }
 
@@ -47,19 +93,22 @@ pub fn brute_force<D: Dim>(p: &Particles<D>, out: &mut Vec<Pair>) {
 /// `c_k = ⌊(x_k − min_k)/h_k⌋`; the cell's flat index is `i·m_y + j` in 2D
 /// and `(i·m_y + j)·m_z + k` in 3D (the report's `p(i, j) = i·m + j`).
 ///
-/// The per-cell lists of particle indices are stored as one array sorted by
-/// cell (counting sort), rebuilt from scratch at every call, with no
-/// allocation once the buffers have grown. Pairs are found through a half
-/// stencil (each adjacent cell pair visited once).
+/// The per-cell lists of particle indices are stored as arrays sorted by
+/// cell (counting sort). The lists of mobile particles are rebuilt from
+/// scratch at every call; those of frozen particles only when particles were
+/// added or removed, since frozen particles never move. Mobile pairs are
+/// found through a half stencil (each adjacent cell pair visited once), mobile
+/// –frozen pairs through the full stencil, and frozen–frozen pairs are never
+/// visited, so walls of many frozen particles cost almost nothing.
 #[derive(Clone, Debug)]
 pub struct CellGrid<D: Dim> {
     min: D::Vector,
     inv_h: [f64; 3],
     h: [f64; 3],
     dims: [usize; 3],
-    start: Vec<u32>,
-    sorted: Vec<u32>,
-    cell_of: Vec<u32>,
+    mobile: CellLists,
+    frozen: CellLists,
+    frozen_generation: Option<u64>,
 }
 
 /// Why a [`CellGrid`] cannot be built.
@@ -108,15 +157,20 @@ impl<D: Dim> CellGrid<D> {
             inv_h,
             h,
             dims,
-            start: vec![0; total as usize + 1],
-            sorted: Vec::new(),
-            cell_of: Vec::new(),
+            mobile: CellLists::default(),
+            frozen: CellLists::default(),
+            frozen_generation: None,
         })
     }
 
     /// Number of cells along each axis (1 beyond `D::DIM`).
     pub fn dims(&self) -> [usize; 3] {
         self.dims
+    }
+
+    /// Total number of cells.
+    pub fn cell_count(&self) -> usize {
+        self.dims.iter().product()
     }
 
     /// Cell side along each axis (m).
@@ -146,46 +200,60 @@ impl<D: Dim> CellGrid<D> {
         (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
     }
 
+    /// The cell at `c + o` if it lies in the grid.
+    #[inline]
+    fn offset(&self, c: [usize; 3], o: [i32; 3]) -> Option<usize> {
+        let mut q = [0usize; 3];
+        for k in 0..3 {
+            let v = c[k] as i64 + o[k] as i64;
+            if v < 0 || v >= self.dims[k] as i64 {
+                return None;
+            }
+            q[k] = v as usize;
+        }
+        Some(self.flat(q))
+    }
+
     /// Rebuilds the cell lists and writes every touching pair to `out`.
     /// All particles must be inside the box (the simulation removes the
     /// others first).
     pub fn pairs(&mut self, p: &Particles<D>, out: &mut Vec<Pair>) {
         out.clear();
-        let n = p.len();
-        let ncell = self.start.len() - 1;
-        self.cell_of.clear();
-        self.start.iter_mut().for_each(|s| *s = 0);
-        for x in &p.pos {
-            let c = self.flat(self.cell_coords(*x)) as u32;
-            self.cell_of.push(c);
-            self.start[c as usize + 1] += 1;
+        let ncell = self.cell_count();
+        let mut mobile = std::mem::take(&mut self.mobile);
+        let mut frozen = std::mem::take(&mut self.frozen);
+        {
+            let cell_of = |i: usize| self.flat(self.cell_coords(p.pos[i]));
+            mobile.build(
+                ncell,
+                (0..p.len())
+                    .filter(|&i| !p.frozen[i])
+                    .map(|i| (i, cell_of(i))),
+            );
+            if self.frozen_generation != Some(p.generation()) {
+                frozen.build(
+                    ncell,
+                    (0..p.len())
+                        .filter(|&i| p.frozen[i])
+                        .map(|i| (i, cell_of(i))),
+                );
+            }
         }
-        for c in 0..ncell {
-            self.start[c + 1] += self.start[c];
-        }
-        self.sorted.resize(n, 0);
-        // place each particle at its cell's cursor; afterwards start[c] is
-        // the end of cell c, so shift it back by one cell
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            let s = &mut self.start[c as usize];
-            self.sorted[*s as usize] = i as u32;
-            *s += 1;
-        }
-        for c in (1..=ncell).rev() {
-            self.start[c] = self.start[c - 1];
-        }
-        self.start[0] = 0;
+        self.mobile = mobile;
+        self.frozen = frozen;
+        self.frozen_generation = Some(p.generation());
+        let has_frozen = !self.frozen.items.is_empty();
         let [mx, my, mz] = self.dims;
-        let stencil = D::half_stencil();
+        let half = D::half_stencil();
         for cx in 0..mx {
             for cy in 0..my {
                 for cz in 0..mz {
-                    let c = self.flat([cx, cy, cz]);
-                    let (a0, a1) = (self.start[c] as usize, self.start[c + 1] as usize);
-                    if a0 == a1 {
+                    let c3 = [cx, cy, cz];
+                    let c = self.flat(c3);
+                    let here = self.mobile.cell(c);
+                    if here.is_empty() {
                         continue;
                     }
-                    let here = &self.sorted[a0..a1];
                     for (ai, &i) in here.iter().enumerate() {
                         for &j in &here[ai + 1..] {
                             if touching(p, i as usize, j as usize) {
@@ -193,25 +261,28 @@ impl<D: Dim> CellGrid<D> {
                             }
                         }
                     }
-                    for o in stencil {
-                        let nx = cx as i64 + o[0] as i64;
-                        let ny = cy as i64 + o[1] as i64;
-                        let nz = cz as i64 + o[2] as i64;
-                        if nx < 0
-                            || ny < 0
-                            || nz < 0
-                            || nx >= mx as i64
-                            || ny >= my as i64
-                            || nz >= mz as i64
-                        {
-                            continue;
+                    for &o in half {
+                        if let Some(d) = self.offset(c3, o) {
+                            for &i in here {
+                                for &j in self.mobile.cell(d) {
+                                    if touching(p, i as usize, j as usize) {
+                                        out.push(ordered(i as usize, j as usize));
+                                    }
+                                }
+                            }
                         }
-                        let d = self.flat([nx as usize, ny as usize, nz as usize]);
-                        let there = &self.sorted[self.start[d] as usize..self.start[d + 1] as usize];
-                        for &i in here {
-                            for &j in there {
-                                if touching(p, i as usize, j as usize) {
-                                    out.push(ordered(i as usize, j as usize));
+                    }
+                    if has_frozen {
+                        let own = std::iter::once([0, 0, 0]);
+                        let both = half.iter().flat_map(|o| [*o, [-o[0], -o[1], -o[2]]]);
+                        for o in own.chain(both) {
+                            if let Some(d) = self.offset(c3, o) {
+                                for &i in here {
+                                    for &j in self.frozen.cell(d) {
+                                        if touching(p, i as usize, j as usize) {
+                                            out.push(ordered(i as usize, j as usize));
+                                        }
+                                    }
                                 }
                             }
                         }

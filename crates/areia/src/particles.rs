@@ -75,6 +75,7 @@ pub struct Particles<D: Dim> {
     /// Type or material index.
     pub kind: Vec<u32>,
     next_id: u64,
+    generation: u64,
 }
 
 impl<D: Dim> Particles<D> {
@@ -92,7 +93,14 @@ impl<D: Dim> Particles<D> {
             id: Vec::new(),
             kind: Vec::new(),
             next_id: 0,
+            generation: 0,
         }
+    }
+
+    /// Changes whenever particles are added or removed (slots move), so that
+    /// caches of slot indices know when to rebuild.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Number of particles (mobile and frozen).
@@ -114,8 +122,10 @@ impl<D: Dim> Particles<D> {
     pub fn push(&mut self, p: ParticleInit<D::Vector>) -> u64 {
         let id = self.next_id;
         self.next_id += 1;
+        self.generation += 1;
         self.pos.push(p.pos);
-        self.vel.push(if p.frozen { D::Vector::ZERO } else { p.vel });
+        self.vel
+            .push(if p.frozen { D::Vector::ZERO } else { p.vel });
         self.force.push(D::Vector::ZERO);
         self.radius.push(p.radius);
         self.mass.push(p.mass);
@@ -137,6 +147,7 @@ impl<D: Dim> Particles<D> {
     /// `keep.len()` must equal [`Self::len`].
     pub fn retain(&mut self, keep: &[bool]) {
         assert_eq!(keep.len(), self.len());
+        self.generation += 1;
         retain_vec(&mut self.pos, keep);
         retain_vec(&mut self.vel, keep);
         retain_vec(&mut self.force, keep);
@@ -166,7 +177,11 @@ mod tests {
     fn retain_keeps_fields_aligned() {
         let mut p = Particles::<D2>::new();
         for i in 0..5 {
-            p.push(ParticleInit::new(DVec2::splat(i as f64), 1.0 + i as f64, 2.0));
+            p.push(ParticleInit::new(
+                DVec2::splat(i as f64),
+                1.0 + i as f64,
+                2.0,
+            ));
         }
         p.push(ParticleInit::new(DVec2::ZERO, 9.0, 1.0).frozen());
         p.retain(&[true, false, true, false, true, true]);

@@ -109,7 +109,8 @@ pub struct Sample {
     pub energies: Energies,
     /// Largest overlap ξ seen in any step since the previous sample (m).
     pub max_overlap: f64,
-    /// Largest ξ / min(R1, R2) since the previous sample.
+    /// Largest ξ / min(R1, R2) since the previous sample; against a wall or
+    /// a frozen (wall) particle, ξ / R of the mobile particle.
     pub max_overlap_rel: f64,
     /// Contacts (pair and wall) at this step.
     pub contacts: usize,
@@ -126,7 +127,9 @@ pub enum SetupError {
     #[error("cell grid: {0}")]
     Grid(#[from] GridError),
     /// The grid's cells are smaller than a particle diameter.
-    #[error("grid cell size {cell} m is smaller than 2 R_max = {two_r} m: contacts would be missed")]
+    #[error(
+        "grid cell size {cell} m is smaller than 2 R_max = {two_r} m: contacts would be missed"
+    )]
     CellTooSmall {
         /// Requested cell side (m).
         cell: f64,
@@ -321,35 +324,9 @@ impl<D: Dim> Simulation<D> {
         self.suggested_dt
     }
 
-    /// Shortest contact duration expected (s): the head-on collision
-    /// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
-    /// lightest mobile particle with a wall, at a speed scale
-    /// `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box diagonal.
+    /// Shortest contact duration expected (s): see [`estimate_contact_time`].
     pub fn estimate_contact_time(&self) -> f64 {
-        let p = &self.particles;
-        let mut m_min = f64::INFINITY;
-        let mut r_min = f64::INFINITY;
-        let mut vmax: f64 = 0.0;
-        for i in 0..p.len() {
-            if !p.frozen[i] {
-                m_min = m_min.min(p.mass[i]);
-                r_min = r_min.min(p.radius[i]);
-                vmax = vmax.max(p.vel[i].length());
-            }
-        }
-        if !m_min.is_finite() {
-            return f64::INFINITY;
-        }
-        let h = (self.params.box_max - self.params.box_min).length();
-        let v = vmax
-            .max((2.0 * self.params.fields.gravity.length() * h).sqrt())
-            .max(1e-3);
-        let pp = self.params.particle_law.collision(m_min / 2.0, r_min / 2.0, v);
-        let pw = self.params.wall_law.collision(m_min, r_min, v);
-        [pp.duration, pw.duration]
-            .into_iter()
-            .filter(|t| t.is_finite() && *t > 0.0)
-            .fold(f64::INFINITY, f64::min)
+        estimate_contact_time(&self.params, &self.particles)
     }
 
     /// The diagnostics of the current state; the overlap maxima cover every
@@ -423,7 +400,9 @@ impl<D: Dim> Simulation<D> {
                 second_half = true;
                 integrate::verlet_first_half(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
             }
-            Integrator::Euler => integrate::euler_step(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt),
+            Integrator::Euler => {
+                integrate::euler_step(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
+            }
             Integrator::CentralDifference if !self.started => {
                 // start-up: one velocity-Verlet step, remembering the state
                 self.x_prev.clone_from(&p.pos);
@@ -592,11 +571,23 @@ impl<D: Dim> Simulation<D> {
             power += f.dissipation_rate;
             contacts += 1;
             worst.overlap = worst.overlap.max(g.overlap);
-            let rel = g.overlap / p.radius[i].min(p.radius[j]);
+            // against a frozen (wall) particle the overlap is measured
+            // relative to the mobile particle, as against an analytic wall
+            let r_ref = if p.frozen[i] {
+                p.radius[j]
+            } else if p.frozen[j] {
+                p.radius[i]
+            } else {
+                p.radius[i].min(p.radius[j])
+            };
+            let rel = g.overlap / r_ref;
             if rel > worst.rel {
                 worst.rel = rel;
-                worst.slot = i;
-                worst.partner = Partner::Particle(j);
+                (worst.slot, worst.partner) = if p.frozen[i] {
+                    (j, Partner::Particle(i))
+                } else {
+                    (i, Partner::Particle(j))
+                };
             }
         }
         for (k, w) in self.params.walls.iter().enumerate() {
@@ -630,6 +621,37 @@ impl<D: Dim> Simulation<D> {
             self.interval_rel = worst.rel;
         }
     }
+}
+
+/// Shortest contact duration expected (s): the head-on collision
+/// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
+/// lightest mobile particle with a wall, at a speed scale
+/// `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box diagonal.
+/// Infinite when there is no mobile particle.
+pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) -> f64 {
+    let mut m_min = f64::INFINITY;
+    let mut r_min = f64::INFINITY;
+    let mut vmax: f64 = 0.0;
+    for i in 0..p.len() {
+        if !p.frozen[i] {
+            m_min = m_min.min(p.mass[i]);
+            r_min = r_min.min(p.radius[i]);
+            vmax = vmax.max(p.vel[i].length());
+        }
+    }
+    if !m_min.is_finite() {
+        return f64::INFINITY;
+    }
+    let h = (params.box_max - params.box_min).length();
+    let v = vmax
+        .max((2.0 * params.fields.gravity.length() * h).sqrt())
+        .max(1e-3);
+    let pp = params.particle_law.collision(m_min / 2.0, r_min / 2.0, v);
+    let pw = params.wall_law.collision(m_min, r_min, v);
+    [pp.duration, pw.duration]
+        .into_iter()
+        .filter(|t| t.is_finite() && *t > 0.0)
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]
@@ -723,17 +745,27 @@ mod tests {
         let mut p = Particles::new();
         p.push(ParticleInit::new(DVec2::new(0.5, 0.5), 0.1, 1.0));
         let mut prm = params(vec![]);
-        prm.search = SearchKind::CellGrid { cell_size: Some(0.15) };
-        assert!(matches!(Simulation::new(prm, p), Err(SetupError::CellTooSmall { .. })));
+        prm.search = SearchKind::CellGrid {
+            cell_size: Some(0.15),
+        };
+        assert!(matches!(
+            Simulation::new(prm, p),
+            Err(SetupError::CellTooSmall { .. })
+        ));
     }
 
     #[test]
     fn nan_velocity_stops_with_a_diagnosis() {
         let mut p = Particles::new();
-        p.push(ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(f64::NAN, 0.0)));
+        p.push(
+            ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(f64::NAN, 0.0)),
+        );
         let mut sim = Simulation::new(params(vec![]), p).unwrap();
         let err = sim.step().unwrap_err();
-        assert!(matches!(err, StepError::NonFinite { id: 0, step: 1, .. }), "{err}");
+        assert!(
+            matches!(err, StepError::NonFinite { id: 0, step: 1, .. }),
+            "{err}"
+        );
         assert!(err.to_string().contains("try dt <="));
     }
 }

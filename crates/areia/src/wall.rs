@@ -120,10 +120,16 @@ pub fn particle_wall<D: Dim>(
     let count = count.max(2);
     let axes: Vec<usize> = (0..D::DIM).filter(|&k| k != side.axis).collect();
     let mut base = min;
-    base.set(side.axis, if side.upper { max.get(side.axis) } else { min.get(side.axis) });
-    let coord = |k: usize, i: usize| {
-        min.get(k) + (max.get(k) - min.get(k)) * i as f64 / (count - 1) as f64
-    };
+    base.set(
+        side.axis,
+        if side.upper {
+            max.get(side.axis)
+        } else {
+            min.get(side.axis)
+        },
+    );
+    let coord =
+        |k: usize, i: usize| min.get(k) + (max.get(k) - min.get(k)) * i as f64 / (count - 1) as f64;
     let mut out = Vec::new();
     match axes.as_slice() {
         [a] => {
@@ -164,7 +170,10 @@ mod tests {
         assert_eq!(g.normal, DVec2::new(0.0, -1.0));
         assert_eq!(g.normal_velocity, 2.0);
         assert_eq!(g.m_eff, 3.0);
-        assert!(w.geometry(DVec2::new(0.0, 0.6), 0.5, DVec2::ZERO, 1.0).is_none());
+        assert!(
+            w.geometry(DVec2::new(0.0, 0.6), 0.5, DVec2::ZERO, 1.0)
+                .is_none()
+        );
         assert!(Plane::new(DVec2::ZERO, DVec2::ZERO).is_none());
     }
 
@@ -176,17 +185,43 @@ mod tests {
             assert!(s.plane(lo, hi).distance(centre) > 0.0);
         }
         assert_eq!(BoxSide::all::<D2>().len(), 4);
-        assert_eq!(BoxSide::parse("y_max"), Some(BoxSide { axis: 1, upper: true }));
+        assert_eq!(
+            BoxSide::parse("y_max"),
+            Some(BoxSide {
+                axis: 1,
+                upper: true
+            })
+        );
         assert_eq!(BoxSide::parse("w_max"), None);
     }
 
     #[test]
     fn particle_walls_cover_faces() {
-        let w = particle_wall::<D2>(DVec2::ZERO, DVec2::splat(1.0), BoxSide { axis: 1, upper: false }, 11, 0.05, 1.0);
+        let w = particle_wall::<D2>(
+            DVec2::ZERO,
+            DVec2::splat(1.0),
+            BoxSide {
+                axis: 1,
+                upper: false,
+            },
+            11,
+            0.05,
+            1.0,
+        );
         assert_eq!(w.len(), 11);
         assert!(w.iter().all(|p| p.frozen && p.pos.y == 0.0));
         assert!((w[5].pos.x - 0.5).abs() < 1e-15);
-        let w3 = particle_wall::<D3>(DVec3::ZERO, DVec3::ONE, BoxSide { axis: 2, upper: true }, 5, 0.1, 1.0);
+        let w3 = particle_wall::<D3>(
+            DVec3::ZERO,
+            DVec3::ONE,
+            BoxSide {
+                axis: 2,
+                upper: true,
+            },
+            5,
+            0.1,
+            1.0,
+        );
         assert_eq!(w3.len(), 25);
         assert!(w3.iter().all(|p| p.pos.z == 1.0));
     }

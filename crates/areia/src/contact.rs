@@ -144,6 +144,9 @@ pub struct NormalLaw {
 pub struct NormalForce {
     /// Scalar normal force on particle 1 along N (N); negative is repulsive.
     pub f_n: f64,
+    /// The non-elastic (dashpot) part of `f_n` as applied, after any clamp:
+    /// `f_n + k_r ξ^β` (N).
+    pub f_damp: f64,
     /// Elastic energy stored in the contact, `k_r ξ^{β+1}/(β+1)` (J).
     pub elastic_energy: f64,
     /// Rate at which the dashpot removes mechanical energy,
@@ -234,6 +237,7 @@ impl NormalLaw {
         }
         NormalForce {
             f_n,
+            f_damp: f_n - f_el,
             elastic_energy: k_r * xb * xi / (self.beta + 1.0),
             dissipation_rate: -(f_n - f_el) * xi_dot,
         }

@@ -3,7 +3,9 @@
 //!
 //! Each is written as plain loops over the particle arrays; accelerations
 //! are `force · inv_mass`, so frozen particles (`inv_mass = 0`, `v = 0`)
-//! never move. Every update returns whether all new positions are finite.
+//! never move. Every position update writes the step's displacement to
+//! `disp` (for the dissipated-energy ledger) and returns whether all new
+//! positions are finite.
 
 use crate::math::Vector;
 
@@ -52,6 +54,7 @@ impl Integrator {
 pub fn verlet_first_half<V: Vector>(
     x: &mut [V],
     v: &mut [V],
+    disp: &mut [V],
     f: &[V],
     inv_m: &[f64],
     dt: f64,
@@ -59,7 +62,8 @@ pub fn verlet_first_half<V: Vector>(
     let mut finite = true;
     for i in 0..x.len() {
         v[i] += f[i] * (0.5 * dt * inv_m[i]);
-        x[i] += v[i] * dt;
+        disp[i] = v[i] * dt;
+        x[i] += disp[i];
         finite &= x[i].is_finite();
     }
     finite
@@ -73,10 +77,18 @@ pub fn verlet_second_half<V: Vector>(v: &mut [V], f: &[V], inv_m: &[f64], dt: f6
 }
 
 /// Explicit Euler: `x += v Δt; v += f/m Δt` (old `v` and `f`).
-pub fn euler_step<V: Vector>(x: &mut [V], v: &mut [V], f: &[V], inv_m: &[f64], dt: f64) -> bool {
+pub fn euler_step<V: Vector>(
+    x: &mut [V],
+    v: &mut [V],
+    disp: &mut [V],
+    f: &[V],
+    inv_m: &[f64],
+    dt: f64,
+) -> bool {
     let mut finite = true;
     for i in 0..x.len() {
-        x[i] += v[i] * dt;
+        disp[i] = v[i] * dt;
+        x[i] += disp[i];
         v[i] += f[i] * (dt * inv_m[i]);
         finite &= x[i].is_finite() && v[i].is_finite();
     }
@@ -90,6 +102,7 @@ pub fn central_difference_step<V: Vector>(
     v: &mut [V],
     x_prev: &mut [V],
     v_prev: &mut [V],
+    disp: &mut [V],
     f: &[V],
     inv_m: &[f64],
     dt: f64,
@@ -98,6 +111,7 @@ pub fn central_difference_step<V: Vector>(
     for i in 0..x.len() {
         let xn = x_prev[i] + v[i] * (2.0 * dt);
         let vn = v_prev[i] + f[i] * (2.0 * dt * inv_m[i]);
+        disp[i] = xn - x[i];
         x_prev[i] = x[i];
         v_prev[i] = v[i];
         x[i] = xn;
@@ -121,15 +135,16 @@ mod tests {
         let inv_m = [1.0];
         let mut f = vec![force(x[0], v[0])];
         let (mut xp, mut vp) = (x.clone(), v.clone());
+        let mut d = vec![DVec2::ZERO];
         let n = (t_end / dt).round() as usize;
         for k in 0..n {
             match scheme {
                 Integrator::Euler => {
-                    euler_step(&mut x, &mut v, &f, &inv_m, dt);
+                    euler_step(&mut x, &mut v, &mut d, &f, &inv_m, dt);
                     f[0] = force(x[0], v[0]);
                 }
                 Integrator::VelocityVerlet => {
-                    verlet_first_half(&mut x, &mut v, &f, &inv_m, dt);
+                    verlet_first_half(&mut x, &mut v, &mut d, &f, &inv_m, dt);
                     f[0] = force(x[0], v[0]);
                     verlet_second_half(&mut v, &f, &inv_m, dt);
                 }
@@ -137,11 +152,11 @@ mod tests {
                     if k == 0 {
                         xp = x.clone();
                         vp = v.clone();
-                        verlet_first_half(&mut x, &mut v, &f, &inv_m, dt);
+                        verlet_first_half(&mut x, &mut v, &mut d, &f, &inv_m, dt);
                         f[0] = force(x[0], v[0]);
                         verlet_second_half(&mut v, &f, &inv_m, dt);
                     } else {
-                        central_difference_step(&mut x, &mut v, &mut xp, &mut vp, &f, &inv_m, dt);
+                        central_difference_step(&mut x, &mut v, &mut xp, &mut vp, &mut d, &f, &inv_m, dt);
                         f[0] = force(x[0], v[0]);
                     }
                 }

@@ -46,44 +46,60 @@ pub fn brute_force<D: Dim>(p: &Particles<D>, out: &mut Vec<Pair>) {
     }
 }
 
-/// Particle indices sorted by cell (counting sort): cell `c` holds
-/// `items[start[c]..start[c + 1]]`.
+/// Particle indices grouped by cell: cell `c` holds
+/// `items[start[c]..end[c]]`. Only the occupied cells are touched when the
+/// lists are rebuilt, so the cost is O(N) however many cells the box has.
 #[derive(Clone, Debug, Default)]
 struct CellLists {
     start: Vec<u32>,
+    end: Vec<u32>,
     items: Vec<u32>,
+    /// occupied cells, in order of first appearance
+    occupied: Vec<u32>,
 }
 
 impl CellLists {
     fn build(&mut self, ncell: usize, cells: impl Iterator<Item = (usize, usize)> + Clone) {
-        self.start.clear();
-        self.start.resize(ncell + 1, 0);
+        if self.start.len() != ncell {
+            self.start = vec![0; ncell];
+            self.end = vec![0; ncell];
+            self.occupied.clear();
+        }
+        // forget the previous build (only the cells it touched)
+        for &c in &self.occupied {
+            self.start[c as usize] = 0;
+            self.end[c as usize] = 0;
+        }
+        self.occupied.clear();
+        // count per cell into `end`
         let mut n = 0;
         for (_, c) in cells.clone() {
-            self.start[c + 1] += 1;
+            if self.end[c] == 0 {
+                self.occupied.push(c as u32);
+            }
+            self.end[c] += 1;
             n += 1;
         }
-        for c in 0..ncell {
-            self.start[c + 1] += self.start[c];
+        // offsets; `end` becomes the fill cursor
+        let mut running = 0;
+        for &c in &self.occupied {
+            let c = c as usize;
+            let count = self.end[c];
+            self.start[c] = running;
+            self.end[c] = running;
+            running += count;
         }
         self.items.clear();
         self.items.resize(n, 0);
-        // place each particle at its cell's cursor; afterwards start[c] is
-        // the end of cell c, so shift it back by one cell
         for (i, c) in cells {
-            let s = &mut self.start[c];
-            self.items[*s as usize] = i as u32;
-            *s += 1;
+            self.items[self.end[c] as usize] = i as u32;
+            self.end[c] += 1;
         }
-        for c in (1..=ncell).rev() {
-            self.start[c] = self.start[c - 1];
-        }
-        self.start[0] = 0;
     }
 
     #[inline]
     fn cell(&self, c: usize) -> &[u32] {
-        &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+        &self.items[self.start[c] as usize..self.end[c] as usize]
     }
 }
 
@@ -200,6 +216,14 @@ impl<D: Dim> CellGrid<D> {
         (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
     }
 
+    /// Integer coordinates of flat index `c`.
+    #[inline]
+    fn unflat(&self, c: usize) -> [usize; 3] {
+        let k = c % self.dims[2];
+        let ij = c / self.dims[2];
+        [ij / self.dims[1], ij % self.dims[1], k]
+    }
+
     /// The cell at `c + o` if it lies in the grid.
     #[inline]
     fn offset(&self, c: [usize; 3], o: [i32; 3]) -> Option<usize> {
@@ -243,46 +267,38 @@ impl<D: Dim> CellGrid<D> {
         self.frozen = frozen;
         self.frozen_generation = Some(p.generation());
         let has_frozen = !self.frozen.items.is_empty();
-        let [mx, my, mz] = self.dims;
         let half = D::half_stencil();
-        for cx in 0..mx {
-            for cy in 0..my {
-                for cz in 0..mz {
-                    let c3 = [cx, cy, cz];
-                    let c = self.flat(c3);
-                    let here = self.mobile.cell(c);
-                    if here.is_empty() {
-                        continue;
+        for &c in &self.mobile.occupied {
+            let c = c as usize;
+            let c3 = self.unflat(c);
+            let here = self.mobile.cell(c);
+            for (ai, &i) in here.iter().enumerate() {
+                for &j in &here[ai + 1..] {
+                    if touching(p, i as usize, j as usize) {
+                        out.push(ordered(i as usize, j as usize));
                     }
-                    for (ai, &i) in here.iter().enumerate() {
-                        for &j in &here[ai + 1..] {
+                }
+            }
+            for &o in half {
+                if let Some(d) = self.offset(c3, o) {
+                    for &i in here {
+                        for &j in self.mobile.cell(d) {
                             if touching(p, i as usize, j as usize) {
                                 out.push(ordered(i as usize, j as usize));
                             }
                         }
                     }
-                    for &o in half {
-                        if let Some(d) = self.offset(c3, o) {
-                            for &i in here {
-                                for &j in self.mobile.cell(d) {
-                                    if touching(p, i as usize, j as usize) {
-                                        out.push(ordered(i as usize, j as usize));
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    if has_frozen {
-                        let own = std::iter::once([0, 0, 0]);
-                        let both = half.iter().flat_map(|o| [*o, [-o[0], -o[1], -o[2]]]);
-                        for o in own.chain(both) {
-                            if let Some(d) = self.offset(c3, o) {
-                                for &i in here {
-                                    for &j in self.frozen.cell(d) {
-                                        if touching(p, i as usize, j as usize) {
-                                            out.push(ordered(i as usize, j as usize));
-                                        }
-                                    }
+                }
+            }
+            if has_frozen {
+                let own = std::iter::once([0, 0, 0]);
+                let both = half.iter().flat_map(|o| [*o, [-o[0], -o[1], -o[2]]]);
+                for o in own.chain(both) {
+                    if let Some(d) = self.offset(c3, o) {
+                        for &i in here {
+                            for &j in self.frozen.cell(d) {
+                                if touching(p, i as usize, j as usize) {
+                                    out.push(ordered(i as usize, j as usize));
                                 }
                             }
                         }

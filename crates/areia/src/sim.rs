@@ -217,6 +217,10 @@ pub struct Simulation<D: Dim> {
     custom: Vec<Box<dyn BodyForce<D>>>,
     x_prev: Vec<D::Vector>,
     v_prev: Vec<D::Vector>,
+    /// displacement of each particle over the last step
+    disp: Vec<D::Vector>,
+    /// non-elastic (dashpot) part of each particle's contact force
+    f_damp: Vec<D::Vector>,
     started: bool,
     step: u64,
     time: f64,
@@ -264,6 +268,8 @@ impl<D: Dim> Simulation<D> {
             custom: Vec::new(),
             x_prev: Vec::new(),
             v_prev: Vec::new(),
+            disp: Vec::new(),
+            f_damp: Vec::new(),
             started: false,
             step: 0,
             time: 0.0,
@@ -394,14 +400,16 @@ impl<D: Dim> Simulation<D> {
     pub fn step(&mut self) -> Result<StepReport, StepError> {
         let dt = self.params.dt;
         let p = &mut self.particles;
+        self.disp.resize(p.len(), D::Vector::ZERO);
+        let disp = &mut self.disp;
         let mut second_half = false;
         let finite = match self.params.integrator {
             Integrator::VelocityVerlet => {
                 second_half = true;
-                integrate::verlet_first_half(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
+                integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
             }
             Integrator::Euler => {
-                integrate::euler_step(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
+                integrate::euler_step(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
             }
             Integrator::CentralDifference if !self.started => {
                 // start-up: one velocity-Verlet step, remembering the state
@@ -409,13 +417,14 @@ impl<D: Dim> Simulation<D> {
                 self.v_prev.clone_from(&p.vel);
                 self.started = true;
                 second_half = true;
-                integrate::verlet_first_half(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
+                integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
             }
             Integrator::CentralDifference => integrate::central_difference_step(
                 &mut p.pos,
                 &mut p.vel,
                 &mut self.x_prev,
                 &mut self.v_prev,
+                disp,
                 &p.force,
                 &p.inv_mass,
                 dt,
@@ -503,6 +512,8 @@ impl<D: Dim> Simulation<D> {
         }
         if removed > 0 {
             self.particles.retain(&self.keep);
+            retain_vec(&mut self.disp, &self.keep);
+            retain_vec(&mut self.f_damp, &self.keep);
             if self.started {
                 retain_vec(&mut self.x_prev, &self.keep);
                 retain_vec(&mut self.v_prev, &self.keep);
@@ -513,10 +524,27 @@ impl<D: Dim> Simulation<D> {
 
     /// Contact search, then body, pair and wall forces; updates the elastic
     /// energy, the dissipated energy and the per-step overlap maxima.
+    ///
+    /// The dissipated energy is the work of the dashpot forces along the
+    /// step's displacements, by the trapezoidal rule:
+    /// `ΔW = −½ Σ_i (F_d,i(t) + F_d,i(t+Δt))·Δx_i`. With velocity Verlet this
+    /// matches the discrete change of kinetic energy up to a bounded term
+    /// (no drift), so the ledger closes to O(Δt²).
     fn compute_forces(&mut self) {
         self.search.pairs(&self.particles, &mut self.pairs);
-        let dt_weight = if self.step == 0 { 0.0 } else { self.params.dt };
         let p = &mut self.particles;
+        let n = p.len();
+        let first = self.step == 0 || self.disp.len() != n;
+        self.f_damp.resize(n, D::Vector::ZERO);
+        self.disp.resize(n, D::Vector::ZERO);
+        let mut work_old = 0.0;
+        if !first {
+            for i in 0..n {
+                work_old += self.f_damp[i].dot(self.disp[i]);
+            }
+        }
+        self.f_damp.iter_mut().for_each(|f| *f = D::Vector::ZERO);
+        let f_damp = &mut self.f_damp;
         let fields = self.params.fields;
         for i in 0..p.len() {
             p.force[i] = if p.frozen[i] {
@@ -544,7 +572,6 @@ impl<D: Dim> Simulation<D> {
             }
         }
         let mut elastic = 0.0;
-        let mut power = 0.0;
         let mut worst = Worst::default();
         let mut contacts = 0;
         let (pl, wl) = (&self.params.particle_law, &self.params.wall_law);
@@ -567,8 +594,10 @@ impl<D: Dim> Simulation<D> {
             let fv = g.normal * f.f_n;
             p.force[i] += fv;
             p.force[j] -= fv;
+            let fd = g.normal * f.f_damp;
+            f_damp[i] += fd;
+            f_damp[j] -= fd;
             elastic += f.elastic_energy;
-            power += f.dissipation_rate;
             contacts += 1;
             worst.overlap = worst.overlap.max(g.overlap);
             // against a frozen (wall) particle the overlap is measured
@@ -600,8 +629,8 @@ impl<D: Dim> Simulation<D> {
                 };
                 let f = wl.eval_geometry(&g);
                 p.force[i] += g.normal * f.f_n;
+                f_damp[i] += g.normal * f.f_damp;
                 elastic += f.elastic_energy;
-                power += f.dissipation_rate;
                 contacts += 1;
                 worst.overlap = worst.overlap.max(g.overlap);
                 let rel = g.overlap / p.radius[i];
@@ -612,8 +641,14 @@ impl<D: Dim> Simulation<D> {
                 }
             }
         }
+        if !first {
+            let mut work_new = 0.0;
+            for i in 0..n {
+                work_new += self.f_damp[i].dot(self.disp[i]);
+            }
+            self.dissipated -= 0.5 * (work_old + work_new);
+        }
         self.elastic = elastic;
-        self.dissipated += power * dt_weight;
         self.contacts = contacts;
         self.worst_step = worst;
         if self.step == 0 {

@@ -1,0 +1,129 @@
+//! S1 of `../shared/peers` against LAMMPS: the shipped `scenarios/s1_block2d.toml`
+//! (the LAMMPS deck `lammps/s1_block2d.in` at N = 500, same physics) must
+//! reproduce the LAMMPS reference observables. The reference trace
+//! (`tests/data/s1_obs_N500_lammps.txt`, every 100 steps) and summary
+//! (`tests/data/s1_observables.txt`) are copied from `shared/peers/logs/`.
+
+use std::path::Path;
+
+use areia::prelude::*;
+use areia::scenario::{AnyScenario, load_file};
+
+/// What the peers' `s1_observables.py` measures, per step.
+#[derive(Debug, Default, Clone, Copy)]
+struct Obs {
+    ke: f64,
+    ycm: f64,
+    ytop: f64,
+    wall_overlap: f64,
+    pp_overlap: f64,
+}
+
+fn observe(sim: &Simulation<D2>) -> Obs {
+    let p = &sim.particles;
+    let n = p.len() as f64;
+    let r = 0.005;
+    let ke = sim.energies().kinetic;
+    let ycm = p.pos.iter().map(|x| x.y).sum::<f64>() / n;
+    let ymax = p.pos.iter().map(|x| x.y).fold(f64::MIN, f64::max);
+    let ymin = p.pos.iter().map(|x| x.y).fold(f64::MAX, f64::min);
+    let mut dmin = f64::MAX;
+    for &[i, j] in sim.pairs() {
+        dmin = dmin.min((p.pos[j as usize] - p.pos[i as usize]).length());
+    }
+    Obs {
+        ke,
+        ycm,
+        ytop: ymax + r,
+        wall_overlap: r - ymin,
+        pp_overlap: if dmin == f64::MAX { 0.0 } else { 2.0 * r - dmin },
+    }
+}
+
+fn reference() -> Vec<(u64, Obs)> {
+    let text = include_str!("data/s1_obs_N500_lammps.txt");
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            (
+                v[0] as u64,
+                Obs {
+                    ke: v[2],
+                    ycm: v[3],
+                    ytop: v[4],
+                    wall_overlap: v[5],
+                    pp_overlap: v[6],
+                },
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn s1_matches_lammps() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml");
+    let AnyScenario::D2(setup) = load_file(&path).unwrap() else {
+        panic!("S1 is 2D")
+    };
+    assert_eq!(setup.particles.len(), 500);
+    let mut sim = setup.simulation().unwrap();
+    let reference = reference();
+    let mut first_contact = None;
+    let (mut max_ke, mut max_wall, mut max_pp) = ((0.0, 0u64), 0.0f64, 0.0f64);
+    let mut traj = vec![(0u64, observe(&sim))];
+    for step in 1..=setup.steps {
+        sim.step().unwrap();
+        let o = observe(&sim);
+        if first_contact.is_none() && o.wall_overlap > 0.0 {
+            first_contact = Some(step);
+        }
+        if o.ke > max_ke.0 {
+            max_ke = (o.ke, step);
+        }
+        max_wall = max_wall.max(o.wall_overlap);
+        max_pp = max_pp.max(o.pp_overlap);
+        if step % 100 == 0 {
+            traj.push((step, o));
+        }
+    }
+    // LAMMPS: first wall contact step 4516; max KE 6.419958e-02 J at t = 0.04515 s;
+    // max disc-wall overlap 5.437118e-05 m; max disc-disc overlap 5.418994e-05 m;
+    // final KE 1.772033e-06 J, ycm 9.998112386e-02 m, ytop 1.999723513e-01 m
+    // (tests/data/s1_observables.txt)
+    let last = traj.last().unwrap().1;
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    println!("first contact step {first_contact:?} (LAMMPS 4516)");
+    println!("max KE {:.7e} J at step {} (LAMMPS 6.419958e-02 at 4515)", max_ke.0, max_ke.1);
+    println!("max wall overlap {max_wall:.7e} (LAMMPS 5.437118e-05), rel {:.2e}", rel(max_wall, 5.437118e-05));
+    println!("max pp overlap {max_pp:.7e} (LAMMPS 5.418994e-05), rel {:.2e}", rel(max_pp, 5.418994e-05));
+    println!(
+        "final KE {:.7e} (LAMMPS 1.772033e-06) ycm {:.10e} (9.998112386e-02) ytop {:.10e} (1.999723513e-01)",
+        last.ke, last.ycm, last.ytop
+    );
+    assert_eq!(first_contact, Some(4516));
+    assert_eq!(max_ke.1, 4515);
+    assert!(rel(max_ke.0, 6.419958e-02) < 1e-6);
+    // the reference values carry 7 significant digits (10 for positions)
+    assert!(rel(max_wall, 5.437118e-05) < 1e-6);
+    assert!(rel(max_pp, 5.418994e-05) < 1e-6);
+    assert!((last.ycm - 9.998112386e-02).abs() < 1e-11, "bed centre of mass");
+    assert!((last.ytop - 1.999723513e-01).abs() < 1e-10, "bed height");
+    // the final kinetic energy is a residual rattle 3e-5 of the peak, the
+    // most sensitive observable; it still agrees to the printed digits
+    assert!(rel(last.ke, 1.772033e-06) < 1e-6, "final KE {}", last.ke);
+    // the whole trajectory, every 100 steps
+    let (mut dke, mut dy, mut dtop) = (0.0f64, 0.0f64, 0.0f64);
+    for ((s1, a), (s2, b)) in traj.iter().zip(&reference) {
+        assert_eq!(s1, s2);
+        dke = dke.max((a.ke - b.ke).abs());
+        dy = dy.max((a.ycm - b.ycm).abs());
+        dtop = dtop.max((a.ytop - b.ytop).abs());
+    }
+    println!("trace: max |dKE| = {dke:.3e} J, max |dycm| = {dy:.3e} m, max |dytop| = {dtop:.3e} m");
+    assert_eq!(traj.len(), reference.len());
+    // the trace is printed with 10 significant digits
+    assert!(dke < 1e-10, "KE trace");
+    assert!(dy < 1e-10, "ycm trace");
+    assert!(dtop < 1e-10, "ytop trace");
+}

@@ -97,6 +97,7 @@ pub fn euler_step<V: Vector>(
 
 /// Central difference: `(x_prev, x) ← (x, x_prev + 2 v Δt)` and
 /// `(v_prev, v) ← (v, v_prev + 2 f/m Δt)`.
+#[allow(clippy::too_many_arguments)]
 pub fn central_difference_step<V: Vector>(
     x: &mut [V],
     v: &mut [V],
@@ -156,7 +157,9 @@ mod tests {
                         f[0] = force(x[0], v[0]);
                         verlet_second_half(&mut v, &f, &inv_m, dt);
                     } else {
-                        central_difference_step(&mut x, &mut v, &mut xp, &mut vp, &mut d, &f, &inv_m, dt);
+                        central_difference_step(
+                            &mut x, &mut v, &mut xp, &mut vp, &mut d, &f, &inv_m, dt,
+                        );
                         f[0] = force(x[0], v[0]);
                     }
                 }

@@ -315,7 +315,7 @@ pub enum Search<D: Dim> {
     /// O(N²): every pair tested.
     BruteForce,
     /// The report's cell grid, rebuilt every step.
-    CellGrid(CellGrid<D>),
+    CellGrid(Box<CellGrid<D>>),
 }
 
 impl<D: Dim> Search<D> {

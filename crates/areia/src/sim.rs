@@ -257,7 +257,11 @@ impl<D: Dim> Simulation<D> {
                     // no particles: any cell size will do
                     (params.box_max - params.box_min).length()
                 };
-                Search::CellGrid(CellGrid::new(params.box_min, params.box_max, cell)?)
+                Search::CellGrid(Box::new(CellGrid::new(
+                    params.box_min,
+                    params.box_max,
+                    cell,
+                )?))
             }
         };
         let mut sim = Self {
@@ -406,7 +410,14 @@ impl<D: Dim> Simulation<D> {
         let finite = match self.params.integrator {
             Integrator::VelocityVerlet => {
                 second_half = true;
-                integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
+                integrate::verlet_first_half(
+                    &mut p.pos,
+                    &mut p.vel,
+                    disp,
+                    &p.force,
+                    &p.inv_mass,
+                    dt,
+                )
             }
             Integrator::Euler => {
                 integrate::euler_step(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
@@ -417,7 +428,14 @@ impl<D: Dim> Simulation<D> {
                 self.v_prev.clone_from(&p.vel);
                 self.started = true;
                 second_half = true;
-                integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
+                integrate::verlet_first_half(
+                    &mut p.pos,
+                    &mut p.vel,
+                    disp,
+                    &p.force,
+                    &p.inv_mass,
+                    dt,
+                )
             }
             Integrator::CentralDifference => integrate::central_difference_step(
                 &mut p.pos,
@@ -620,6 +638,7 @@ impl<D: Dim> Simulation<D> {
             }
         }
         for (k, w) in self.params.walls.iter().enumerate() {
+            #[allow(clippy::needless_range_loop)] // several arrays by slot
             for i in 0..p.len() {
                 if p.frozen[i] {
                     continue;

@@ -36,7 +36,11 @@ fn observe(sim: &Simulation<D2>) -> Obs {
         ycm,
         ytop: ymax + r,
         wall_overlap: r - ymin,
-        pp_overlap: if dmin == f64::MAX { 0.0 } else { 2.0 * r - dmin },
+        pp_overlap: if dmin == f64::MAX {
+            0.0
+        } else {
+            2.0 * r - dmin
+        },
     }
 }
 
@@ -94,9 +98,18 @@ fn s1_matches_lammps() {
     let last = traj.last().unwrap().1;
     let rel = |a: f64, b: f64| (a / b - 1.0).abs();
     println!("first contact step {first_contact:?} (LAMMPS 4516)");
-    println!("max KE {:.7e} J at step {} (LAMMPS 6.419958e-02 at 4515)", max_ke.0, max_ke.1);
-    println!("max wall overlap {max_wall:.7e} (LAMMPS 5.437118e-05), rel {:.2e}", rel(max_wall, 5.437118e-05));
-    println!("max pp overlap {max_pp:.7e} (LAMMPS 5.418994e-05), rel {:.2e}", rel(max_pp, 5.418994e-05));
+    println!(
+        "max KE {:.7e} J at step {} (LAMMPS 6.419958e-02 at 4515)",
+        max_ke.0, max_ke.1
+    );
+    println!(
+        "max wall overlap {max_wall:.7e} (LAMMPS 5.437118e-05), rel {:.2e}",
+        rel(max_wall, 5.437118e-05)
+    );
+    println!(
+        "max pp overlap {max_pp:.7e} (LAMMPS 5.418994e-05), rel {:.2e}",
+        rel(max_pp, 5.418994e-05)
+    );
     println!(
         "final KE {:.7e} (LAMMPS 1.772033e-06) ycm {:.10e} (9.998112386e-02) ytop {:.10e} (1.999723513e-01)",
         last.ke, last.ycm, last.ytop
@@ -107,7 +120,10 @@ fn s1_matches_lammps() {
     // the reference values carry 7 significant digits (10 for positions)
     assert!(rel(max_wall, 5.437118e-05) < 1e-6);
     assert!(rel(max_pp, 5.418994e-05) < 1e-6);
-    assert!((last.ycm - 9.998112386e-02).abs() < 1e-11, "bed centre of mass");
+    assert!(
+        (last.ycm - 9.998112386e-02).abs() < 1e-11,
+        "bed centre of mass"
+    );
     assert!((last.ytop - 1.999723513e-01).abs() < 1e-10, "bed height");
     // the final kinetic energy is a residual rattle 3e-5 of the peak, the
     // most sensitive observable; it still agrees to the printed digits

@@ -279,18 +279,23 @@ impl Cx<'_> {
         // the key at the error: the text before '=' on its line, or the
         // quoted name in serde's message
         let msg = e.message().trim().to_string();
-        let field = quoted(&msg).unwrap_or_else(|| {
-            let start = self.text[..span.start.min(self.text.len())]
-                .rfind('\n')
-                .map_or(0, |p| p + 1);
-            let line = self.text[start..].lines().next().unwrap_or("");
-            line.split('=')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .trim_matches(['[', ']'])
-                .to_string()
-        });
+        let serde_names_field = msg.starts_with("unknown field")
+            || msg.starts_with("missing field")
+            || msg.starts_with("duplicate field");
+        let field = quoted(&msg)
+            .filter(|_| serde_names_field)
+            .unwrap_or_else(|| {
+                let start = self.text[..span.start.min(self.text.len())]
+                    .rfind('\n')
+                    .map_or(0, |p| p + 1);
+                let line = self.text[start..].lines().next().unwrap_or("");
+                line.split('=')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches(['[', ']'])
+                    .to_string()
+            });
         self.err(span, if field.is_empty() { "-" } else { &field }, msg)
     }
 
@@ -1042,32 +1047,55 @@ fn source<D: Dim>(cx: &Cx, s: &S<RawSource>, field: &str) -> R<Vec<ParticleInit<
             )
         })
     };
-    let not_for = |v: bool, name: &str| -> R<()> {
-        if v {
-            Err(cx.err(
-                s.span(),
+    // fields that belong to another kind of source
+    let span_of = |v: &Option<S<String>>| v.as_ref().map(|x| x.span());
+    let misplaced: [(&str, &str, Option<Range<usize>>); 12] = [
+        (
+            "particles",
+            "list",
+            r.particles
+                .as_ref()
+                .map(|v| v.first().map_or(s.span(), |x| x.span())),
+        ),
+        ("file", "csv", span_of(&r.file)),
+        ("lattice", "lattice", span_of(&r.lattice)),
+        ("origin", "lattice", r.origin.as_ref().map(|x| x.span())),
+        ("counts", "lattice", r.counts.as_ref().map(|x| x.span())),
+        ("spacing", "lattice", r.spacing.as_ref().map(|x| x.span())),
+        (
+            "radius_range",
+            "random",
+            r.radius_range.as_ref().map(|x| x.span()),
+        ),
+        (
+            "region_min",
+            "random",
+            r.region_min.as_ref().map(|x| x.span()),
+        ),
+        (
+            "region_max",
+            "random",
+            r.region_max.as_ref().map(|x| x.span()),
+        ),
+        ("count", "random", r.count.as_ref().map(|x| x.span())),
+        (
+            "max_attempts",
+            "random",
+            r.max_attempts.as_ref().map(|x| x.span()),
+        ),
+        ("seed", "random", r.seed.map(|_| s.span())),
+    ];
+    for (name, owner, span) in misplaced {
+        if let Some(span) = span
+            && owner != kind
+        {
+            return Err(cx.err(
+                span,
                 &f(name),
-                format!("not used by a \"{kind}\" source"),
-            ))
-        } else {
-            Ok(())
+                format!("not used by a \"{kind}\" source (it belongs to \"{owner}\")"),
+            ));
         }
-    };
-    not_for(r.particles.is_some() && kind != "list", "particles")?;
-    not_for(r.file.is_some() && kind != "csv", "file")?;
-    not_for(r.lattice.is_some() && kind != "lattice", "lattice")?;
-    not_for(r.origin.is_some() && kind != "lattice", "origin")?;
-    not_for(r.counts.is_some() && kind != "lattice", "counts")?;
-    not_for(r.spacing.is_some() && kind != "lattice", "spacing")?;
-    not_for(r.radius_range.is_some() && kind != "random", "radius_range")?;
-    not_for(
-        (r.region_min.is_some() || r.region_max.is_some()) && kind != "random",
-        "region_min",
-    )?;
-    not_for(
-        (r.count.is_some() || r.seed.is_some() || r.max_attempts.is_some()) && kind != "random",
-        "count",
-    )?;
+    }
 
     let mut out = Vec::new();
     match kind {

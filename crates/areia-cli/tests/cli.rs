@@ -1,0 +1,213 @@
+//! The `areia` binary end to end: exit codes, files, messages.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn areia() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_areia"))
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("areia-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const SMALL: &str = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.2, 0.2]
+[time]
+dt = 1e-5
+steps = 2000
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "lattice"
+lattice = "hexagonal"
+origin = [0.05, 0.01]
+counts = [8, 4]
+radius = 0.005
+density = 2500.0
+mass_model = "sphere"
+[output]
+every = 100
+"#;
+
+#[test]
+fn run_writes_diagnostics_escapes_and_summary() {
+    let d = tmp("run");
+    let sc = d.join("small.toml");
+    std::fs::write(&sc, SMALL).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("particle-steps/s"), "{stdout}");
+    assert!(stdout.contains("energy drift"));
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let mut lines = diag.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 21, "rows at steps 0, 100, ..., 2000");
+    for r in &rows {
+        assert_eq!(r.len(), 12);
+        let total = r[2] + r[3] + r[4] + r[5];
+        assert!(
+            (r[6] - total).abs() <= 1e-12 * r[6].abs(),
+            "total = sum of the four terms"
+        );
+        assert_eq!(r[10], 32.0);
+    }
+    assert!(
+        std::fs::read_to_string(out.join("escapes.csv"))
+            .unwrap()
+            .starts_with("id,step,time")
+    );
+    assert!(
+        std::fs::read_to_string(out.join("summary.txt"))
+            .unwrap()
+            .contains("steps              2000")
+    );
+}
+
+#[test]
+fn check_prints_derived_quantities() {
+    let o = areia()
+        .args([
+            "check",
+            repo().join("scenarios/s1_block2d.toml").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let s = String::from_utf8_lossy(&o.stdout);
+    // the peers' README: disc-disc e = 0.523, t_c = 2.60e-4 s; disc-wall e = 0.392, 3.75e-4 s
+    assert!(s.contains("contact time 2.5952e-4 s"), "{s}");
+    assert!(s.contains("restitution 0.5227"), "{s}");
+    assert!(s.contains("contact time 3.7511e-4 s"), "{s}");
+    assert!(s.contains("restitution 0.3915"), "{s}");
+    assert!(s.contains("recommended dt"));
+    assert!(
+        s.contains("warning: time.dt = 1e-5 s resolves the shortest contact"),
+        "{s}"
+    );
+    for f in [
+        "block_drop.toml",
+        "block_drop_analytic.toml",
+        "block_drop_3d.toml",
+    ] {
+        let o = areia()
+            .args(["check", repo().join("scenarios").join(f).to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+#[test]
+fn bad_scenario_exits_2_with_file_line_field() {
+    let f = repo().join("crates/areia/tests/scenarios/bad/negative_kr.toml");
+    let o = areia()
+        .args(["check", f.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("negative_kr.toml:16:7: field `contact.particle.k_r`: must be positive"),
+        "{e}"
+    );
+    let o = areia()
+        .args([
+            "run",
+            f.to_str().unwrap(),
+            "--out",
+            tmp("bad").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let o = areia()
+        .args(["run", "/no/such/file.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read the scenario"));
+}
+
+#[test]
+fn blow_up_exits_3_and_keeps_output() {
+    // a soft spring hit at 3 m/s: the overlap runs past half a radius
+    let text = SMALL
+        .replace("k_r = 1e5\nrestitution = 0.5", "k_r = 50.0")
+        .replace("gravity = [0.0, -9.81]", "gravity = [0.0, -200.0]");
+    let d = tmp("blowup");
+    let sc = d.join("soft.toml");
+    std::fs::write(&sc, text).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("runaway overlap at step"), "{e}");
+    assert!(e.contains("try dt <="), "{e}");
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let last = diag.lines().last().unwrap();
+    let rel: f64 = last.split(',').nth(8).unwrap().parse().unwrap();
+    assert!(rel > 0.5, "the last row is the failing step: {last}");
+    assert!(
+        std::fs::read_to_string(out.join("summary.txt"))
+            .unwrap()
+            .contains("STOPPED EARLY")
+    );
+}
+
+#[test]
+fn no_arguments_runs_the_embedded_block_drop() {
+    let d = tmp("default");
+    let o = areia().current_dir(&d).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("500 mobile, 16000 frozen"), "{s}");
+    assert!(s.contains("steps              30000"), "{s}");
+    let diag = std::fs::read_to_string(d.join("areia-out/diagnostics.csv")).unwrap();
+    assert_eq!(diag.lines().count(), 302);
+}

@@ -44,8 +44,7 @@ fn observe(sim: &Simulation<D2>) -> Obs {
     }
 }
 
-fn reference() -> Vec<(u64, Obs)> {
-    let text = include_str!("data/s1_obs_N500_lammps.txt");
+fn reference(text: &str) -> Vec<(u64, Obs)> {
     text.lines()
         .filter(|l| !l.starts_with('#'))
         .map(|l| {
@@ -72,7 +71,7 @@ fn s1_matches_lammps() {
     };
     assert_eq!(setup.particles.len(), 500);
     let mut sim = setup.simulation().unwrap();
-    let reference = reference();
+    let reference = reference(include_str!("data/s1_obs_N500_lammps.txt"));
     let mut first_contact = None;
     let (mut max_ke, mut max_wall, mut max_pp) = ((0.0, 0u64), 0.0f64, 0.0f64);
     let mut traj = vec![(0u64, observe(&sim))];
@@ -142,4 +141,85 @@ fn s1_matches_lammps() {
     assert!(dke < 1e-10, "KE trace");
     assert!(dy < 1e-10, "ycm trace");
     assert!(dtop < 1e-10, "ytop trace");
+}
+
+/// S1 at N = 10 000 (100 x 100, box 126 d): the shipped scenario with the
+/// deck's N = 10000 geometry, against the LAMMPS trace.
+#[test]
+fn s1_n10000_matches_lammps() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("max = [0.33, 0.33]", "max = [1.26, 1.26]")
+        .replace("origin = [0.04, 0.01]", "origin = [0.13, 0.01]")
+        .replace("counts = [25, 20]", "counts = [100, 100]");
+    let AnyScenario::D2(setup) =
+        areia::scenario::load_str(&text, "s1 N=10000", Path::new(".")).unwrap()
+    else {
+        panic!()
+    };
+    assert_eq!(setup.particles.len(), 10_000);
+    let reference = reference(include_str!("data/s1_obs_N10000_lammps.txt"));
+    let mut sim = setup.simulation().unwrap();
+    let mut first_contact = None;
+    let (mut max_ke, mut max_wall, mut max_pp) = ((0.0, 0u64), 0.0f64, 0.0f64);
+    let mut traj = vec![(0u64, observe(&sim))];
+    for step in 1..=setup.steps {
+        sim.step().unwrap();
+        // the full observables every step near the impact, every 10 after
+        if step % 10 != 0 && !(4400..=7000).contains(&step) {
+            continue;
+        }
+        let o = observe(&sim);
+        if first_contact.is_none() && o.wall_overlap > 0.0 {
+            first_contact = Some(step);
+        }
+        if o.ke > max_ke.0 {
+            max_ke = (o.ke, step);
+        }
+        max_wall = max_wall.max(o.wall_overlap);
+        max_pp = max_pp.max(o.pp_overlap);
+        if step % 100 == 0 {
+            traj.push((step, o));
+        }
+    }
+    let last = traj.last().unwrap().1;
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    // LAMMPS (tests/data/s1_observables.txt): first wall contact 4516, max KE
+    // 1.283992e+00 J at 0.04515 s, max overlaps 7.340611e-05 (wall) and
+    // 7.324584e-05 m (disc), final KE 1.165435e-03 J, ycm 4.996707568e-01 m,
+    // ytop 9.995237864e-01 m
+    println!(
+        "first contact {first_contact:?}, max KE {:.7e} at {}",
+        max_ke.0, max_ke.1
+    );
+    println!(
+        "max wall overlap {max_wall:.7e} ({:.2e}), max pp overlap {max_pp:.7e} ({:.2e})",
+        rel(max_wall, 7.340611e-05),
+        rel(max_pp, 7.324584e-05)
+    );
+    println!(
+        "final KE {:.7e} ({:.2e}), ycm {:.10e}, ytop {:.10e}",
+        last.ke,
+        rel(last.ke, 1.165435e-03),
+        last.ycm,
+        last.ytop
+    );
+    let (mut dke, mut dy) = (0.0f64, 0.0f64);
+    for ((s1, a), (s2, b)) in traj.iter().zip(&reference) {
+        assert_eq!(s1, s2);
+        dke = dke.max((a.ke - b.ke).abs());
+        dy = dy.max((a.ycm - b.ycm).abs());
+    }
+    println!("trace: max |dKE| = {dke:.3e} J, max |dycm| = {dy:.3e} m");
+    assert_eq!(first_contact, Some(4516));
+    assert_eq!(max_ke.1, 4515);
+    assert!(rel(max_ke.0, 1.283992) < 1e-6);
+    assert!(rel(max_wall, 7.340611e-05) < 1e-5);
+    assert!(rel(max_pp, 7.324584e-05) < 1e-5);
+    assert!((last.ycm - 4.996707568e-01).abs() < 1e-10);
+    assert!((last.ytop - 9.995237864e-01).abs() < 1e-10);
+    assert!(rel(last.ke, 1.165435e-03) < 1e-6, "final KE");
+    assert!(dke < 1e-8, "KE trace");
+    assert!(dy < 1e-10, "ycm trace");
 }

@@ -22,7 +22,11 @@ k_r = 1e5
 "#;
 
 fn d2(extra: &str) -> Setup<D2> {
-    match load_str(&format!("{HEAD2}{extra}"), "test.toml", Path::new(env!("CARGO_MANIFEST_DIR"))) {
+    match load_str(
+        &format!("{HEAD2}{extra}"),
+        "test.toml",
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+    ) {
         Ok(AnyScenario::D2(s)) => s,
         Ok(_) => panic!("2D"),
         Err(e) => panic!("{e}"),
@@ -55,7 +59,9 @@ mass = 1e-3
     assert!((min_distance(p) - 0.02).abs() < 1e-12);
     // an interior particle has six touching neighbours
     let c = 5 * 10 + 5;
-    let touching = (0..p.len()).filter(|&j| j != c && ((p.pos[j] - p.pos[c]).length() - 0.02).abs() < 1e-12).count();
+    let touching = (0..p.len())
+        .filter(|&j| j != c && ((p.pos[j] - p.pos[c]).length() - 0.02).abs() < 1e-12)
+        .count();
     assert_eq!(touching, 6);
 }
 
@@ -111,7 +117,8 @@ seed = {seed}
             assert!((p.pos[j] - p.pos[i]).length() >= p.radius[i] + p.radius[j]);
         }
     }
-    let spread = p.radius.iter().cloned().fold(0.0, f64::max) - p.radius.iter().cloned().fold(1.0, f64::min);
+    let spread =
+        p.radius.iter().cloned().fold(0.0, f64::max) - p.radius.iter().cloned().fold(1.0, f64::min);
     assert!(spread > 0.006, "polydisperse");
 }
 
@@ -119,16 +126,26 @@ seed = {seed}
 fn csv_source_reads_columns_by_name() {
     let dir = std::env::temp_dir().join(format!("areia-csv-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("p.csv"), "# a packing\nx,y,vx,vy,radius,mass\n0.1,0.2,1.5,-2,0.01,0.004\n0.5,0.5,0,0,0.02,0.5\n").unwrap();
+    std::fs::write(
+        dir.join("p.csv"),
+        "# a packing\nx,y,vx,vy,radius,mass\n0.1,0.2,1.5,-2,0.01,0.004\n0.5,0.5,0,0,0.02,0.5\n",
+    )
+    .unwrap();
     let text = format!("{HEAD2}\n[[particles]]\nsource = \"csv\"\nfile = \"p.csv\"\n");
-    let AnyScenario::D2(s) = load_str(&text, "t.toml", &dir).unwrap() else { panic!() };
+    let AnyScenario::D2(s) = load_str(&text, "t.toml", &dir).unwrap() else {
+        panic!()
+    };
     let p = &s.particles;
     assert_eq!(p.len(), 2);
     assert_eq!(p.pos[0], glam::DVec2::new(0.1, 0.2));
     assert_eq!(p.vel[0], glam::DVec2::new(1.5, -2.0));
     assert_eq!((p.radius[1], p.mass[1]), (0.02, 0.5));
     // a bad number names the CSV line and column
-    std::fs::write(dir.join("bad.csv"), "x,y,radius,mass\n0.1,0.2,0.01,1\n0.3,abc,0.01,1\n").unwrap();
+    std::fs::write(
+        dir.join("bad.csv"),
+        "x,y,radius,mass\n0.1,0.2,0.01,1\n0.3,abc,0.01,1\n",
+    )
+    .unwrap();
     let text = format!("{HEAD2}\n[[particles]]\nsource = \"csv\"\nfile = \"bad.csv\"\n");
     let err = load_str(&text, "t.toml", &dir).err().expect("refused");
     assert!(err.message.contains("bad.csv:3: column `y`"), "{err}");
@@ -157,19 +174,34 @@ counts = [3, 4, 5]
 radius = 0.005
 density = 1000.0
 "#;
-    let AnyScenario::D3(s) = load_str(text, "t.toml", Path::new(".")).unwrap() else { panic!() };
+    let AnyScenario::D3(s) = load_str(text, "t.toml", Path::new(".")).unwrap() else {
+        panic!()
+    };
     assert_eq!(s.particles.len(), 60);
     assert!((min_distance(&s.particles) - 0.01).abs() < 1e-12);
     let nu2 = 1.0 - 0.25 * 0.25;
-    assert_eq!(s.params.particle_law.stiffness, Stiffness::Hertz { e_star: 1e7 / (2.0 * nu2) });
-    assert_eq!(s.params.wall_law.stiffness, Stiffness::Hertz { e_star: 1e7 / nu2 });
+    assert_eq!(
+        s.params.particle_law.stiffness,
+        Stiffness::Hertz {
+            e_star: 1e7 / (2.0 * nu2)
+        }
+    );
+    assert_eq!(
+        s.params.wall_law.stiffness,
+        Stiffness::Hertz { e_star: 1e7 / nu2 }
+    );
     assert_eq!(s.params.particle_law.damping, Damping::Viscous(0.1));
     assert_eq!(s.params.particle_law.beta, 1.5);
 }
 
 #[test]
 fn particle_walls_and_warnings() {
-    let text = HEAD2.replace("steps = 10", "steps = 10\nintegrator = \"central-difference\"").replace("k_r = 1e5", "k_r = 1e5\ngamma_n = 10.0")
+    let text = HEAD2
+        .replace(
+            "steps = 10",
+            "steps = 10\nintegrator = \"central-difference\"",
+        )
+        .replace("k_r = 1e5", "k_r = 1e5\ngamma_n = 10.0")
         + r#"
 [[walls]]
 kind = "particles"
@@ -181,10 +213,24 @@ radius = 0.01
 mass = 1e-3
 particles = [{ pos = [0.5, 0.5] }]
 "#;
-    let AnyScenario::D2(s) = load_str(&text, "t.toml", Path::new(".")).unwrap() else { panic!() };
+    let AnyScenario::D2(s) = load_str(&text, "t.toml", Path::new(".")).unwrap() else {
+        panic!()
+    };
     assert_eq!(s.particles.len(), 1 + 2 * 101);
     assert_eq!(s.particles.mobile_count(), 1);
-    let frozen_r: Vec<f64> = (0..s.particles.len()).filter(|&i| s.particles.frozen[i]).map(|i| s.particles.radius[i]).collect();
-    assert!(frozen_r.iter().all(|&r| (r - 0.005).abs() < 1e-15), "radius = spacing / 2");
-    assert!(s.warnings.iter().any(|w| w.contains("central-difference integrator is unstable with damping")), "{:?}", s.warnings);
+    let frozen_r: Vec<f64> = (0..s.particles.len())
+        .filter(|&i| s.particles.frozen[i])
+        .map(|i| s.particles.radius[i])
+        .collect();
+    assert!(
+        frozen_r.iter().all(|&r| (r - 0.005).abs() < 1e-15),
+        "radius = spacing / 2"
+    );
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("central-difference integrator is unstable with damping")),
+        "{:?}",
+        s.warnings
+    );
 }

@@ -71,7 +71,9 @@ fn time(n: usize, search: &str, steps: u64, reps: usize) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Least squares fit of y = Σ c_k x^k, k = 0..=deg (normal equations).
+/// Least squares fit of y = Σ c_k x^k, k = 0..=deg (normal equations,
+/// Gauss-Jordan elimination with partial pivoting).
+#[allow(clippy::needless_range_loop)] // matrix indices read best as indices
 fn polyfit(x: &[f64], y: &[f64], deg: usize) -> Vec<f64> {
     let m = deg + 1;
     let mut a = vec![vec![0.0; m + 1]; m];

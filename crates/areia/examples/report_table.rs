@@ -35,15 +35,7 @@ fn main() {
             unreachable!()
         };
         for &(integ, dt) in cases {
-            let mut s = AnyScenario::D2(
-                load_file(&root.join(file))
-                    .map(|a| match a {
-                        AnyScenario::D2(s) => s,
-                        _ => unreachable!(),
-                    })
-                    .unwrap(),
-            );
-            let AnyScenario::D2(ref mut s) = s else {
+            let AnyScenario::D2(mut s) = load_file(&root.join(file)).unwrap() else {
                 unreachable!()
             };
             let duration = base.params.dt * base.steps as f64;
@@ -54,7 +46,7 @@ fn main() {
             s.output_every = (s.steps / 3000).max(1);
             let mut max_dev: f64 = 0.0;
             let mut e0 = None;
-            let summary = run(s, None, |sample, _| {
+            let summary = run(&s, None, |sample, _| {
                 let e = sample.energies.total();
                 let e0 = *e0.get_or_insert(e);
                 max_dev = max_dev.max((e - e0).abs());

@@ -406,38 +406,21 @@ impl<D: Dim> Simulation<D> {
         let p = &mut self.particles;
         self.disp.resize(p.len(), D::Vector::ZERO);
         let disp = &mut self.disp;
-        let mut second_half = false;
-        let finite = match self.params.integrator {
-            Integrator::VelocityVerlet => {
-                second_half = true;
-                integrate::verlet_first_half(
-                    &mut p.pos,
-                    &mut p.vel,
-                    disp,
-                    &p.force,
-                    &p.inv_mass,
-                    dt,
-                )
-            }
-            Integrator::Euler => {
-                integrate::euler_step(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
-            }
-            Integrator::CentralDifference if !self.started => {
-                // start-up: one velocity-Verlet step, remembering the state
-                self.x_prev.clone_from(&p.pos);
-                self.v_prev.clone_from(&p.vel);
-                self.started = true;
-                second_half = true;
-                integrate::verlet_first_half(
-                    &mut p.pos,
-                    &mut p.vel,
-                    disp,
-                    &p.force,
-                    &p.inv_mass,
-                    dt,
-                )
-            }
-            Integrator::CentralDifference => integrate::central_difference_step(
+        let integrator = self.params.integrator;
+        if integrator == Integrator::CentralDifference && !self.started {
+            // start-up: one velocity-Verlet step, remembering the state
+            self.x_prev.clone_from(&p.pos);
+            self.v_prev.clone_from(&p.vel);
+        }
+        let verlet = integrator == Integrator::VelocityVerlet
+            || (integrator == Integrator::CentralDifference && !self.started);
+        self.started = true;
+        let finite = if verlet {
+            integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
+        } else if integrator == Integrator::Euler {
+            integrate::euler_step(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
+        } else {
+            integrate::central_difference_step(
                 &mut p.pos,
                 &mut p.vel,
                 &mut self.x_prev,
@@ -446,7 +429,7 @@ impl<D: Dim> Simulation<D> {
                 &p.force,
                 &p.inv_mass,
                 dt,
-            ),
+            )
         };
         self.step += 1;
         self.time = self.step as f64 * dt;
@@ -465,7 +448,7 @@ impl<D: Dim> Simulation<D> {
         let escaped = self.remove_escaped();
         self.compute_forces();
         let p = &mut self.particles;
-        if second_half {
+        if verlet {
             integrate::verlet_second_half(&mut p.vel, &p.force, &p.inv_mass, dt);
         }
         let w = self.worst_step;
@@ -532,7 +515,7 @@ impl<D: Dim> Simulation<D> {
             self.particles.retain(&self.keep);
             retain_vec(&mut self.disp, &self.keep);
             retain_vec(&mut self.f_damp, &self.keep);
-            if self.started {
+            if !self.x_prev.is_empty() {
                 retain_vec(&mut self.x_prev, &self.keep);
                 retain_vec(&mut self.v_prev, &self.keep);
             }

@@ -63,6 +63,47 @@ fn reference(text: &str) -> Vec<(u64, Obs)> {
         .collect()
 }
 
+/// The peers' observables over a run: first floor contact, peak KE (value,
+/// step), max overlaps, and the trace every 100 steps. `observed(step)` says
+/// at which steps the maxima are sampled (the trace steps always are).
+struct Run {
+    first_contact: Option<u64>,
+    max_ke: (f64, u64),
+    max_wall: f64,
+    max_pp: f64,
+    traj: Vec<(u64, Obs)>,
+}
+
+fn run_s1(setup: &areia::scenario::Setup<D2>, observed: impl Fn(u64) -> bool) -> Run {
+    let mut sim = setup.simulation().unwrap();
+    let mut r = Run {
+        first_contact: None,
+        max_ke: (0.0, 0),
+        max_wall: 0.0,
+        max_pp: 0.0,
+        traj: vec![(0, observe(&sim))],
+    };
+    for step in 1..=setup.steps {
+        sim.step().unwrap();
+        if step % 100 != 0 && !observed(step) {
+            continue;
+        }
+        let o = observe(&sim);
+        if r.first_contact.is_none() && o.wall_overlap > 0.0 {
+            r.first_contact = Some(step);
+        }
+        if o.ke > r.max_ke.0 {
+            r.max_ke = (o.ke, step);
+        }
+        r.max_wall = r.max_wall.max(o.wall_overlap);
+        r.max_pp = r.max_pp.max(o.pp_overlap);
+        if step % 100 == 0 {
+            r.traj.push((step, o));
+        }
+    }
+    r
+}
+
 #[test]
 fn s1_matches_lammps() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml");
@@ -70,26 +111,14 @@ fn s1_matches_lammps() {
         panic!("S1 is 2D")
     };
     assert_eq!(setup.particles.len(), 500);
-    let mut sim = setup.simulation().unwrap();
     let reference = reference(include_str!("data/s1_obs_N500_lammps.txt"));
-    let mut first_contact = None;
-    let (mut max_ke, mut max_wall, mut max_pp) = ((0.0, 0u64), 0.0f64, 0.0f64);
-    let mut traj = vec![(0u64, observe(&sim))];
-    for step in 1..=setup.steps {
-        sim.step().unwrap();
-        let o = observe(&sim);
-        if first_contact.is_none() && o.wall_overlap > 0.0 {
-            first_contact = Some(step);
-        }
-        if o.ke > max_ke.0 {
-            max_ke = (o.ke, step);
-        }
-        max_wall = max_wall.max(o.wall_overlap);
-        max_pp = max_pp.max(o.pp_overlap);
-        if step % 100 == 0 {
-            traj.push((step, o));
-        }
-    }
+    let Run {
+        first_contact,
+        max_ke,
+        max_wall,
+        max_pp,
+        traj,
+    } = run_s1(&setup, |_| true);
     // LAMMPS: first wall contact step 4516; max KE 6.419958e-02 J at t = 0.04515 s;
     // max disc-wall overlap 5.437118e-05 m; max disc-disc overlap 5.418994e-05 m;
     // final KE 1.772033e-06 J, ycm 9.998112386e-02 m, ytop 1.999723513e-01 m
@@ -160,29 +189,16 @@ fn s1_n10000_matches_lammps() {
     };
     assert_eq!(setup.particles.len(), 10_000);
     let reference = reference(include_str!("data/s1_obs_N10000_lammps.txt"));
-    let mut sim = setup.simulation().unwrap();
-    let mut first_contact = None;
-    let (mut max_ke, mut max_wall, mut max_pp) = ((0.0, 0u64), 0.0f64, 0.0f64);
-    let mut traj = vec![(0u64, observe(&sim))];
-    for step in 1..=setup.steps {
-        sim.step().unwrap();
-        // the full observables every step near the impact, every 10 after
-        if step % 10 != 0 && !(4400..=7000).contains(&step) {
-            continue;
-        }
-        let o = observe(&sim);
-        if first_contact.is_none() && o.wall_overlap > 0.0 {
-            first_contact = Some(step);
-        }
-        if o.ke > max_ke.0 {
-            max_ke = (o.ke, step);
-        }
-        max_wall = max_wall.max(o.wall_overlap);
-        max_pp = max_pp.max(o.pp_overlap);
-        if step % 100 == 0 {
-            traj.push((step, o));
-        }
-    }
+    // every step near the impact, every 10 after
+    let Run {
+        first_contact,
+        max_ke,
+        max_wall,
+        max_pp,
+        traj,
+    } = run_s1(&setup, |step| {
+        step % 10 == 0 || (4400..=7000).contains(&step)
+    });
     let last = traj.last().unwrap().1;
     let rel = |a: f64, b: f64| (a / b - 1.0).abs();
     // LAMMPS (tests/data/s1_observables.txt): first wall contact 4516, max KE

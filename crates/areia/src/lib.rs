@@ -17,7 +17,8 @@
 //!     box_min: DVec2::ZERO, box_max: DVec2::splat(1.0), dt: 1e-5,
 //!     integrator: Integrator::VelocityVerlet, particle_law: law, wall_law: law,
 //!     fields: Fields { gravity: DVec2::ZERO, electric: DVec2::ZERO },
-//!     walls: vec![], search: SearchKind::CellGrid { cell_size: None }, overlap_limit: 0.5,
+//!     walls: vec![], search: SearchKind::CellGrid { cell_size: None }, skin: 0.002,
+//!     overlap_limit: 0.5,
 //! };
 //! let mut p = Particles::new();
 //! p.push(ParticleInit::new(DVec2::new(0.45, 0.5), 0.01, 1e-3).with_vel(DVec2::new(1.0, 0.0)));
@@ -39,6 +40,7 @@ pub mod integrate;
 pub mod math;
 pub mod neighbor;
 pub mod output;
+pub mod pairlist;
 pub mod particles;
 pub mod run;
 pub mod scenario;

@@ -1,7 +1,8 @@
 //! Contact search: the O(N²) brute force and the report's cell grid (SPEC §2).
 //!
-//! Both produce the same list of touching pairs `[i, j]` with `i < j`
-//! (overlap ξ > 0, not both frozen), in different orders.
+//! Both produce the same list of candidate pairs `[i, j]` with `i < j`:
+//! pairs closer than `R_i + R_j + skin` and not both frozen, in different
+//! orders. With `skin = 0` these are exactly the touching pairs (ξ > 0).
 
 use crate::math::{Dim, Vector};
 use crate::particles::Particles;
@@ -9,13 +10,14 @@ use crate::particles::Particles;
 /// A touching pair of particle slots, `i < j`.
 pub type Pair = [u32; 2];
 
-/// True when slots `i` and `j` overlap and are not both frozen.
+/// True when slots `i` and `j` are closer than `R_i + R_j + skin` and not
+/// both frozen.
 #[inline]
-fn touching<D: Dim>(p: &Particles<D>, i: usize, j: usize) -> bool {
+fn within<D: Dim>(p: &Particles<D>, i: usize, j: usize, skin: f64) -> bool {
     if p.frozen[i] && p.frozen[j] {
         return false;
     }
-    let rs = p.radius[i] + p.radius[j];
+    let rs = p.radius[i] + p.radius[j] + skin;
     (p.pos[j] - p.pos[i]).length_squared() < rs * rs
 }
 
@@ -31,7 +33,7 @@ fn ordered(i: usize, j: usize) -> Pair {
 /// Tests every pair that can interact: each mobile particle against every
 /// other particle (N_mobile · N distance checks; N(N−1)/2 without frozen
 /// particles).
-pub fn brute_force<D: Dim>(p: &Particles<D>, out: &mut Vec<Pair>) {
+pub fn brute_force<D: Dim>(p: &Particles<D>, skin: f64, out: &mut Vec<Pair>) {
     out.clear();
     let n = p.len();
     for i in 0..n {
@@ -39,7 +41,7 @@ pub fn brute_force<D: Dim>(p: &Particles<D>, out: &mut Vec<Pair>) {
             continue;
         }
         for j in 0..n {
-            if (j > i || p.frozen[j]) && j != i && touching(p, i, j) {
+            if (j > i || p.frozen[j]) && j != i && within(p, i, j, skin) {
                 out.push(ordered(i, j));
             }
         }
@@ -238,10 +240,11 @@ impl<D: Dim> CellGrid<D> {
         Some(self.flat(q))
     }
 
-    /// Rebuilds the cell lists and writes every touching pair to `out`.
-    /// All particles must be inside the box (the simulation removes the
-    /// others first).
-    pub fn pairs(&mut self, p: &Particles<D>, out: &mut Vec<Pair>) {
+    /// Rebuilds the cell lists and writes every pair closer than
+    /// `R_i + R_j + skin` to `out`; the cells must be at least
+    /// `2 R_max + skin` wide. All particles must be inside the box (the
+    /// simulation removes the others first).
+    pub fn pairs(&mut self, p: &Particles<D>, skin: f64, out: &mut Vec<Pair>) {
         out.clear();
         let ncell = self.cell_count();
         let mut mobile = std::mem::take(&mut self.mobile);
@@ -274,7 +277,7 @@ impl<D: Dim> CellGrid<D> {
             let here = self.mobile.cell(c);
             for (ai, &i) in here.iter().enumerate() {
                 for &j in &here[ai + 1..] {
-                    if touching(p, i as usize, j as usize) {
+                    if within(p, i as usize, j as usize, skin) {
                         out.push(ordered(i as usize, j as usize));
                     }
                 }
@@ -283,7 +286,7 @@ impl<D: Dim> CellGrid<D> {
                 if let Some(d) = self.offset(c3, o) {
                     for &i in here {
                         for &j in self.mobile.cell(d) {
-                            if touching(p, i as usize, j as usize) {
+                            if within(p, i as usize, j as usize, skin) {
                                 out.push(ordered(i as usize, j as usize));
                             }
                         }
@@ -297,7 +300,7 @@ impl<D: Dim> CellGrid<D> {
                     if let Some(d) = self.offset(c3, o) {
                         for &i in here {
                             for &j in self.frozen.cell(d) {
-                                if touching(p, i as usize, j as usize) {
+                                if within(p, i as usize, j as usize, skin) {
                                     out.push(ordered(i as usize, j as usize));
                                 }
                             }
@@ -319,11 +322,11 @@ pub enum Search<D: Dim> {
 }
 
 impl<D: Dim> Search<D> {
-    /// Writes every touching pair (`i < j`) to `out`.
-    pub fn pairs(&mut self, p: &Particles<D>, out: &mut Vec<Pair>) {
+    /// Writes every pair (`i < j`) closer than `R_i + R_j + skin` to `out`.
+    pub fn pairs(&mut self, p: &Particles<D>, skin: f64, out: &mut Vec<Pair>) {
         match self {
-            Search::BruteForce => brute_force(p, out),
-            Search::CellGrid(g) => g.pairs(p, out),
+            Search::BruteForce => brute_force(p, skin, out),
+            Search::CellGrid(g) => g.pairs(p, skin, out),
         }
     }
 }
@@ -351,11 +354,11 @@ mod tests {
         max.set(0, 10.0);
         let mut g = CellGrid::<D>::new(D::Vector::ZERO, max, 1.0).unwrap();
         let mut pairs = Vec::new();
-        g.pairs(&p, &mut pairs);
+        g.pairs(&p, 0.0, &mut pairs);
         pairs.sort();
         let expect: Vec<Pair> = (0..9).map(|i| [i, i + 1]).collect();
         assert_eq!(pairs, expect);
-        brute_force(&p, &mut pairs);
+        brute_force(&p, 0.0, &mut pairs);
         assert_eq!(pairs, expect);
     }
 
@@ -398,7 +401,7 @@ mod tests {
         p.push(ParticleInit::new(glam::DVec2::new(0.8, 0.5), 0.3, 1.0).frozen());
         p.push(ParticleInit::new(glam::DVec2::new(0.5, 0.8), 0.3, 1.0));
         let mut out = Vec::new();
-        brute_force(&p, &mut out);
+        brute_force(&p, 0.0, &mut out);
         out.sort();
         assert_eq!(out, vec![[0, 2], [1, 2]]);
     }

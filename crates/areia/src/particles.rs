@@ -68,7 +68,8 @@ pub struct Particles<D: Dim> {
     pub inv_mass: Vec<f64>,
     /// Charges (C).
     pub charge: Vec<f64>,
-    /// Frozen flags.
+    /// Frozen flags. Change them with [`Particles::set_frozen`], which keeps
+    /// the mobile count, the inverse mass and the caches consistent.
     pub frozen: Vec<bool>,
     /// Stable identifiers, 0-based in order of creation.
     pub id: Vec<u64>,
@@ -76,6 +77,7 @@ pub struct Particles<D: Dim> {
     pub kind: Vec<u32>,
     next_id: u64,
     generation: u64,
+    mobile: usize,
 }
 
 impl<D: Dim> Particles<D> {
@@ -94,6 +96,7 @@ impl<D: Dim> Particles<D> {
             kind: Vec::new(),
             next_id: 0,
             generation: 0,
+            mobile: 0,
         }
     }
 
@@ -115,7 +118,7 @@ impl<D: Dim> Particles<D> {
 
     /// Number of mobile (not frozen) particles.
     pub fn mobile_count(&self) -> usize {
-        self.frozen.iter().filter(|f| !**f).count()
+        self.mobile
     }
 
     /// Adds a particle and returns its id.
@@ -123,6 +126,7 @@ impl<D: Dim> Particles<D> {
         let id = self.next_id;
         self.next_id += 1;
         self.generation += 1;
+        self.mobile += usize::from(!p.frozen);
         self.pos.push(p.pos);
         self.vel
             .push(if p.frozen { D::Vector::ZERO } else { p.vel });
@@ -136,6 +140,21 @@ impl<D: Dim> Particles<D> {
         self.id.push(id);
         self.kind.push(p.kind);
         id
+    }
+
+    /// Freezes (immobile, `inv_mass = 0`, `v = 0`) or releases particle `i`.
+    pub fn set_frozen(&mut self, i: usize, frozen: bool) {
+        if self.frozen[i] != frozen {
+            self.frozen[i] = frozen;
+            self.inv_mass[i] = if frozen { 0.0 } else { 1.0 / self.mass[i] };
+            if frozen {
+                self.vel[i] = D::Vector::ZERO;
+                self.mobile -= 1;
+            } else {
+                self.mobile += 1;
+            }
+            self.generation += 1;
+        }
     }
 
     /// Largest radius (0 when empty).
@@ -158,6 +177,7 @@ impl<D: Dim> Particles<D> {
         retain_vec(&mut self.frozen, keep);
         retain_vec(&mut self.id, keep);
         retain_vec(&mut self.kind, keep);
+        self.mobile = self.frozen.iter().filter(|f| !**f).count();
     }
 }
 
@@ -190,5 +210,9 @@ mod tests {
         assert_eq!(p.pos[1], DVec2::splat(2.0));
         assert_eq!(p.inv_mass, vec![0.5, 0.5, 0.5, 0.0]);
         assert_eq!(p.mobile_count(), 3);
+        p.set_frozen(0, true);
+        assert_eq!((p.mobile_count(), p.inv_mass[0]), (2, 0.0));
+        p.set_frozen(0, false);
+        assert_eq!((p.mobile_count(), p.inv_mass[0]), (3, 0.5));
     }
 }

@@ -36,6 +36,8 @@ pub struct Summary {
     pub max_overlap_rel: f64,
     /// Particles removed.
     pub escaped: usize,
+    /// Verlet-list builds.
+    pub list_builds: u64,
     /// The error that stopped the run early, if any.
     pub error: Option<StepError>,
     /// The last diagnostics row.
@@ -71,6 +73,7 @@ impl Summary {
                 100.0 * self.max_overlap_rel
             ),
             format!("escaped            {}", self.escaped),
+            format!("pair-list builds   {}", self.list_builds),
         ];
         if let Some(e) = &self.error {
             v.push(format!("STOPPED EARLY      {e}"));
@@ -161,6 +164,7 @@ pub fn run<D: Dim>(
         max_overlap,
         max_overlap_rel: max_rel,
         escaped: sim.escapes().len(),
+        list_builds: sim.list_builds(),
         error,
         last,
     })

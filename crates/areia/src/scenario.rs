@@ -82,6 +82,7 @@ struct RawTime {
 struct RawSearch {
     method: Option<S<String>>,
     cell_size: Option<S<f64>>,
+    skin: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -658,6 +659,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
 
     // search
     let max_r = particles.max_radius();
+    let mut skin = 0.2 * max_r;
     let search = match &raw.search {
         None => SearchKind::CellGrid { cell_size: None },
         Some(s) => {
@@ -666,6 +668,9 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                 None => "cell-grid",
                 Some(m) => cx.choice(m, "search.method", &["cell-grid", "brute-force"])?,
             };
+            if let Some(k) = &s.skin {
+                skin = cx.non_negative(k, "search.skin")?;
+            }
             let cell_size = match &s.cell_size {
                 None => None,
                 Some(c) => {
@@ -677,13 +682,13 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                             "only the cell grid has a cell size",
                         ));
                     }
-                    if v < 2.0 * max_r {
+                    if v < 2.0 * max_r + skin {
                         return Err(cx.err(
                             c.span(),
                             "search.cell_size",
                             format!(
-                                "{v} m is smaller than 2 R_max = {} m: contacts would be missed",
-                                2.0 * max_r
+                                "{v} m is smaller than 2 R_max + skin = {} m: contacts would be missed",
+                                2.0 * max_r + skin
                             ),
                         ));
                     }
@@ -698,7 +703,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     };
     if let SearchKind::CellGrid { cell_size } = search {
-        let cell = cell_size.unwrap_or(2.0 * max_r);
+        let cell = cell_size.unwrap_or(2.0 * max_r + skin);
         let mut ncell = 1.0;
         for k in 0..D::DIM {
             ncell *= ((box_max.get(k) - box_min.get(k)) / cell).floor().max(1.0);
@@ -745,6 +750,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         fields,
         walls,
         search,
+        skin,
         overlap_limit,
     };
 
@@ -1304,11 +1310,10 @@ fn source<D: Dim>(cx: &Cx, s: &S<RawSource>, field: &str) -> R<Vec<ParticleInit<
             };
             let mut rng = Xoshiro256PlusPlus::seed_from_u64(r.seed.unwrap_or(0));
             let mut uni = move || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-            let mut grid = CellGrid::<D>::new(lo, hi_v, 2.0 * rmax)
+            let grid = CellGrid::<D>::new(lo, hi_v, 2.0 * rmax)
                 .map_err(|e| cx.err(s.span(), field, e.to_string()))?;
             let mut placed = Particles::<D>::new();
             let mut tries = 0usize;
-            let mut pairs = Vec::new();
             // rejection sampling; overlap test against the placed set through a
             // per-cell bucket rebuilt lazily (cheap: the grid rebuild is O(n))
             let dims = grid.dims();
@@ -1360,9 +1365,6 @@ fn source<D: Dim>(cx: &Cx, s: &S<RawSource>, field: &str) -> R<Vec<ParticleInit<
                     placed.push(ParticleInit::new(x, radius, 1.0));
                 }
             }
-            // sanity: the placed set is overlap-free by construction
-            grid.pairs(&placed, &mut pairs);
-            debug_assert!(pairs.is_empty());
             for i in 0..placed.len() {
                 out.push(make(
                     placed.pos[i],
@@ -1501,7 +1503,7 @@ fn check_initial_overlaps<D: Dim>(
     })
     .map_err(|e| cx.err(raw.box_.span(), "box", e.to_string()))?;
     let mut pairs = Vec::new();
-    grid.pairs(p, &mut pairs);
+    grid.pairs(p, 0.0, &mut pairs);
     for &[a, b] in &pairs {
         let (i, j) = (a as usize, b as usize);
         let d = (p.pos[j] - p.pos[i]).length();

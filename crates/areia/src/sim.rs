@@ -9,8 +9,10 @@ use crate::contact::{NormalLaw, pair_geometry};
 use crate::integrate::{self, Integrator};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CellGrid, GridError, Pair, Search};
+use crate::pairlist::PairList;
 use crate::particles::{Particles, retain_vec};
 use crate::wall::Plane;
+use rayon::prelude::*;
 
 /// Which contact search to use.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,6 +48,10 @@ pub struct SimParams<D: Dim> {
     pub walls: Vec<Plane<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,
+    /// Verlet skin (m): the pair list holds pairs closer than
+    /// `R_i + R_j + skin` and is rebuilt when a particle has moved more than
+    /// `skin / 2`. 0 rebuilds it at every step (the report's scheme).
+    pub skin: f64,
     /// A step whose largest relative overlap ξ / min(R1, R2) exceeds this
     /// stops the run with [`StepError::RunawayOverlap`].
     pub overlap_limit: f64,
@@ -128,14 +134,17 @@ pub enum SetupError {
     Grid(#[from] GridError),
     /// The grid's cells are smaller than a particle diameter.
     #[error(
-        "grid cell size {cell} m is smaller than 2 R_max = {two_r} m: contacts would be missed"
+        "grid cell size {cell} m is smaller than 2 R_max + skin = {two_r} m: contacts would be missed"
     )]
     CellTooSmall {
         /// Requested cell side (m).
         cell: f64,
-        /// Largest particle diameter (m).
+        /// Largest particle diameter plus the skin (m).
         two_r: f64,
     },
+    /// The skin is negative or not finite.
+    #[error("the Verlet skin must be >= 0 and finite, got {0}")]
+    BadSkin(f64),
     /// Δt is not positive and finite.
     #[error("time step must be positive and finite, got {0}")]
     BadTimeStep(f64),
@@ -213,7 +222,11 @@ pub struct Simulation<D: Dim> {
     pub particles: Particles<D>,
     params: SimParams<D>,
     search: Search<D>,
-    pairs: Vec<Pair>,
+    list: PairList<D::Vector>,
+    /// contact force on the first particle of each listed pair
+    pair_force: Vec<D::Vector>,
+    /// its dashpot part
+    pair_damp: Vec<D::Vector>,
     custom: Vec<Box<dyn BodyForce<D>>>,
     x_prev: Vec<D::Vector>,
     v_prev: Vec<D::Vector>,
@@ -243,7 +256,10 @@ impl<D: Dim> Simulation<D> {
         if !(params.dt > 0.0 && params.dt.is_finite()) {
             return Err(SetupError::BadTimeStep(params.dt));
         }
-        let two_r = 2.0 * particles.max_radius();
+        if !(params.skin >= 0.0 && params.skin.is_finite()) {
+            return Err(SetupError::BadSkin(params.skin));
+        }
+        let two_r = 2.0 * particles.max_radius() + params.skin;
         let search = match params.search {
             SearchKind::BruteForce => Search::BruteForce,
             SearchKind::CellGrid { cell_size } => {
@@ -268,7 +284,9 @@ impl<D: Dim> Simulation<D> {
             particles,
             params,
             search,
-            pairs: Vec::new(),
+            list: PairList::new(),
+            pair_force: Vec::new(),
+            pair_damp: Vec::new(),
             custom: Vec::new(),
             x_prev: Vec::new(),
             v_prev: Vec::new(),
@@ -324,9 +342,15 @@ impl<D: Dim> Simulation<D> {
         &self.escapes
     }
 
-    /// The touching pairs of the last force evaluation (slots, `i < j`).
+    /// The candidate pairs of the Verlet list (slots, `i < j`): every
+    /// touching pair is among them, not every listed pair touches.
     pub fn pairs(&self) -> &[Pair] {
-        &self.pairs
+        self.list.pairs()
+    }
+
+    /// How many times the pair list has been built.
+    pub fn list_builds(&self) -> u64 {
+        self.list.builds()
     }
 
     /// Suggested time step t_c / 50 (s), from [`Self::estimate_contact_time`].
@@ -415,7 +439,14 @@ impl<D: Dim> Simulation<D> {
         let verlet = integrator == Integrator::VelocityVerlet
             || (integrator == Integrator::CentralDifference && !self.started);
         self.started = true;
-        let finite = if verlet {
+        let finite = if verlet && parallel(p.len()) {
+            let xv = p.pos.par_chunks_mut(BLOCK).zip(p.vel.par_chunks_mut(BLOCK));
+            let xvd = xv.zip(disp.par_chunks_mut(BLOCK));
+            let fm = p.force.par_chunks(BLOCK).zip(p.inv_mass.par_chunks(BLOCK));
+            xvd.zip(fm)
+                .map(|(((x, v), d), (f, m))| integrate::verlet_first_half(x, v, d, f, m, dt))
+                .reduce(|| true, |a, b| a && b)
+        } else if verlet {
             integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
         } else if integrator == Integrator::Euler {
             integrate::euler_step(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
@@ -445,10 +476,20 @@ impl<D: Dim> Simulation<D> {
                 suggested_dt: self.suggested_dt,
             });
         }
-        let escaped = self.remove_escaped();
+        let escaped = if self.any_escaped() {
+            self.remove_escaped()
+        } else {
+            0
+        };
         self.compute_forces();
         let p = &mut self.particles;
-        if verlet {
+        if verlet && parallel(p.len()) {
+            let fm = p.force.par_chunks(BLOCK).zip(p.inv_mass.par_chunks(BLOCK));
+            p.vel
+                .par_chunks_mut(BLOCK)
+                .zip(fm)
+                .for_each(|(v, (f, m))| integrate::verlet_second_half(v, f, m, dt));
+        } else if verlet {
             integrate::verlet_second_half(&mut p.vel, &p.force, &p.inv_mass, dt);
         }
         let w = self.worst_step;
@@ -483,21 +524,49 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Removes mobile particles outside the box or behind an analytic wall.
+    /// How a mobile particle at `x` has escaped, if it has: its centre is
+    /// outside the box, or behind an analytic wall.
+    #[inline]
+    fn escape_route(&self, x: D::Vector) -> Option<EscapeRoute> {
+        let (lo, hi) = (self.params.box_min, self.params.box_max);
+        if (0..D::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
+            return Some(EscapeRoute::Box);
+        }
+        self.params
+            .walls
+            .iter()
+            .position(|w| w.distance(x) < 0.0)
+            .map(EscapeRoute::Wall)
+    }
+
+    /// True if some mobile particle has escaped (a cheap scan).
+    fn any_escaped(&self) -> bool {
+        let p = &self.particles;
+        let block = |(xs, fs): (&[D::Vector], &[bool])| {
+            xs.iter()
+                .zip(fs)
+                .any(|(x, f)| !f && self.escape_route(*x).is_some())
+        };
+        if parallel(p.len()) {
+            p.pos
+                .par_chunks(BLOCK)
+                .zip(p.frozen.par_chunks(BLOCK))
+                .any(block)
+        } else {
+            p.pos.chunks(BLOCK).zip(p.frozen.chunks(BLOCK)).any(block)
+        }
+    }
+
     fn remove_escaped(&mut self) -> usize {
         let p = &self.particles;
-        let (lo, hi) = (self.params.box_min, self.params.box_max);
         self.keep.clear();
         let mut removed = 0;
         for i in 0..p.len() {
-            let mut route = None;
-            if !p.frozen[i] {
-                let x = p.pos[i];
-                if (0..D::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
-                    route = Some(EscapeRoute::Box);
-                } else if let Some(w) = self.params.walls.iter().position(|w| w.distance(x) < 0.0) {
-                    route = Some(EscapeRoute::Wall(w));
-                }
-            }
+            let route = if p.frozen[i] {
+                None
+            } else {
+                self.escape_route(p.pos[i])
+            };
             if let Some(through) = route {
                 removed += 1;
                 self.escapes.push(Escape {
@@ -523,8 +592,13 @@ impl<D: Dim> Simulation<D> {
         removed
     }
 
-    /// Contact search, then body, pair and wall forces; updates the elastic
+    /// Pair list update, then body, pair and wall forces; updates the elastic
     /// energy, the dissipated energy and the per-step overlap maxima.
+    ///
+    /// Two passes, each over fixed blocks of [`BLOCK`] items so that the
+    /// result does not depend on the number of threads: (1) every listed
+    /// pair's force, stored per pair; (2) every particle gathers its body
+    /// force, its pairs' forces (in list order) and its wall forces.
     ///
     /// The dissipated energy is the work of the dashpot forces along the
     /// step's displacements, by the trapezoidal rule:
@@ -532,130 +606,237 @@ impl<D: Dim> Simulation<D> {
     /// matches the discrete change of kinetic energy up to a bounded term
     /// (no drift), so the ledger closes to O(Δt²).
     fn compute_forces(&mut self) {
-        self.search.pairs(&self.particles, &mut self.pairs);
-        let p = &mut self.particles;
-        let n = p.len();
-        let first = self.step == 0 || self.disp.len() != n;
+        let skin = self.params.skin;
+        let stale = if parallel(self.particles.len()) {
+            self.list
+                .stale_par(&self.particles.pos, self.particles.generation(), skin)
+        } else {
+            self.list
+                .stale(&self.particles.pos, self.particles.generation(), skin)
+        };
+        if stale {
+            self.list
+                .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
+        }
+        let n = self.particles.len();
+        let first_eval = self.step == 0 || self.disp.len() != n;
         self.f_damp.resize(n, D::Vector::ZERO);
         self.disp.resize(n, D::Vector::ZERO);
-        let mut work_old = 0.0;
-        if !first {
-            for i in 0..n {
-                work_old += self.f_damp[i].dot(self.disp[i]);
-            }
-        }
-        self.f_damp.iter_mut().for_each(|f| *f = D::Vector::ZERO);
-        let f_damp = &mut self.f_damp;
-        let fields = self.params.fields;
-        for i in 0..p.len() {
-            p.force[i] = if p.frozen[i] {
-                D::Vector::ZERO
-            } else {
-                fields.gravity * p.mass[i] + fields.electric * p.charge[i]
-            };
-        }
-        if !self.custom.is_empty() {
-            for i in 0..p.len() {
-                if p.frozen[i] {
-                    continue;
-                }
-                let input = BodyInput {
-                    id: p.id[i],
-                    pos: p.pos[i],
-                    vel: p.vel[i],
-                    mass: p.mass[i],
-                    charge: p.charge[i],
-                    time: self.time,
-                };
-                for f in &self.custom {
-                    p.force[i] += f.force(&input);
-                }
-            }
-        }
-        let mut elastic = 0.0;
-        let mut worst = Worst::default();
-        let mut contacts = 0;
+        let np = self.list.pairs().len();
+        self.pair_force.resize(np, D::Vector::ZERO);
+        self.pair_damp.resize(np, D::Vector::ZERO);
+
+        let Particles {
+            pos,
+            vel,
+            force,
+            radius,
+            mass,
+            inv_mass,
+            charge,
+            frozen,
+            id,
+            ..
+        } = &mut self.particles;
+        let (pos, vel, radius, mass, inv_mass, charge, frozen, id) = (
+            &*pos, &*vel, &*radius, &*mass, &*inv_mass, &*charge, &*frozen, &*id,
+        );
         let (pl, wl) = (&self.params.particle_law, &self.params.wall_law);
-        for &[a, b] in &self.pairs {
-            let (i, j) = (a as usize, b as usize);
-            let Some(g) = pair_geometry(
-                p.pos[i],
-                p.pos[j],
-                p.radius[i],
-                p.radius[j],
-                p.vel[i],
-                p.vel[j],
-                p.inv_mass[i],
-                p.inv_mass[j],
-            ) else {
-                continue;
-            };
-            let law = if p.frozen[i] || p.frozen[j] { wl } else { pl };
-            let f = law.eval_geometry(&g);
-            let fv = g.normal * f.f_n;
-            p.force[i] += fv;
-            p.force[j] -= fv;
-            let fd = g.normal * f.f_damp;
-            f_damp[i] += fd;
-            f_damp[j] -= fd;
-            elastic += f.elastic_energy;
-            contacts += 1;
-            worst.overlap = worst.overlap.max(g.overlap);
-            // against a frozen (wall) particle the overlap is measured
-            // relative to the mobile particle, as against an analytic wall
-            let r_ref = if p.frozen[i] {
-                p.radius[j]
-            } else if p.frozen[j] {
-                p.radius[i]
-            } else {
-                p.radius[i].min(p.radius[j])
-            };
-            let rel = g.overlap / r_ref;
-            if rel > worst.rel {
-                worst.rel = rel;
-                (worst.slot, worst.partner) = if p.frozen[i] {
-                    (j, Partner::Particle(i))
+        let list = &self.list;
+        let pairs = list.pairs();
+
+        // pass 1: pair forces
+        let pair_block = |(b, (pf, pd)): (usize, (&mut [D::Vector], &mut [D::Vector]))| {
+            let mut t = Tally::default();
+            for (o, (pf, pd)) in pf.iter_mut().zip(pd.iter_mut()).enumerate() {
+                let [a, c] = pairs[b * BLOCK + o];
+                let (i, j) = (a as usize, c as usize);
+                let Some(g) = pair_geometry(
+                    pos[i],
+                    pos[j],
+                    radius[i],
+                    radius[j],
+                    vel[i],
+                    vel[j],
+                    inv_mass[i],
+                    inv_mass[j],
+                ) else {
+                    *pf = D::Vector::ZERO;
+                    *pd = D::Vector::ZERO;
+                    continue;
+                };
+                let law = if frozen[i] || frozen[j] { wl } else { pl };
+                let f = law.eval_geometry(&g);
+                *pf = g.normal * f.f_n;
+                *pd = g.normal * f.f_damp;
+                t.elastic += f.elastic_energy;
+                t.contacts += 1;
+                t.worst.overlap = t.worst.overlap.max(g.overlap);
+                // against a frozen (wall) particle the overlap is measured
+                // relative to the mobile particle, as against an analytic wall
+                let (slot, other, r_ref) = if frozen[i] {
+                    (j, i, radius[j])
+                } else if frozen[j] {
+                    (i, j, radius[i])
                 } else {
-                    (i, Partner::Particle(j))
+                    (i, j, radius[i].min(radius[j]))
                 };
-            }
-        }
-        for (k, w) in self.params.walls.iter().enumerate() {
-            #[allow(clippy::needless_range_loop)] // several arrays by slot
-            for i in 0..p.len() {
-                if p.frozen[i] {
-                    continue;
-                }
-                let Some(g) = w.geometry(p.pos[i], p.radius[i], p.vel[i], p.mass[i]) else {
-                    continue;
-                };
-                let f = wl.eval_geometry(&g);
-                p.force[i] += g.normal * f.f_n;
-                f_damp[i] += g.normal * f.f_damp;
-                elastic += f.elastic_energy;
-                contacts += 1;
-                worst.overlap = worst.overlap.max(g.overlap);
-                let rel = g.overlap / p.radius[i];
-                if rel > worst.rel {
-                    worst.rel = rel;
-                    worst.slot = i;
-                    worst.partner = Partner::Wall(k);
+                let rel = g.overlap / r_ref;
+                if rel > t.worst.rel {
+                    t.worst.rel = rel;
+                    t.worst.slot = slot;
+                    t.worst.partner = Partner::Particle(other);
                 }
             }
-        }
-        if !first {
-            let mut work_new = 0.0;
-            for i in 0..n {
-                work_new += self.f_damp[i].dot(self.disp[i]);
+            t
+        };
+        let pair_tallies: Vec<Tally> = if parallel(np) {
+            let pf = self.pair_force.par_chunks_mut(BLOCK);
+            pf.zip(self.pair_damp.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(pair_block)
+                .collect()
+        } else {
+            let pf = self.pair_force.chunks_mut(BLOCK);
+            pf.zip(self.pair_damp.chunks_mut(BLOCK))
+                .enumerate()
+                .map(pair_block)
+                .collect()
+        };
+
+        // pass 2: per-particle gather, body forces, walls, ledger work
+        let (pair_force, pair_damp) = (&self.pair_force, &self.pair_damp);
+        let fields = self.params.fields;
+        let walls = &self.params.walls;
+        let custom = &self.custom;
+        let disp = &self.disp;
+        let time = self.time;
+        let particle_block = |(b, (fs, fds)): (usize, (&mut [D::Vector], &mut [D::Vector]))| {
+            let mut t = Tally::default();
+            for (o, (f, fd)) in fs.iter_mut().zip(fds.iter_mut()).enumerate() {
+                let i = b * BLOCK + o;
+                if frozen[i] {
+                    *f = D::Vector::ZERO;
+                    *fd = D::Vector::ZERO;
+                    continue;
+                }
+                t.work_old += fd.dot(disp[i]);
+                let mut total = fields.gravity * mass[i] + fields.electric * charge[i];
+                if !custom.is_empty() {
+                    let input = BodyInput {
+                        id: id[i],
+                        pos: pos[i],
+                        vel: vel[i],
+                        mass: mass[i],
+                        charge: charge[i],
+                        time,
+                    };
+                    for c in custom {
+                        total += c.force(&input);
+                    }
+                }
+                let mut damp = D::Vector::ZERO;
+                for k in list.first(i) {
+                    total += pair_force[k];
+                    damp += pair_damp[k];
+                }
+                for &k in list.second(i) {
+                    total -= pair_force[k as usize];
+                    damp -= pair_damp[k as usize];
+                }
+                for &w in list.walls(i) {
+                    let w = w as usize;
+                    let Some(g) = walls[w].geometry(pos[i], radius[i], vel[i], mass[i]) else {
+                        continue;
+                    };
+                    let fw = wl.eval_geometry(&g);
+                    total += g.normal * fw.f_n;
+                    damp += g.normal * fw.f_damp;
+                    t.elastic += fw.elastic_energy;
+                    t.contacts += 1;
+                    t.worst.overlap = t.worst.overlap.max(g.overlap);
+                    let rel = g.overlap / radius[i];
+                    if rel > t.worst.rel {
+                        t.worst.rel = rel;
+                        t.worst.slot = i;
+                        t.worst.partner = Partner::Wall(w);
+                    }
+                }
+                *f = total;
+                *fd = damp;
+                t.work_new += damp.dot(disp[i]);
             }
-            self.dissipated -= 0.5 * (work_old + work_new);
+            t
+        };
+        let particle_tallies: Vec<Tally> = if parallel(n) {
+            let f = force.par_chunks_mut(BLOCK);
+            f.zip(self.f_damp.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(particle_block)
+                .collect()
+        } else {
+            let f = force.chunks_mut(BLOCK);
+            f.zip(self.f_damp.chunks_mut(BLOCK))
+                .enumerate()
+                .map(particle_block)
+                .collect()
+        };
+
+        let mut t = Tally::default();
+        for b in pair_tallies.iter().chain(&particle_tallies) {
+            t.merge(b);
         }
-        self.elastic = elastic;
-        self.contacts = contacts;
-        self.worst_step = worst;
+        if !first_eval {
+            self.dissipated -= 0.5 * (t.work_old + t.work_new);
+        }
+        self.elastic = t.elastic;
+        self.contacts = t.contacts;
+        self.worst_step = t.worst;
         if self.step == 0 {
-            self.interval_overlap = worst.overlap;
-            self.interval_rel = worst.rel;
+            self.interval_overlap = t.worst.overlap;
+            self.interval_rel = t.worst.rel;
+        }
+    }
+}
+
+/// Below this many items a pass runs on the calling thread: handing a
+/// small pass to the thread pool costs more than it saves.
+pub const PARALLEL_MIN: usize = 8 * BLOCK;
+
+/// Whether a pass over `n` items uses the thread pool (the result is the
+/// same either way).
+#[inline]
+fn parallel(n: usize) -> bool {
+    n >= PARALLEL_MIN && rayon::current_num_threads() > 1
+}
+
+/// Items (pairs or particles) per block of the force passes. The blocks,
+/// not the threads, fix the order of every floating-point sum, so results
+/// are identical for any thread count.
+pub const BLOCK: usize = 2048;
+
+/// Sums over one block of the force passes.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    elastic: f64,
+    contacts: usize,
+    worst: Worst,
+    work_old: f64,
+    work_new: f64,
+}
+
+impl Tally {
+    /// Adds `o`, a later block: ties in the worst overlap keep the earlier.
+    fn merge(&mut self, o: &Tally) {
+        self.elastic += o.elastic;
+        self.contacts += o.contacts;
+        self.work_old += o.work_old;
+        self.work_new += o.work_new;
+        self.worst.overlap = self.worst.overlap.max(o.worst.overlap);
+        if o.worst.rel > self.worst.rel {
+            self.worst.rel = o.worst.rel;
+            self.worst.slot = o.worst.slot;
+            self.worst.partner = o.worst.partner;
         }
     }
 }
@@ -713,6 +894,7 @@ mod tests {
             },
             walls,
             search: SearchKind::CellGrid { cell_size: None },
+            skin: 0.0,
             overlap_limit: 0.5,
         }
     }

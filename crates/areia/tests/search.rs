@@ -40,18 +40,15 @@ fn same<D: Dim>(
     rmax: f64,
     frozen: f64,
     cell_factor: f64,
+    skin: f64,
 ) -> Result<(), TestCaseError> {
     let p = config::<D>(seed, n, rmax, frozen);
     let mut a = Vec::new();
     let mut b = Vec::new();
-    brute_force(&p, &mut a);
-    let mut g = CellGrid::<D>::new(
-        D::Vector::splat(-0.5),
-        D::Vector::splat(0.5),
-        cell_factor * 2.0 * p.max_radius(),
-    )
-    .unwrap();
-    g.pairs(&p, &mut b);
+    brute_force(&p, skin, &mut a);
+    let cell = cell_factor * (2.0 * p.max_radius() + skin);
+    let mut g = CellGrid::<D>::new(D::Vector::splat(-0.5), D::Vector::splat(0.5), cell).unwrap();
+    g.pairs(&p, skin, &mut b);
     a.sort();
     b.sort();
     prop_assert_eq!(&a, &b);
@@ -59,10 +56,11 @@ fn same<D: Dim>(
     let law = NormalLaw::kuwabara_kono(Stiffness::Constant(1e3), Damping::Viscous(0.5));
     let mut prm = params::<D>(1.0, 1e-6, law);
     prm.overlap_limit = f64::INFINITY;
+    prm.skin = skin;
     prm.search = SearchKind::BruteForce;
     let sa = Simulation::new(prm.clone(), p.clone()).unwrap();
     prm.search = SearchKind::CellGrid {
-        cell_size: Some(cell_factor * 2.0 * p.max_radius()),
+        cell_size: Some(cell),
     };
     let sb = Simulation::new(prm, p).unwrap();
     for i in 0..sa.particles.len() {
@@ -90,13 +88,13 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
-    fn grid_equals_brute_force_2d(seed in any::<u64>(), n in 1usize..400, rmax in 0.005f64..0.08, frozen in 0.0f64..0.5, cf in 1.0f64..2.5) {
-        same::<D2>(seed, n, rmax, frozen, cf)?;
+    fn grid_equals_brute_force_2d(seed in any::<u64>(), n in 1usize..400, rmax in 0.005f64..0.08, frozen in 0.0f64..0.5, cf in 1.0f64..2.5, skin in 0.0f64..0.02) {
+        same::<D2>(seed, n, rmax, frozen, cf, skin)?;
     }
 
     #[test]
-    fn grid_equals_brute_force_3d(seed in any::<u64>(), n in 1usize..400, rmax in 0.01f64..0.15, frozen in 0.0f64..0.5, cf in 1.0f64..2.5) {
-        same::<D3>(seed, n, rmax, frozen, cf)?;
+    fn grid_equals_brute_force_3d(seed in any::<u64>(), n in 1usize..400, rmax in 0.01f64..0.15, frozen in 0.0f64..0.5, cf in 1.0f64..2.5, skin in 0.0f64..0.03) {
+        same::<D3>(seed, n, rmax, frozen, cf, skin)?;
     }
 }
 
@@ -117,10 +115,10 @@ fn boundaries_and_faces() {
     }
     let mut a = Vec::new();
     let mut b = Vec::new();
-    brute_force(&p, &mut a);
+    brute_force(&p, 0.0, &mut a);
     CellGrid::<D2>::new(glam::DVec2::splat(-0.5), glam::DVec2::splat(0.5), 0.1)
         .unwrap()
-        .pairs(&p, &mut b);
+        .pairs(&p, 0.0, &mut b);
     a.sort();
     b.sort();
     assert_eq!(a, b);

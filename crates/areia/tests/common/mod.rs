@@ -19,6 +19,7 @@ pub fn params<D: Dim>(l: f64, dt: f64, law: NormalLaw) -> SimParams<D> {
         },
         walls: vec![],
         search: SearchKind::CellGrid { cell_size: None },
+        skin: 0.0,
         overlap_limit: 0.9,
     }
 }

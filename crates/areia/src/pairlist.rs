@@ -1,0 +1,203 @@
+//! The Verlet pair list: candidate pairs within `R_i + R_j + skin`, kept
+//! across steps and rebuilt only when some particle has moved more than
+//! half the skin since the last build (or particles were added, removed or
+//! reordered). Stored as a half list sorted by `(i, j)`, with a CSR index by
+//! first particle and a reverse index by second particle, so that each
+//! particle can gather the forces of its pairs in a fixed order (the same
+//! for any number of threads).
+//!
+//! With `skin = 0` the list is rebuilt at every step that moves a particle
+//! and holds exactly the touching pairs: the report's scheme.
+
+use std::ops::Range;
+
+use crate::math::{Dim, Vector};
+use crate::neighbor::{Pair, Search};
+use crate::particles::Particles;
+use crate::wall::Plane;
+
+/// A half pair list with per-particle indices; see the module docs.
+#[derive(Clone, Debug, Default)]
+pub struct PairList<V> {
+    pairs: Vec<Pair>,
+    first: Vec<u32>,
+    rev_start: Vec<u32>,
+    rev: Vec<u32>,
+    ref_pos: Vec<V>,
+    wall_start: Vec<u32>,
+    wall_idx: Vec<u16>,
+    generation: Option<u64>,
+    builds: u64,
+}
+
+impl<V: Vector> PairList<V> {
+    /// An empty list that will be built on first use.
+    pub fn new() -> Self {
+        Self {
+            pairs: Vec::new(),
+            first: Vec::new(),
+            rev_start: Vec::new(),
+            rev: Vec::new(),
+            ref_pos: Vec::new(),
+            wall_start: Vec::new(),
+            wall_idx: Vec::new(),
+            generation: None,
+            builds: 0,
+        }
+    }
+
+    /// The candidate pairs, `i < j`, sorted.
+    pub fn pairs(&self) -> &[Pair] {
+        &self.pairs
+    }
+
+    /// Indices `k` of the pairs whose first particle is `i`.
+    #[inline]
+    pub fn first(&self, i: usize) -> Range<usize> {
+        self.first[i] as usize..self.first[i + 1] as usize
+    }
+
+    /// Indices `k` of the pairs whose second particle is `j`, increasing.
+    #[inline]
+    pub fn second(&self, j: usize) -> &[u32] {
+        &self.rev[self.rev_start[j] as usize..self.rev_start[j + 1] as usize]
+    }
+
+    /// The analytic walls (indices) that mobile particle `i` may touch.
+    #[inline]
+    pub fn walls(&self, i: usize) -> &[u16] {
+        &self.wall_idx[self.wall_start[i] as usize..self.wall_start[i + 1] as usize]
+    }
+
+    /// How many times the list was built.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// True when the list no longer covers every possible contact: the
+    /// particles changed (`generation`), or a particle moved more than
+    /// `skin / 2` since the build.
+    pub fn stale(&self, pos: &[V], generation: u64, skin: f64) -> bool {
+        if self.generation != Some(generation) || self.ref_pos.len() != pos.len() {
+            return true;
+        }
+        let limit = 0.25 * skin * skin;
+        let mut worst: f64 = 0.0;
+        for (x, r) in pos.iter().zip(&self.ref_pos) {
+            worst = worst.max((*x - *r).length_squared());
+        }
+        worst > limit || (skin == 0.0 && worst > 0.0)
+    }
+
+    /// [`Self::stale`] on the thread pool.
+    pub fn stale_par(&self, pos: &[V], generation: u64, skin: f64) -> bool {
+        use rayon::prelude::*;
+        if self.generation != Some(generation) || self.ref_pos.len() != pos.len() {
+            return true;
+        }
+        let worst = pos
+            .par_chunks(4096)
+            .zip(self.ref_pos.par_chunks(4096))
+            .map(|(x, r)| {
+                x.iter()
+                    .zip(r)
+                    .map(|(x, r)| (*x - *r).length_squared())
+                    .fold(0.0, f64::max)
+            })
+            .reduce(|| 0.0, f64::max);
+        worst > 0.25 * skin * skin || (skin == 0.0 && worst > 0.0)
+    }
+
+    /// Rebuilds from the particles' current positions with `search`; the
+    /// wall candidates are the mobile particles closer than `R + skin` to
+    /// each wall.
+    pub fn rebuild<D: Dim<Vector = V>>(
+        &mut self,
+        p: &Particles<D>,
+        search: &mut Search<D>,
+        walls: &[Plane<V>],
+        skin: f64,
+    ) {
+        search.pairs(p, skin, &mut self.pairs);
+        self.pairs.sort_unstable();
+        let n = p.len();
+        self.first.clear();
+        self.first.resize(n + 1, 0);
+        self.rev_start.clear();
+        self.rev_start.resize(n + 1, 0);
+        for &[i, j] in &self.pairs {
+            self.first[i as usize + 1] += 1;
+            self.rev_start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.first[i + 1] += self.first[i];
+            self.rev_start[i + 1] += self.rev_start[i];
+        }
+        self.rev.clear();
+        self.rev.resize(self.pairs.len(), 0);
+        let mut cursor = self.rev_start.clone();
+        for (k, &[_, j]) in self.pairs.iter().enumerate() {
+            let c = &mut cursor[j as usize];
+            self.rev[*c as usize] = k as u32;
+            *c += 1;
+        }
+        self.wall_start.clear();
+        self.wall_idx.clear();
+        self.wall_start.push(0);
+        for i in 0..n {
+            if !p.frozen[i] {
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.distance(p.pos[i]) < p.radius[i] + skin {
+                        self.wall_idx.push(w as u16);
+                    }
+                }
+            }
+            self.wall_start.push(self.wall_idx.len() as u32);
+        }
+        self.ref_pos.clone_from(&p.pos);
+        self.generation = Some(p.generation());
+        self.builds += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::D2;
+    use crate::particles::ParticleInit;
+    use glam::DVec2;
+
+    #[test]
+    fn indices_cover_every_pair_once_each_way() {
+        let mut p = Particles::<D2>::new();
+        for k in 0..30 {
+            let x = DVec2::new((k % 6) as f64 * 0.02 + 0.1, (k / 6) as f64 * 0.02 + 0.1);
+            p.push(ParticleInit::new(x, 0.0101, 1.0));
+        }
+        let mut l = PairList::new();
+        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        assert!(!l.pairs().is_empty());
+        let mut seen_first = vec![0; l.pairs().len()];
+        let mut seen_second = vec![0; l.pairs().len()];
+        for i in 0..p.len() {
+            for k in l.first(i) {
+                assert_eq!(l.pairs()[k][0] as usize, i);
+                seen_first[k] += 1;
+            }
+            for &k in l.second(i) {
+                assert_eq!(l.pairs()[k as usize][1] as usize, i);
+                seen_second[k as usize] += 1;
+            }
+        }
+        assert!(seen_first.iter().chain(&seen_second).all(|&c| c == 1));
+        assert!(!l.stale(&p.pos, p.generation(), 0.001));
+        let mut moved = p.pos.clone();
+        moved[3].x += 0.0006;
+        assert!(
+            l.stale(&moved, p.generation(), 0.001),
+            "moved more than skin/2"
+        );
+        moved[3].x -= 0.0002;
+        assert!(!l.stale(&moved, p.generation(), 0.001));
+    }
+}

@@ -1,0 +1,74 @@
+//! Results do not depend on the thread count: the same run on a pool of
+//! one thread and of two threads gives bitwise identical diagnostics and
+//! final state. The system is large enough (N = 20 000, ~40 000 pairs) for
+//! every force and integration pass to take its parallel path.
+
+use std::path::Path;
+
+use areia::prelude::*;
+use areia::scenario::{AnyScenario, load_str};
+
+fn setup() -> areia::scenario::Setup<D2> {
+    // S1 physics, a 200 x 100 block resting on the floor from the start
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml"),
+    )
+    .unwrap()
+    .replace("max = [0.33, 0.33]", "max = [2.5, 2.5]")
+    .replace("origin = [0.04, 0.01]", "origin = [0.25, 0.0]")
+    .replace("counts = [25, 20]", "counts = [200, 100]")
+    .replace("steps = 30000", "steps = 1500");
+    let AnyScenario::D2(s) = load_str(&text, "determinism", Path::new(".")).unwrap() else {
+        panic!()
+    };
+    s
+}
+
+fn run_on(threads: usize) -> (Vec<Sample>, Particles<D2>, u64) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let s = setup();
+        let mut sim = s.simulation().unwrap();
+        let mut samples = vec![sim.sample()];
+        for k in 1..=s.steps {
+            sim.step().unwrap();
+            if k % 50 == 0 {
+                samples.push(sim.sample());
+            }
+        }
+        (samples, sim.particles.clone(), sim.list_builds())
+    })
+}
+
+#[test]
+fn one_and_two_threads_are_bitwise_identical() {
+    assert!(
+        setup().particles.len() >= areia::sim::PARALLEL_MIN,
+        "large enough for the parallel paths"
+    );
+    let (a, pa, ba) = run_on(1);
+    let (b, pb, bb) = run_on(2);
+    assert!(
+        a.last().unwrap().contacts > 10_000,
+        "the block is in contact"
+    );
+    assert!(ba > 1, "the pair list was rebuilt during the run");
+    assert_eq!(ba, bb);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        // PartialEq on f64 fields: bitwise equal for these finite values
+        assert_eq!(x, y, "diagnostics differ at step {}", x.step);
+        assert_eq!(x.energies.total().to_bits(), y.energies.total().to_bits());
+    }
+    let bits = |v: &[glam::DVec2]| {
+        v.iter()
+            .flat_map(|x| [x.x.to_bits(), x.y.to_bits()])
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&pa.pos), bits(&pb.pos));
+    assert_eq!(bits(&pa.vel), bits(&pb.vel));
+    assert_eq!(bits(&pa.force), bits(&pb.force));
+}

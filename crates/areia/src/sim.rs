@@ -646,7 +646,7 @@ impl<D: Dim> Simulation<D> {
         let pairs = list.pairs();
 
         // pass 1: pair forces
-        let pair_block = |(b, (pf, pd)): (usize, (&mut [D::Vector], &mut [D::Vector]))| {
+        let pair_block = |(b, (pf, pd)): Chunk2<'_, D::Vector>| {
             let mut t = Tally::default();
             for (o, (pf, pd)) in pf.iter_mut().zip(pd.iter_mut()).enumerate() {
                 let [a, c] = pairs[b * BLOCK + o];
@@ -711,7 +711,7 @@ impl<D: Dim> Simulation<D> {
         let custom = &self.custom;
         let disp = &self.disp;
         let time = self.time;
-        let particle_block = |(b, (fs, fds)): (usize, (&mut [D::Vector], &mut [D::Vector]))| {
+        let particle_block = |(b, (fs, fds)): Chunk2<'_, D::Vector>| {
             let mut t = Tally::default();
             for (o, (f, fd)) in fs.iter_mut().zip(fds.iter_mut()).enumerate() {
                 let i = b * BLOCK + o;
@@ -814,6 +814,9 @@ fn parallel(n: usize) -> bool {
 /// not the threads, fix the order of every floating-point sum, so results
 /// are identical for any thread count.
 pub const BLOCK: usize = 2048;
+
+/// Block number and two mutable output slices of one block.
+type Chunk2<'a, V> = (usize, (&'a mut [V], &'a mut [V]));
 
 /// Sums over one block of the force passes.
 #[derive(Clone, Copy, Debug, Default)]

@@ -40,6 +40,9 @@ enum Command {
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
+        /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Validate a scenario and print derived quantities and warnings.
     Check {
@@ -68,10 +71,26 @@ fn main() -> ExitCode {
             scenario,
             out,
             quiet,
-        }) => match load_file(&scenario) {
-            Ok(s) => run_any(s, &out, quiet),
-            Err(e) => invalid(&e),
-        },
+            threads,
+        }) => {
+            if let Some(t) = threads {
+                if t == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+                if let Err(e) = rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build_global()
+                {
+                    eprintln!("error: cannot start {t} threads: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+            match load_file(&scenario) {
+                Ok(s) => run_any(s, &out, quiet),
+                Err(e) => invalid(&e),
+            }
+        }
         Some(Command::Check { scenario }) => match load_file(&scenario) {
             Ok(AnyScenario::D2(s)) => check(&s),
             Ok(AnyScenario::D3(s)) => check(&s),
@@ -87,12 +106,12 @@ fn invalid(e: &areia::scenario::ScenarioError) -> ExitCode {
 
 fn run_any(s: AnyScenario, out: &Path, quiet: bool) -> ExitCode {
     match s {
-        AnyScenario::D2(s) => run_setup(&s, out, quiet),
-        AnyScenario::D3(s) => run_setup(&s, out, quiet),
+        AnyScenario::D2(s) => run_setup(s, out, quiet),
+        AnyScenario::D3(s) => run_setup(s, out, quiet),
     }
 }
 
-fn run_setup<D: Dim>(s: &Setup<D>, out: &Path, quiet: bool) -> ExitCode {
+fn run_setup<D: Dim>(s: Setup<D>, out: &Path, quiet: bool) -> ExitCode {
     for w in &s.warnings {
         eprintln!("warning: {w}");
     }

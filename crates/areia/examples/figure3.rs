@@ -8,7 +8,9 @@
 //! ```
 //! The block is the report's (dense square lattice of 1 cm discs dropped 1 cm
 //! in a closed box, undamped linear spring k_r = 1e4 N/m, Δt = 1e-5 s),
-//! with analytic walls so that N counts every particle.
+//! with analytic walls so that N counts every particle. The comparison uses
+//! the report's scheme (`skin = 0`: the search runs at every step); the
+//! extension to large N uses areia's default Verlet list (skin 0.1 d).
 
 use std::path::Path;
 use std::time::Instant;
@@ -16,7 +18,7 @@ use std::time::Instant;
 use areia::prelude::*;
 use areia::scenario::{AnyScenario, load_str};
 
-fn block(n: usize, search: &str) -> areia::scenario::Setup<D2> {
+fn block(n: usize, search: &str, skin: f64) -> areia::scenario::Setup<D2> {
     let nx = (n as f64).sqrt().ceil() as usize;
     let m = nx.div_ceil(8).max(1);
     let l = (nx + 2 * m) as f64 * 0.01;
@@ -32,6 +34,7 @@ dt = 1e-5
 steps = 1
 [search]
 method = "{search}"
+skin = {skin:?}
 [contact.particle]
 law = "linear"
 k_r = 1e4
@@ -59,8 +62,8 @@ mass_model = "sphere"
 }
 
 /// Best-of-`reps` wall time of `steps` steps (s).
-fn time(n: usize, search: &str, steps: u64, reps: usize) -> f64 {
-    let setup = block(n, search);
+fn time(n: usize, search: &str, skin: f64, steps: u64, reps: usize) -> f64 {
+    let setup = block(n, search, skin);
     (0..reps)
         .map(|_| {
             let mut sim = setup.simulation().unwrap();
@@ -120,8 +123,8 @@ fn main() {
     println!("Figure 3: {steps} steps of the block drop (best of 3)");
     println!("{:>6} {:>12} {:>12}", "N", "grid (s)", "brute (s)");
     for &n in &ns {
-        let g = time(n, "cell-grid", steps, 3);
-        let b = time(n, "brute-force", steps, 3);
+        let g = time(n, "cell-grid", 0.0, steps, 3);
+        let b = time(n, "brute-force", 0.0, steps, 3);
         println!("{n:>6} {g:>12.5} {b:>12.5}");
         csv += &format!(
             "{n},cell-grid,{steps},{g},{}\n",
@@ -155,12 +158,12 @@ fn main() {
         "the report: C_hash = 0.115758 n + 1.466667, C_trivial = 0.000774 n^2 - 0.004864 n + 1.916666, crossover ~150"
     );
     println!();
-    println!("grid alone, 200 steps:");
+    println!("grid with a Verlet list (skin 0.1 d, areia's default), 200 steps:");
     println!("{:>9} {:>12} {:>18}", "N", "seconds", "particle-steps/s");
     let mut big = Vec::new();
     let mut n = 1000;
     while n <= max {
-        let t = time(n, "cell-grid", 200, 1);
+        let t = time(n, "cell-grid", 0.001, 200, 1);
         let rate = n as f64 * 200.0 / t;
         println!("{n:>9} {t:>12.5} {rate:>18.4e}");
         csv += &format!("{n},cell-grid,200,{t},{rate}\n");

@@ -46,7 +46,7 @@ fn main() {
             s.output_every = (s.steps / 3000).max(1);
             let mut max_dev: f64 = 0.0;
             let mut e0 = None;
-            let summary = run(&s, None, |sample, _| {
+            let summary = run(s, None, |sample, _| {
                 let e = sample.energies.total();
                 let e0 = *e0.get_or_insert(e);
                 max_dev = max_dev.max((e - e0).abs());

@@ -62,6 +62,15 @@ struct CellLists {
 
 impl CellLists {
     fn build(&mut self, ncell: usize, cells: impl Iterator<Item = (usize, usize)> + Clone) {
+        if cells.clone().next().is_none() {
+            // nothing to store: keep no per-cell arrays (a run without frozen
+            // particles never allocates their lists)
+            self.start = Vec::new();
+            self.end = Vec::new();
+            self.items.clear();
+            self.occupied.clear();
+            return;
+        }
         if self.start.len() != ncell {
             self.start = vec![0; ncell];
             self.end = vec![0; ncell];

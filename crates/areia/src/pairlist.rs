@@ -120,6 +120,10 @@ impl<V: Vector> PairList<V> {
     ) {
         search.pairs(p, skin, &mut self.pairs);
         self.pairs.sort_unstable();
+        if self.pairs.capacity() > self.pairs.len() + self.pairs.len() / 4 {
+            // the search grew the vector by doubling: give back the slack
+            self.pairs.shrink_to_fit();
+        }
         let n = p.len();
         self.first.clear();
         self.first.resize(n + 1, 0);

@@ -96,13 +96,15 @@ pub enum RunError {
 /// Runs `setup` for its number of steps, writing `diagnostics.csv` (and
 /// `escapes.csv`) into `out` when given. `progress(step, total)` is called
 /// at every diagnostics row. A blow-up stops the run; the files written so
-/// far stay complete and the error is in [`Summary::error`].
+/// far stay complete and the error is in [`Summary::error`]. The setup's
+/// particles move into the simulation (no copy is kept).
 pub fn run<D: Dim>(
-    setup: &Setup<D>,
+    setup: Setup<D>,
     out: Option<&Path>,
     mut progress: impl FnMut(&Sample, u64),
 ) -> Result<Summary, RunError> {
-    let mut sim: Simulation<D> = setup.simulation()?;
+    let (steps, output_every) = (setup.steps, setup.output_every);
+    let mut sim: Simulation<D> = setup.into_simulation()?;
     let mut diag = match out {
         Some(dir) => {
             std::fs::create_dir_all(dir)?;
@@ -125,11 +127,11 @@ pub fn run<D: Dim>(
     let mut error = None;
     let t0 = Instant::now();
     let mut last = first;
-    for k in 1..=setup.steps {
+    for k in 1..=steps {
         let n = sim.particles.mobile_count() as u64;
         let res = sim.step();
         mobile_steps += n;
-        if res.is_err() || k % setup.output_every == 0 || k == setup.steps {
+        if res.is_err() || k % output_every == 0 || k == steps {
             let s = sim.sample();
             peak_kinetic = peak_kinetic.max(s.energies.kinetic);
             max_overlap = max_overlap.max(s.max_overlap);
@@ -137,7 +139,7 @@ pub fn run<D: Dim>(
             if let Some(d) = diag.as_mut() {
                 d.write(&s)?;
             }
-            progress(&s, setup.steps);
+            progress(&s, steps);
             last = s;
         }
         if let Err(e) = res {

@@ -196,9 +196,14 @@ pub struct Setup<D: Dim> {
 }
 
 impl<D: Dim> Setup<D> {
-    /// Builds the simulation.
+    /// Builds the simulation (the setup keeps its copy of the particles).
     pub fn simulation(&self) -> Result<Simulation<D>, crate::sim::SetupError> {
         Simulation::new(self.params.clone(), self.particles.clone())
+    }
+
+    /// Builds the simulation, moving the particles into it (no copy).
+    pub fn into_simulation(self) -> Result<Simulation<D>, crate::sim::SetupError> {
+        Simulation::new(self.params, self.particles)
     }
 }
 

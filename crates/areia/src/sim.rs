@@ -801,7 +801,7 @@ impl<D: Dim> Simulation<D> {
 
 /// Below this many items a pass runs on the calling thread: handing a
 /// small pass to the thread pool costs more than it saves.
-pub const PARALLEL_MIN: usize = 8 * BLOCK;
+pub const PARALLEL_MIN: usize = 32 * BLOCK;
 
 /// Whether a pass over `n` items uses the thread pool (the result is the
 /// same either way).

@@ -1,6 +1,6 @@
 //! Results do not depend on the thread count: the same run on a pool of
 //! one thread and of two threads gives bitwise identical diagnostics and
-//! final state. The system is large enough (N = 20 000, ~40 000 pairs) for
+//! final state. The system is large enough (N = 70 000, ~140 000 pairs) for
 //! every force and integration pass to take its parallel path.
 
 use std::path::Path;
@@ -9,15 +9,19 @@ use areia::prelude::*;
 use areia::scenario::{AnyScenario, load_str};
 
 fn setup() -> areia::scenario::Setup<D2> {
-    // S1 physics, a 200 x 100 block resting on the floor from the start
+    // S1 physics, a 350 x 200 block resting on the floor from the start
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml"),
     )
     .unwrap()
-    .replace("max = [0.33, 0.33]", "max = [2.5, 2.5]")
+    .replace("max = [0.33, 0.33]", "max = [4.0, 4.0]")
     .replace("origin = [0.04, 0.01]", "origin = [0.25, 0.0]")
-    .replace("counts = [25, 20]", "counts = [200, 100]")
-    .replace("steps = 30000", "steps = 1500");
+    .replace("counts = [25, 20]", "counts = [350, 200]")
+    .replace("steps = 30000", "steps = 600")
+    .replace(
+        "mass_model = \"sphere\"",
+        "mass_model = \"sphere\"\nvelocity = [0.05, -0.3]",
+    );
     let AnyScenario::D2(s) = load_str(&text, "determinism", Path::new(".")).unwrap() else {
         panic!()
     };
@@ -35,7 +39,7 @@ fn run_on(threads: usize) -> (Vec<Sample>, Particles<D2>, u64) {
         let mut samples = vec![sim.sample()];
         for k in 1..=s.steps {
             sim.step().unwrap();
-            if k % 50 == 0 {
+            if k % 20 == 0 {
                 samples.push(sim.sample());
             }
         }

@@ -10,8 +10,12 @@ use std::process::ExitCode;
 
 use areia::contact::{Damping, NormalLaw, Stiffness};
 use areia::math::{Dim, Vector};
-use areia::run::{Summary, run};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use areia::checkpoint::{AnyCheckpoint, Checkpoint};
+use areia::run::{RunTally, Summary, run_resumed, run_with};
 use areia::scenario::{AnyScenario, Setup, load_file, load_str};
+use areia::sim::SimState;
 use clap::{Parser, Subcommand};
 
 /// The report's block drop, embedded so that `areia` with no arguments runs.
@@ -30,17 +34,36 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario and write diagnostics.csv, escapes.csv and summary.txt.
+    /// Run a scenario: diagnostics.csv, escapes.csv, summary.txt, manifest.toml,
+    /// and the state files and checkpoints the scenario asks for.
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "areia-out")]
         out: PathBuf,
+        /// Replace the results already in the output folder.
+        #[arg(long)]
+        force: bool,
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
         /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Continue a run from a checkpoint (written at the scenario's
+    /// checkpoint interval and on Ctrl-C / SIGTERM).
+    Resume {
+        /// The checkpoint file.
+        checkpoint: PathBuf,
+        /// Output folder (default: the checkpoint's folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress lines.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Worker threads.
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -51,8 +74,12 @@ enum Command {
     },
 }
 
+/// Set by Ctrl-C / SIGTERM: the run writes a checkpoint and stops.
+static STOP: AtomicBool = AtomicBool::new(false);
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     match cli.command {
         None => {
             eprintln!(
@@ -63,32 +90,48 @@ fn main() -> ExitCode {
                 "<embedded block_drop.toml>",
                 Path::new("."),
             ) {
-                Ok(s) => run_any(s, Path::new("areia-out"), false),
+                Ok(s) => start(s, DEFAULT_SCENARIO, Path::new("areia-out"), true, false),
                 Err(e) => invalid(&e),
             }
         }
         Some(Command::Run {
             scenario,
             out,
+            force,
             quiet,
             threads,
         }) => {
-            if let Some(t) = threads {
-                if t == 0 {
-                    eprintln!("error: --threads must be at least 1");
-                    return ExitCode::from(2);
-                }
-                if let Err(e) = rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build_global()
-                {
-                    eprintln!("error: cannot start {t} threads: {e}");
-                    return ExitCode::from(1);
-                }
+            if let Err(code) = set_threads(threads) {
+                return code;
             }
+            let text = std::fs::read_to_string(&scenario).unwrap_or_default();
             match load_file(&scenario) {
-                Ok(s) => run_any(s, &out, quiet),
+                Ok(s) => start(s, &text, &out, force, quiet),
                 Err(e) => invalid(&e),
+            }
+        }
+        Some(Command::Resume {
+            checkpoint,
+            out,
+            quiet,
+            threads,
+        }) => {
+            if let Err(code) = set_threads(threads) {
+                return code;
+            }
+            let out = out.unwrap_or_else(|| {
+                checkpoint
+                    .parent()
+                    .map(Path::to_path_buf)
+                    .unwrap_or_default()
+            });
+            match areia::checkpoint::load(&checkpoint) {
+                Ok(AnyCheckpoint::D2(c)) => resume(*c, &out, quiet),
+                Ok(AnyCheckpoint::D3(c)) => resume(*c, &out, quiet),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
             }
         }
         Some(Command::Check { scenario }) => match load_file(&scenario) {
@@ -99,25 +142,79 @@ fn main() -> ExitCode {
     }
 }
 
+fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    if let Some(t) = threads {
+        if t == 0 {
+            eprintln!("error: --threads must be at least 1");
+            return Err(ExitCode::from(2));
+        }
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+        {
+            eprintln!("error: cannot start {t} threads: {e}");
+            return Err(ExitCode::from(1));
+        }
+    }
+    Ok(())
+}
+
 fn invalid(e: &areia::scenario::ScenarioError) -> ExitCode {
     eprintln!("error: {e}");
     ExitCode::from(2)
 }
 
-fn run_any(s: AnyScenario, out: &Path, quiet: bool) -> ExitCode {
+fn start(s: AnyScenario, text: &str, out: &Path, force: bool, quiet: bool) -> ExitCode {
+    if out.join("diagnostics.csv").exists() && !force {
+        eprintln!(
+            "error: {} already holds results (diagnostics.csv); use --force to replace them or --out for another folder",
+            out.display()
+        );
+        return ExitCode::from(2);
+    }
+    if let Err(e) =
+        std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("scenario.toml"), text))
+    {
+        eprintln!("error: cannot write to {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
     match s {
-        AnyScenario::D2(s) => run_setup(s, out, quiet),
-        AnyScenario::D3(s) => run_setup(s, out, quiet),
+        AnyScenario::D2(s) => go(s, None, out, quiet),
+        AnyScenario::D3(s) => go(s, None, out, quiet),
     }
 }
 
-fn run_setup<D: Dim>(s: Setup<D>, out: &Path, quiet: bool) -> ExitCode {
+fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool) -> ExitCode {
+    let (setup, state, tally) = c.into_parts();
+    eprintln!(
+        "areia: resuming at step {} of {}",
+        state.step(),
+        setup.steps
+    );
+    go(setup, Some((state, tally)), out, quiet)
+}
+
+fn unix_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
+}
+
+fn go<D: Dim>(
+    s: Setup<D>,
+    from: Option<(SimState<D>, RunTally)>,
+    out: &Path,
+    quiet: bool,
+) -> ExitCode {
     for w in &s.warnings {
         eprintln!("warning: {w}");
     }
+    let started = unix_now();
+    let resumed_at = from.as_ref().map(|f| f.0.step());
     let tty = std::io::stderr().is_terminal();
     let mut next_report = 0u64;
-    let res = run(s, Some(out), |sample, total| {
+    let progress = |sample: &areia::sim::Sample, total: u64| {
         if quiet || sample.step < next_report {
             return;
         }
@@ -135,7 +232,11 @@ fn run_setup<D: Dim>(s: Setup<D>, out: &Path, quiet: bool) -> ExitCode {
         } else {
             eprintln!("{line}");
         }
-    });
+    };
+    let res = match from {
+        None => run_with(s, None, Some(out), Some(&STOP), progress),
+        Some((state, tally)) => run_resumed(s, state, tally, Some(out), Some(&STOP), progress),
+    };
     if tty && !quiet {
         eprintln!();
     }
@@ -148,7 +249,15 @@ fn run_setup<D: Dim>(s: Setup<D>, out: &Path, quiet: bool) -> ExitCode {
     };
     let text = summary.lines().join("\n") + "\n";
     print!("{text}");
-    if let Err(e) = std::fs::write(out.join("summary.txt"), &text) {
+    let manifest = format!(
+        "# written by areia at the end of the run\nareia_version = \"{}\"\nscenario = \"scenario.toml\"\nstarted_unix = {started}\nended_unix = {}\nresumed_at_step = {}\nsummary = \"\"\"\n{text}\"\"\"\n",
+        env!("CARGO_PKG_VERSION"),
+        unix_now(),
+        resumed_at.map_or("-1".to_string(), |s| s.to_string()),
+    );
+    if let Err(e) = std::fs::write(out.join("summary.txt"), &text)
+        .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest))
+    {
         eprintln!("error: cannot write summary: {e}");
         return ExitCode::from(1);
     }
@@ -160,6 +269,15 @@ fn run_setup<D: Dim>(s: Setup<D>, out: &Path, quiet: bool) -> ExitCode {
             out.display()
         );
         return ExitCode::from(3);
+    }
+    if let Some(c) = &summary.interrupted {
+        eprintln!(
+            "interrupted at step {}: checkpoint {}; continue with: areia resume {}",
+            summary.steps,
+            c.display(),
+            c.display()
+        );
+        return ExitCode::from(130);
     }
     ExitCode::SUCCESS
 }

@@ -211,3 +211,114 @@ fn no_arguments_runs_the_embedded_block_drop() {
     let diag = std::fs::read_to_string(d.join("areia-out/diagnostics.csv")).unwrap();
     assert_eq!(diag.lines().count(), 302);
 }
+
+#[test]
+fn existing_results_need_force() {
+    let d = tmp("force");
+    let sc = d.join("small.toml");
+    std::fs::write(&sc, SMALL).unwrap();
+    let out = d.join("out");
+    let run = |force: bool| {
+        let mut c = areia();
+        c.args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]);
+        if force {
+            c.arg("--force");
+        }
+        c.output().unwrap()
+    };
+    assert!(run(false).status.success());
+    let o = run(false);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds results"));
+    assert!(run(true).status.success());
+    let manifest = std::fs::read_to_string(out.join("manifest.toml")).unwrap();
+    assert!(manifest.contains("areia_version = \"0.1.0\""), "{manifest}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("scenario.toml")).unwrap(),
+        SMALL
+    );
+}
+
+/// Ctrl-C (SIGINT) writes a checkpoint and exits 130; `areia resume`
+/// finishes the run, and the diagnostics equal an uninterrupted run's.
+#[test]
+fn interrupt_and_resume_match_an_uninterrupted_run() {
+    let d = tmp("sigint");
+    let text = SMALL
+        .replace("steps = 2000", "steps = 200000")
+        .replace("every = 100", "every = 1000");
+    let sc = d.join("long.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let (full, cut) = (d.join("full"), d.join("cut"));
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            full.to_str().unwrap(),
+            "-q",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let child = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            cut.to_str().unwrap(),
+            "-q",
+            "--threads",
+            "1",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait until it has written a few rows, then interrupt
+    let diag = cut.join("diagnostics.csv");
+    for _ in 0..400 {
+        if std::fs::read_to_string(&diag).is_ok_and(|s| s.lines().count() > 5) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("areia resume"), "{err}");
+    let ckp = cut.join("checkpoint.ckp");
+    assert!(ckp.exists());
+    let o = areia()
+        .args(["resume", ckp.to_str().unwrap(), "-q", "--threads", "1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("steps              200000"));
+    assert_eq!(
+        std::fs::read(full.join("diagnostics.csv")).unwrap(),
+        std::fs::read(&diag).unwrap()
+    );
+    // a damaged checkpoint is refused with exit code 2
+    let bad = d.join("bad.ckp");
+    std::fs::write(&bad, &std::fs::read(&ckp).unwrap()[..100]).unwrap();
+    let o = areia()
+        .args(["resume", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("truncated"));
+}

@@ -35,7 +35,7 @@ pub trait BodyForce<D: Dim>: Send + Sync {
 }
 
 /// The built-in uniform fields.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fields<V> {
     /// Gravitational acceleration g (m/s²): force `m g`, potential `−m g·x`.
     pub gravity: V,

@@ -81,7 +81,7 @@ pub fn pair_geometry<V: Vector>(
 }
 
 /// How the elastic constant `k_r` of a pair is obtained.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Stiffness {
     /// The same `k_r` for every pair (N/m^β).
     Constant(f64),
@@ -95,7 +95,7 @@ pub enum Stiffness {
 }
 
 /// How the viscous constant `k_v` of a pair is obtained.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Damping {
     /// No dashpot, `k_v = 0`.
     None,
@@ -125,7 +125,7 @@ pub enum Damping {
 /// assert!((f.f_n + 10.0).abs() < 1e-12);            // −k_r ξ = −10 N (repulsive)
 /// assert!((f.elastic_energy - 5e-4).abs() < 1e-16);  // k_r ξ²/2
 /// ```
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NormalLaw {
     /// Elastic constant k_r.
     pub stiffness: Stiffness,

@@ -10,7 +10,7 @@
 use crate::math::Vector;
 
 /// The time-integration scheme.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Integrator {
     /// Explicit (forward) Euler, first order: `s += v Δt; v += a Δt`, both
     /// from the state at the start of the step.

@@ -35,6 +35,7 @@
 #![warn(missing_docs)]
 
 pub mod body;
+pub mod checkpoint;
 pub mod contact;
 pub mod integrate;
 pub mod math;

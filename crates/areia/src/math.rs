@@ -27,6 +27,8 @@ pub trait Vector:
     + AddAssign
     + SubAssign
     + MulAssign<f64>
+    + serde::Serialize
+    + serde::de::DeserializeOwned
 {
     /// Number of components.
     const DIM: usize;

@@ -1,11 +1,15 @@
-//! Writers for run output: the diagnostics CSV and the escape log.
+//! Writers for run output: the diagnostics CSV, the escape log, ParaView
+//! (`.vtp`, `.pvd`), OVITO (LAMMPS dump) and CSV state snapshots.
 //!
 //! Every row is flushed when written, so a run that stops (blow-up, Ctrl-C,
 //! crash) leaves complete, readable files behind.
 
-use std::io::{self, Write};
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
 
-use crate::math::Vector;
+use crate::math::{Dim, Vector};
+use crate::particles::Particles;
 use crate::sim::{Escape, EscapeRoute, Sample};
 
 /// Column names of `diagnostics.csv`, in order (SI units).
@@ -24,6 +28,11 @@ impl<W: Write> DiagnosticsWriter<W> {
         writeln!(w, "{DIAGNOSTICS_HEADER}")?;
         w.flush()?;
         Ok(Self { w })
+    }
+
+    /// Appends rows to a file that already has its header.
+    pub fn append(w: W) -> Self {
+        Self { w }
     }
 
     /// Writes and flushes one row.
@@ -104,4 +113,407 @@ mod tests {
         assert_eq!(row[2].parse::<f64>().unwrap(), 1.0 / 3.0);
         assert_eq!(row[6].parse::<f64>().unwrap(), s.energies.total());
     }
+}
+
+// ------------------------------------------------------------ state files
+
+/// Which particle-state files a run writes, and how often.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FileOutputs {
+    /// Steps between state files (`None`: no state files).
+    pub every: Option<u64>,
+    /// ParaView: `particles_<step>.vtp` per output and `particles.pvd`.
+    pub vtk: bool,
+    /// OVITO: one LAMMPS text dump `dump.lammpstrj` (`Some(false)`) or
+    /// `dump.lammpstrj.gz` (`Some(true)`) with every output frame.
+    pub dump: Option<bool>,
+    /// `state_<step>.csv` snapshots that a scenario can read back.
+    pub csv: bool,
+    /// Steps between checkpoints (`None`: only on interruption).
+    pub checkpoint_every: Option<u64>,
+}
+
+impl FileOutputs {
+    /// True if any state-file format is on.
+    pub fn any_format(&self) -> bool {
+        self.vtk || self.dump.is_some() || self.csv
+    }
+}
+
+/// Writes `bytes` to `path` atomically: to `path.tmp`, synced, then renamed,
+/// so a crash leaves either the old file or the new one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let tmp = path.with_extension(match path.extension() {
+        Some(e) => format!("{}.tmp", e.to_string_lossy()),
+        None => "tmp".to_string(),
+    });
+    {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// One snapshot of the particles for the writers.
+pub struct Frame<'a, D: Dim> {
+    /// Step number.
+    pub step: u64,
+    /// Time (s).
+    pub time: f64,
+    /// The particles.
+    pub particles: &'a Particles<D>,
+    /// Box corners (m).
+    pub box_min: D::Vector,
+    /// Box corners (m).
+    pub box_max: D::Vector,
+}
+
+fn put_block(buf: &mut Vec<u8>, data: &[u8]) {
+    buf.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    buf.extend_from_slice(data);
+}
+
+/// A VTK XML PolyData file (`.vtp`) of points with point data, binary
+/// appended raw (little endian, UInt64 headers), as ParaView reads it.
+/// `arrays`: (name, VTK type, components, little-endian bytes).
+fn vtp_bytes(
+    points: &[[f64; 3]],
+    verts: bool,
+    lines: &[[i64; 2]],
+    polys: &[Vec<i64>],
+    arrays: &[(&str, &str, usize, Vec<u8>)],
+) -> Vec<u8> {
+    let n = points.len();
+    let mut blocks: Vec<Vec<u8>> = Vec::new();
+    let mut xml = String::new();
+    let mut offset = 0usize;
+    let mut add = |blocks: &mut Vec<Vec<u8>>, data: Vec<u8>| -> usize {
+        let o = offset;
+        offset += 8 + data.len();
+        blocks.push(data);
+        o
+    };
+    let f64s =
+        |v: &mut dyn Iterator<Item = f64>| v.flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let i64s =
+        |v: &mut dyn Iterator<Item = i64>| v.flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    xml.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n <PolyData>\n");
+    let nverts = if verts { n } else { 0 };
+    xml.push_str(&format!(
+        "  <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{nverts}\" NumberOfLines=\"{}\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">\n",
+        lines.len(),
+        polys.len()
+    ));
+    xml.push_str("   <PointData>\n");
+    for (name, ty, comps, data) in arrays {
+        let o = add(&mut blocks, data.clone());
+        xml.push_str(&format!("    <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{o}\"/>\n"));
+    }
+    xml.push_str("   </PointData>\n   <Points>\n");
+    let o = add(
+        &mut blocks,
+        f64s(&mut points.iter().flat_map(|p| p.iter().copied())),
+    );
+    xml.push_str(&format!("    <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"appended\" offset=\"{o}\"/>\n   </Points>\n"));
+    let mut cells = |tag: &str,
+                     conn: Vec<i64>,
+                     offs: Vec<i64>,
+                     blocks: &mut Vec<Vec<u8>>,
+                     xml: &mut String| {
+        let oc = add(blocks, i64s(&mut conn.into_iter()));
+        let oo = add(blocks, i64s(&mut offs.into_iter()));
+        xml.push_str(&format!(
+            "   <{tag}>\n    <DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"{oc}\"/>\n    <DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"{oo}\"/>\n   </{tag}>\n"
+        ));
+    };
+    if verts {
+        cells(
+            "Verts",
+            (0..n as i64).collect(),
+            (1..=n as i64).collect(),
+            &mut blocks,
+            &mut xml,
+        );
+    }
+    if !lines.is_empty() {
+        cells(
+            "Lines",
+            lines.iter().flat_map(|l| *l).collect(),
+            (1..=lines.len() as i64).map(|k| 2 * k).collect(),
+            &mut blocks,
+            &mut xml,
+        );
+    }
+    if !polys.is_empty() {
+        let mut offs = Vec::new();
+        let mut acc = 0;
+        for p in polys {
+            acc += p.len() as i64;
+            offs.push(acc);
+        }
+        cells(
+            "Polys",
+            polys.iter().flatten().copied().collect(),
+            offs,
+            &mut blocks,
+            &mut xml,
+        );
+    }
+    xml.push_str("  </Piece>\n </PolyData>\n <AppendedData encoding=\"raw\">\n  _");
+    let mut out = xml.into_bytes();
+    for b in &blocks {
+        put_block(&mut out, b);
+    }
+    out.extend_from_slice(b"\n </AppendedData>\n</VTKFile>\n");
+    out
+}
+
+/// The particles of a frame as VTK PolyData: points, `radius`, `velocity`,
+/// `force`, `id`, `type`, `frozen`.
+pub fn particles_vtp<D: Dim>(f: &Frame<'_, D>) -> Vec<u8> {
+    let p = f.particles;
+    let pts: Vec<[f64; 3]> = p.pos.iter().map(|x| x.to_array3()).collect();
+    let vec3 = |v: &[D::Vector]| {
+        v.iter()
+            .flat_map(|x| x.to_array3())
+            .flat_map(f64::to_le_bytes)
+            .collect::<Vec<u8>>()
+    };
+    let arrays = vec![
+        (
+            "radius",
+            "Float64",
+            1,
+            p.radius.iter().flat_map(|r| r.to_le_bytes()).collect(),
+        ),
+        ("velocity", "Float64", 3, vec3(&p.vel)),
+        ("force", "Float64", 3, vec3(&p.force)),
+        (
+            "id",
+            "Int64",
+            1,
+            p.id.iter()
+                .flat_map(|i| (*i as i64).to_le_bytes())
+                .collect(),
+        ),
+        (
+            "type",
+            "Int32",
+            1,
+            p.kind
+                .iter()
+                .flat_map(|k| (*k as i32).to_le_bytes())
+                .collect(),
+        ),
+        (
+            "frozen",
+            "UInt8",
+            1,
+            p.frozen.iter().map(|f| u8::from(*f)).collect(),
+        ),
+    ];
+    vtp_bytes(&pts, true, &[], &[], &arrays)
+}
+
+/// The analytic walls as VTK PolyData: each wall is drawn as a patch (3D,
+/// a square) or a segment (2D) centred on the point of the wall nearest the
+/// box centre, as wide as the box diagonal. Point data `wall` numbers them.
+pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Plane<V>], box_min: V, box_max: V) -> Vec<u8> {
+    let centre = (box_min + box_max) * 0.5;
+    let half = (box_max - box_min).length() * 0.5;
+    let mut pts = Vec::new();
+    let mut lines = Vec::new();
+    let mut polys = Vec::new();
+    let mut tag = Vec::new();
+    for (k, w) in walls.iter().enumerate() {
+        let n = w.normal.to_array3();
+        let c = (centre - w.normal * w.distance(centre)).to_array3();
+        // a unit vector not parallel to n, then two tangents
+        let a = if n[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let cross = |u: [f64; 3], v: [f64; 3]| {
+            [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ]
+        };
+        let norm = |u: [f64; 3]| {
+            let l = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+            [u[0] / l, u[1] / l, u[2] / l]
+        };
+        let at = |s: f64, t: f64, t1: [f64; 3], t2: [f64; 3]| {
+            [
+                c[0] + s * t1[0] + t * t2[0],
+                c[1] + s * t1[1] + t * t2[1],
+                c[2] + s * t1[2] + t * t2[2],
+            ]
+        };
+        let base = pts.len() as i64;
+        if V::DIM == 2 {
+            let t1 = [-n[1], n[0], 0.0];
+            pts.push(at(-half, 0.0, t1, t1));
+            pts.push(at(half, 0.0, t1, t1));
+            lines.push([base, base + 1]);
+            tag.extend([k as i32; 2]);
+        } else {
+            let t1 = norm(cross(n, a));
+            let t2 = cross(n, t1);
+            for (s, t) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
+                pts.push(at(s, t, t1, t2));
+            }
+            polys.push((base..base + 4).collect());
+            tag.extend([k as i32; 4]);
+        }
+    }
+    let arrays = vec![(
+        "wall",
+        "Int32",
+        1,
+        tag.iter().flat_map(|k| k.to_le_bytes()).collect(),
+    )];
+    vtp_bytes(&pts, false, &lines, &polys, &arrays)
+}
+
+/// A ParaView collection (`.pvd`) of `(time, file)` datasets.
+pub fn pvd_bytes(entries: &[(f64, String)]) -> Vec<u8> {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n <Collection>\n",
+    );
+    for (t, f) in entries {
+        s.push_str(&format!(
+            "  <DataSet timestep=\"{t:e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"
+        ));
+    }
+    s.push_str(" </Collection>\n</VTKFile>\n");
+    s.into_bytes()
+}
+
+/// Writes LAMMPS text dump frames (`ITEM: ATOMS id type x y z radius vx vy
+/// vz fx fy fz`), which OVITO reads; optionally gzipped. 2D runs get
+/// z = 0 and a thin periodic z extent of one largest diameter.
+pub struct DumpWriter {
+    w: Box<dyn Write + Send>,
+    gz: Option<flate2::write::GzEncoder<BufWriter<File>>>,
+}
+
+impl DumpWriter {
+    /// Creates `path` (gzipped if `gzip`).
+    pub fn create(path: &Path, gzip: bool) -> io::Result<Self> {
+        let f = BufWriter::new(File::create(path)?);
+        Ok(if gzip {
+            Self {
+                w: Box::new(io::sink()),
+                gz: Some(flate2::write::GzEncoder::new(
+                    f,
+                    flate2::Compression::fast(),
+                )),
+            }
+        } else {
+            Self {
+                w: Box::new(f),
+                gz: None,
+            }
+        })
+    }
+
+    /// Appends one frame and flushes it.
+    pub fn write<D: Dim>(&mut self, f: &Frame<'_, D>) -> io::Result<()> {
+        let p = f.particles;
+        let mut s = String::with_capacity(100 * p.len() + 200);
+        use std::fmt::Write as _;
+        let (lo, hi) = (f.box_min.to_array3(), f.box_max.to_array3());
+        let zr = if D::DIM == 2 {
+            p.max_radius().max(f64::MIN_POSITIVE)
+        } else {
+            0.0
+        };
+        let _ = writeln!(
+            s,
+            "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{}",
+            f.step,
+            p.len()
+        );
+        let _ = writeln!(
+            s,
+            "ITEM: BOX BOUNDS ff ff {}",
+            if D::DIM == 2 { "pp" } else { "ff" }
+        );
+        let _ = writeln!(s, "{:e} {:e}\n{:e} {:e}", lo[0], hi[0], lo[1], hi[1]);
+        if D::DIM == 2 {
+            let _ = writeln!(s, "{:e} {:e}", -zr, zr);
+        } else {
+            let _ = writeln!(s, "{:e} {:e}", lo[2], hi[2]);
+        }
+        let _ = writeln!(s, "ITEM: ATOMS id type x y z radius vx vy vz fx fy fz");
+        for i in 0..p.len() {
+            let [x, y, z] = p.pos[i].to_array3();
+            let [vx, vy, vz] = p.vel[i].to_array3();
+            let [fx, fy, fz] = p.force[i].to_array3();
+            // LAMMPS types start at 1
+            let _ = writeln!(
+                s,
+                "{} {} {x:e} {y:e} {z:e} {:e} {vx:e} {vy:e} {vz:e} {fx:e} {fy:e} {fz:e}",
+                p.id[i] + 1,
+                p.kind[i] + 1,
+                p.radius[i]
+            );
+        }
+        match &mut self.gz {
+            Some(g) => {
+                g.write_all(s.as_bytes())?;
+                g.flush()
+            }
+            None => {
+                self.w.write_all(s.as_bytes())?;
+                self.w.flush()
+            }
+        }
+    }
+
+    /// Finishes the file (writes the gzip trailer).
+    pub fn finish(mut self) -> io::Result<()> {
+        if let Some(g) = self.gz.take() {
+            g.finish()?.flush()?;
+        }
+        self.w.flush()
+    }
+}
+
+/// Column header of a CSV state snapshot in `D` dimensions.
+pub fn snapshot_header(dim: usize) -> &'static str {
+    if dim == 2 {
+        "x,y,vx,vy,radius,mass,type,frozen,id"
+    } else {
+        "x,y,z,vx,vy,vz,radius,mass,type,frozen,id"
+    }
+}
+
+/// A CSV snapshot of the particles (exact floats), readable as a scenario's
+/// `source = "csv"` particle source.
+pub fn snapshot_csv<D: Dim>(p: &Particles<D>) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(120 * p.len() + 80);
+    let _ = writeln!(s, "{}", snapshot_header(D::DIM));
+    for i in 0..p.len() {
+        let x = p.pos[i].to_array3();
+        let v = p.vel[i].to_array3();
+        for c in x.iter().take(D::DIM).chain(v.iter().take(D::DIM)) {
+            let _ = write!(s, "{c:e},");
+        }
+        let _ = writeln!(
+            s,
+            "{:e},{:e},{},{},{}",
+            p.radius[i],
+            p.mass[i],
+            p.kind[i],
+            u8::from(p.frozen[i]),
+            p.id[i]
+        );
+    }
+    s.into_bytes()
 }

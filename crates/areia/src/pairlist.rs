@@ -69,6 +69,32 @@ impl<V: Vector> PairList<V> {
         &self.wall_idx[self.wall_start[i] as usize..self.wall_start[i + 1] as usize]
     }
 
+    /// The positions at the last build.
+    pub fn ref_pos(&self) -> &[V] {
+        &self.ref_pos
+    }
+
+    /// Restores a list saved with [`Self::pairs`], [`Self::ref_pos`] and
+    /// [`Self::builds`] (for checkpoints): the indices are rebuilt from the
+    /// pairs, the wall candidates from the reference positions, exactly as
+    /// the original build made them.
+    pub fn restore<D: Dim<Vector = V>>(
+        &mut self,
+        pairs: Vec<Pair>,
+        ref_pos: Vec<V>,
+        builds: u64,
+        p: &Particles<D>,
+        walls: &[Plane<V>],
+        skin: f64,
+    ) {
+        self.pairs = pairs;
+        self.index(p.len());
+        self.walls_from(&ref_pos, p, walls, skin);
+        self.ref_pos = ref_pos;
+        self.generation = Some(p.generation());
+        self.builds = builds;
+    }
+
     /// How many times the list was built.
     pub fn builds(&self) -> u64 {
         self.builds
@@ -87,6 +113,53 @@ impl<V: Vector> PairList<V> {
             worst = worst.max((*x - *r).length_squared());
         }
         worst > limit || (skin == 0.0 && worst > 0.0)
+    }
+
+    /// CSR index by first particle and reverse index by second particle.
+    fn index(&mut self, n: usize) {
+        self.first.clear();
+        self.first.resize(n + 1, 0);
+        self.rev_start.clear();
+        self.rev_start.resize(n + 1, 0);
+        for &[i, j] in &self.pairs {
+            self.first[i as usize + 1] += 1;
+            self.rev_start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.first[i + 1] += self.first[i];
+            self.rev_start[i + 1] += self.rev_start[i];
+        }
+        self.rev.clear();
+        self.rev.resize(self.pairs.len(), 0);
+        let mut cursor = self.rev_start.clone();
+        for (k, &[_, j]) in self.pairs.iter().enumerate() {
+            let c = &mut cursor[j as usize];
+            self.rev[*c as usize] = k as u32;
+            *c += 1;
+        }
+    }
+
+    /// Wall candidates: mobile particles closer than `R + skin` at `pos`.
+    fn walls_from<D: Dim<Vector = V>>(
+        &mut self,
+        pos: &[V],
+        p: &Particles<D>,
+        walls: &[Plane<V>],
+        skin: f64,
+    ) {
+        self.wall_start.clear();
+        self.wall_idx.clear();
+        self.wall_start.push(0);
+        for (i, x) in pos.iter().enumerate() {
+            if !p.frozen[i] {
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.distance(*x) < p.radius[i] + skin {
+                        self.wall_idx.push(w as u16);
+                    }
+                }
+            }
+            self.wall_start.push(self.wall_idx.len() as u32);
+        }
     }
 
     /// [`Self::stale`] on the thread pool.
@@ -124,40 +197,8 @@ impl<V: Vector> PairList<V> {
             // the search grew the vector by doubling: give back the slack
             self.pairs.shrink_to_fit();
         }
-        let n = p.len();
-        self.first.clear();
-        self.first.resize(n + 1, 0);
-        self.rev_start.clear();
-        self.rev_start.resize(n + 1, 0);
-        for &[i, j] in &self.pairs {
-            self.first[i as usize + 1] += 1;
-            self.rev_start[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            self.first[i + 1] += self.first[i];
-            self.rev_start[i + 1] += self.rev_start[i];
-        }
-        self.rev.clear();
-        self.rev.resize(self.pairs.len(), 0);
-        let mut cursor = self.rev_start.clone();
-        for (k, &[_, j]) in self.pairs.iter().enumerate() {
-            let c = &mut cursor[j as usize];
-            self.rev[*c as usize] = k as u32;
-            *c += 1;
-        }
-        self.wall_start.clear();
-        self.wall_idx.clear();
-        self.wall_start.push(0);
-        for i in 0..n {
-            if !p.frozen[i] {
-                for (w, wall) in walls.iter().enumerate() {
-                    if wall.distance(p.pos[i]) < p.radius[i] + skin {
-                        self.wall_idx.push(w as u16);
-                    }
-                }
-            }
-            self.wall_start.push(self.wall_idx.len() as u32);
-        }
+        self.index(p.len());
+        self.walls_from(&p.pos, p, walls, skin);
         self.ref_pos.clone_from(&p.pos);
         self.generation = Some(p.generation());
         self.builds += 1;

@@ -52,7 +52,7 @@ impl<V: Vector> ParticleInit<V> {
 /// removed, `id` never does. `inv_mass` is 0 for frozen particles, so that a
 /// contact with a frozen particle has the reduced mass of the mobile one,
 /// exactly as a contact with an analytic wall.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles<D: Dim> {
     /// Centre positions (m).
     pub pos: Vec<D::Vector>,

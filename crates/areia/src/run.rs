@@ -1,21 +1,42 @@
-//! Running a [`Setup`] to the end: the step loop with its outputs, timing
-//! and summary. Used by the CLI and by the tests.
+//! Running a [`Setup`] to the end: the step loop with its outputs
+//! (diagnostics, state files, checkpoints), timing, interruption and
+//! resumption, and the summary. Used by the CLI and by the tests.
 
 use std::fs::File;
-use std::io::BufWriter;
-use std::path::Path;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use crate::checkpoint::Checkpoint;
 use crate::math::Dim;
-use crate::output::{DiagnosticsWriter, write_escapes};
+use crate::output::{
+    DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, particles_vtp, pvd_bytes,
+    snapshot_csv, walls_vtp, write_atomic, write_escapes,
+};
 use crate::scenario::Setup;
-use crate::sim::{Sample, Simulation, StepError};
+use crate::sim::{Sample, SimState, Simulation, StepError};
+
+/// Totals over a whole run, carried across a resume.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunTally {
+    /// `total` energy of the first sample (J).
+    pub total_start: f64,
+    /// Peak kinetic energy over the samples (J).
+    pub peak_kinetic: f64,
+    /// Largest overlap (m).
+    pub max_overlap: f64,
+    /// Largest relative overlap.
+    pub max_overlap_rel: f64,
+}
 
 /// What a run did.
 #[derive(Clone, Debug)]
 pub struct Summary {
-    /// Steps taken.
+    /// Last step reached.
     pub steps: u64,
+    /// Steps taken by this invocation (fewer than `steps` after a resume).
+    pub steps_taken: u64,
     /// Wall-clock time of the step loop (s), excluding set-up.
     pub wall_time: f64,
     /// Mobile particles at the start.
@@ -24,7 +45,7 @@ pub struct Summary {
     pub frozen: usize,
     /// Mobile particle-steps per second of wall time.
     pub particle_steps_per_second: f64,
-    /// `total` energy at the start and at the end (J).
+    /// `total` energy at the start (J).
     pub total_start: f64,
     /// `total` energy at the end (J).
     pub total_end: f64,
@@ -40,6 +61,8 @@ pub struct Summary {
     pub list_builds: u64,
     /// The error that stopped the run early, if any.
     pub error: Option<StepError>,
+    /// Stopped by a signal; the checkpoint to resume from.
+    pub interrupted: Option<PathBuf>,
     /// The last diagnostics row.
     pub last: Sample,
 }
@@ -59,6 +82,7 @@ impl Summary {
                 "particles          {} mobile, {} frozen",
                 self.particles, self.frozen
             ),
+            format!("threads            {}", rayon::current_num_threads()),
             format!("wall time          {:.3} s", self.wall_time),
             format!("particle-steps/s   {:.4e}", self.particle_steps_per_second),
             format!(
@@ -78,6 +102,13 @@ impl Summary {
         if let Some(e) = &self.error {
             v.push(format!("STOPPED EARLY      {e}"));
         }
+        if let Some(c) = &self.interrupted {
+            v.push(format!(
+                "INTERRUPTED        at step {}; resume with: areia resume {}",
+                self.steps,
+                c.display()
+            ));
+        }
         v
     }
 }
@@ -93,49 +124,179 @@ pub enum RunError {
     Io(#[from] std::io::Error),
 }
 
-/// Runs `setup` for its number of steps, writing `diagnostics.csv` (and
-/// `escapes.csv`) into `out` when given. `progress(step, total)` is called
-/// at every diagnostics row. A blow-up stops the run; the files written so
-/// far stay complete and the error is in [`Summary::error`]. The setup's
-/// particles move into the simulation (no copy is kept).
+/// Runs `setup` from its start. See [`run_with`].
 pub fn run<D: Dim>(
     setup: Setup<D>,
     out: Option<&Path>,
+    progress: impl FnMut(&Sample, u64),
+) -> Result<Summary, RunError> {
+    run_with(setup, None, out, None, progress)
+}
+
+/// Resumes `setup` from a checkpointed `state` and `tally`. See [`run_with`].
+pub fn run_resumed<D: Dim>(
+    setup: Setup<D>,
+    state: SimState<D>,
+    tally: RunTally,
+    out: Option<&Path>,
+    stop: Option<&AtomicBool>,
+    progress: impl FnMut(&Sample, u64),
+) -> Result<Summary, RunError> {
+    run_with(setup, Some((state, tally)), out, stop, progress)
+}
+
+/// The checkpoint file of an output folder.
+pub fn checkpoint_path(out: &Path) -> PathBuf {
+    out.join("checkpoint.ckp")
+}
+
+/// Runs `setup` for its number of steps (from `resume` if given), writing
+/// into `out`: `diagnostics.csv`, `escapes.csv`, the state files the setup
+/// asks for, and `checkpoint.ckp` at its interval and when `stop` is set.
+/// `progress(sample, total)` is called at every diagnostics row. A blow-up
+/// stops the run; the files written so far stay complete and the error is
+/// in [`Summary::error`]. The setup's particles move into the simulation.
+///
+/// A resumed run rewrites `diagnostics.csv` up to the checkpoint's step and
+/// appends to it, so that the file is byte for byte the one an
+/// uninterrupted run writes.
+pub fn run_with<D: Dim>(
+    setup: Setup<D>,
+    resume: Option<(SimState<D>, RunTally)>,
+    out: Option<&Path>,
+    stop: Option<&AtomicBool>,
     mut progress: impl FnMut(&Sample, u64),
 ) -> Result<Summary, RunError> {
     let (steps, output_every) = (setup.steps, setup.output_every);
-    let mut sim: Simulation<D> = setup.into_simulation()?;
+    let files = setup.files.clone();
+    let resumed = resume.is_some();
+    // what a checkpoint needs besides the state
+    let shell = Setup {
+        params: setup.params.clone(),
+        particles: crate::particles::Particles::new(),
+        steps,
+        output_every,
+        files: files.clone(),
+        warnings: Vec::new(),
+    };
+    let (mut sim, mut tally) = match resume {
+        None => (setup.into_simulation()?, None),
+        Some((state, tally)) => (Simulation::from_state(setup.params, state)?, Some(tally)),
+    };
+    let start_step = sim.step_count();
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir)?;
+    }
     let mut diag = match out {
         Some(dir) => {
-            std::fs::create_dir_all(dir)?;
-            Some(DiagnosticsWriter::new(BufWriter::new(File::create(
-                dir.join("diagnostics.csv"),
-            )?))?)
+            let path = dir.join("diagnostics.csv");
+            if resumed {
+                keep_rows_up_to(&path, start_step)?;
+                Some(DiagnosticsWriter::append(BufWriter::new(
+                    File::options().append(true).open(&path)?,
+                )))
+            } else {
+                Some(DiagnosticsWriter::new(BufWriter::new(File::create(
+                    &path,
+                )?))?)
+            }
         }
         None => None,
     };
-    let first = sim.sample();
-    if let Some(d) = diag.as_mut() {
-        d.write(&first)?;
+    let mut pvd: Vec<(f64, String)> = Vec::new();
+    let mut dump = None;
+    if let (Some(dir), Some(every)) = (out, files.every) {
+        if files.vtk {
+            write_atomic(
+                &dir.join("walls.vtp"),
+                &walls_vtp(
+                    &sim.params().walls,
+                    sim.params().box_min,
+                    sim.params().box_max,
+                ),
+            )?;
+            let dt = sim.params().dt;
+            // a resumed run starts with the datasets its first part wrote
+            pvd = (0..=start_step)
+                .filter(|s| resumed && s % every == 0)
+                .map(|s| (s as f64 * dt, format!("particles_{s:08}.vtp")))
+                .collect();
+        }
+        if let Some(gz) = files.dump {
+            let base = if resumed {
+                format!("dump.from-{start_step:08}.lammpstrj")
+            } else {
+                "dump.lammpstrj".into()
+            };
+            let name = if gz { format!("{base}.gz") } else { base };
+            dump = Some(DumpWriter::create(&dir.join(name), gz)?);
+        }
     }
+    let write_files = |sim: &Simulation<D>,
+                       pvd: &mut Vec<(f64, String)>,
+                       dump: &mut Option<DumpWriter>|
+     -> std::io::Result<()> {
+        let (Some(dir), Some(every)) = (out, files.every) else {
+            return Ok(());
+        };
+        let s = sim.step_count();
+        if s % every != 0 {
+            return Ok(());
+        }
+        let frame = Frame {
+            step: s,
+            time: sim.time(),
+            particles: &sim.particles,
+            box_min: sim.params().box_min,
+            box_max: sim.params().box_max,
+        };
+        if files.vtk {
+            let name = format!("particles_{s:08}.vtp");
+            write_atomic(&dir.join(&name), &particles_vtp(&frame))?;
+            pvd.push((sim.time(), name));
+            write_atomic(&dir.join("particles.pvd"), &pvd_bytes(pvd))?;
+        }
+        if let Some(d) = dump.as_mut() {
+            d.write(&frame)?;
+        }
+        if files.csv {
+            write_atomic(
+                &dir.join(format!("state_{s:08}.csv")),
+                &snapshot_csv(&sim.particles),
+            )?;
+        }
+        Ok(())
+    };
+    if !resumed {
+        let first = sim.sample();
+        if let Some(d) = diag.as_mut() {
+            d.write(&first)?;
+        }
+        write_files(&sim, &mut pvd, &mut dump)?;
+        tally = Some(RunTally {
+            total_start: first.energies.total(),
+            peak_kinetic: first.energies.kinetic,
+            max_overlap: first.max_overlap,
+            max_overlap_rel: first.max_overlap_rel,
+        });
+    }
+    let mut tally = tally.expect("set above");
     let particles = sim.particles.mobile_count();
     let frozen = sim.particles.len() - particles;
-    let mut peak_kinetic = first.energies.kinetic;
-    let mut max_overlap = first.max_overlap;
-    let mut max_rel = first.max_overlap_rel;
     let mut mobile_steps: u64 = 0;
     let mut error = None;
+    let mut interrupted = None;
     let t0 = Instant::now();
-    let mut last = first;
-    for k in 1..=steps {
+    let mut last = sim.peek_sample();
+    for k in start_step + 1..=steps {
         let n = sim.particles.mobile_count() as u64;
         let res = sim.step();
         mobile_steps += n;
         if res.is_err() || k % output_every == 0 || k == steps {
             let s = sim.sample();
-            peak_kinetic = peak_kinetic.max(s.energies.kinetic);
-            max_overlap = max_overlap.max(s.max_overlap);
-            max_rel = max_rel.max(s.max_overlap_rel);
+            tally.peak_kinetic = tally.peak_kinetic.max(s.energies.kinetic);
+            tally.max_overlap = tally.max_overlap.max(s.max_overlap);
+            tally.max_overlap_rel = tally.max_overlap_rel.max(s.max_overlap_rel);
             if let Some(d) = diag.as_mut() {
                 d.write(&s)?;
             }
@@ -146,28 +307,76 @@ pub fn run<D: Dim>(
             error = Some(e);
             break;
         }
+        write_files(&sim, &mut pvd, &mut dump)?;
+        let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+        let due = files.checkpoint_every.is_some_and(|c| k % c == 0);
+        if let Some(dir) = out
+            && (signalled || due)
+        {
+            let mut c = Checkpoint::new(&shell, sim.state());
+            c.tally = tally;
+            c.save(&checkpoint_path(dir))?;
+        }
+        if signalled {
+            interrupted = out.map(checkpoint_path);
+            break;
+        }
     }
     let wall_time = t0.elapsed().as_secs_f64();
+    if let Some(d) = dump {
+        d.finish()?;
+    }
     if let Some(dir) = out {
         write_escapes(
             BufWriter::new(File::create(dir.join("escapes.csv"))?),
             sim.escapes(),
         )?;
     }
+    let end = sim.peek_sample();
     Ok(Summary {
         steps: sim.step_count(),
+        steps_taken: sim.step_count() - start_step,
         wall_time,
         particles,
         frozen,
         particle_steps_per_second: mobile_steps as f64 / wall_time.max(1e-9),
-        total_start: first.energies.total(),
-        total_end: last.energies.total(),
-        peak_kinetic,
-        max_overlap,
-        max_overlap_rel: max_rel,
+        total_start: tally.total_start,
+        total_end: end.energies.total(),
+        peak_kinetic: tally.peak_kinetic,
+        max_overlap: tally.max_overlap,
+        max_overlap_rel: tally.max_overlap_rel,
         escaped: sim.escapes().len(),
         list_builds: sim.list_builds(),
         error,
+        interrupted,
         last,
     })
+}
+
+/// Keeps the header and the rows of `diagnostics.csv` with `step <= last`.
+fn keep_rows_up_to(path: &Path, last: u64) -> std::io::Result<()> {
+    let mut kept = String::new();
+    if let Ok(f) = File::open(path) {
+        for (k, line) in BufReader::new(f).lines().enumerate() {
+            let line = line?;
+            let keep = if k == 0 {
+                line == DIAGNOSTICS_HEADER
+            } else {
+                line.split(',')
+                    .next()
+                    .and_then(|s| s.parse::<u64>().ok())
+                    .is_some_and(|s| s <= last)
+            };
+            if keep {
+                kept.push_str(&line);
+                kept.push('\n');
+            }
+        }
+    }
+    if !kept.starts_with(DIAGNOSTICS_HEADER) {
+        kept = format!("{DIAGNOSTICS_HEADER}\n{kept}");
+    }
+    let mut f = File::create(path)?;
+    f.write_all(kept.as_bytes())?;
+    f.flush()
 }

@@ -157,6 +157,7 @@ struct RawSource {
     count: Option<S<i64>>,
     seed: Option<u64>,
     max_attempts: Option<S<i64>>,
+    overlap_tolerance: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -177,6 +178,11 @@ struct RawOutput {
     interval: Option<S<f64>>,
     every: Option<S<i64>>,
     overlap_limit: Option<S<f64>>,
+    formats: Option<S<Vec<String>>>,
+    files_interval: Option<S<f64>>,
+    files_every: Option<S<i64>>,
+    checkpoint_interval: Option<S<f64>>,
+    checkpoint_every: Option<S<i64>>,
 }
 
 // ---------------------------------------------------------------- results
@@ -191,6 +197,8 @@ pub struct Setup<D: Dim> {
     pub steps: u64,
     /// Write a diagnostics row every this many steps.
     pub output_every: u64,
+    /// Particle-state files and checkpoints.
+    pub files: crate::output::FileOutputs,
     /// Valid but doubtful choices (printed by the CLI).
     pub warnings: Vec<String>,
 }
@@ -725,6 +733,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     // output
     let mut output_every = (steps / 100).max(1);
     let mut overlap_limit = 0.5;
+    let mut files = crate::output::FileOutputs::default();
     if let Some(o) = &raw.output {
         match (&o.interval, &o.every) {
             (Some(i), None) => {
@@ -743,6 +752,43 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         if let Some(l) = &o.overlap_limit {
             overlap_limit = cx.positive(l, "output.overlap_limit")?;
         }
+        if let Some(f) = &o.formats {
+            for name in f.get_ref() {
+                match name.as_str() {
+                    "vtk" => files.vtk = true,
+                    "dump" => files.dump = Some(false),
+                    "dump.gz" => files.dump = Some(true),
+                    "csv" => files.csv = true,
+                    other => {
+                        return Err(cx.err(
+                            f.span(),
+                            "output.formats",
+                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv"),
+                        ));
+                    }
+                }
+            }
+        }
+        let every = |i: &Option<S<f64>>, e: &Option<S<i64>>, name: &str| -> R<Option<u64>> {
+            match (i, e) {
+                (Some(i), None) => Ok(Some(
+                    ((cx.positive(i, &format!("output.{name}_interval"))? / dt).round() as u64)
+                        .max(1),
+                )),
+                (None, Some(e)) => Ok(Some(cx.count(e, &format!("output.{name}_every"))? as u64)),
+                (Some(_), Some(e)) => Err(cx.err(
+                    e.span(),
+                    &format!("output.{name}_every"),
+                    format!("give output.{name}_interval or output.{name}_every, not both"),
+                )),
+                (None, None) => Ok(None),
+            }
+        };
+        files.every = every(&o.files_interval, &o.files_every, "files")?;
+        files.checkpoint_every = every(&o.checkpoint_interval, &o.checkpoint_every, "checkpoint")?;
+        if files.any_format() && files.every.is_none() {
+            files.every = Some(output_every);
+        }
     }
 
     let params = SimParams {
@@ -759,17 +805,38 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         overlap_limit,
     };
 
-    check_initial_overlaps(cx, raw, &params, &particles, &|i| {
+    let mut tolerances = Vec::new();
+    for (k, src) in raw.particles.iter().enumerate() {
+        tolerances.push(match &src.get_ref().overlap_tolerance {
+            Some(t) => cx.non_negative(t, &format!("particles[{k}].overlap_tolerance"))?,
+            None => 1e-9,
+        });
+    }
+    let tolerance = |i: usize| {
         if i < n_source {
-            let k = source_of(i);
-            (format!("particles[{k}]"), raw.particles[k].span())
+            tolerances[source_of(i)]
         } else {
-            (
-                "walls".to_string(),
-                raw.walls.first().map_or(0..0, |w| w.span()),
-            )
+            1e-9
         }
-    })?;
+    };
+    check_initial_overlaps(
+        cx,
+        raw,
+        &params,
+        &particles,
+        &|i| {
+            if i < n_source {
+                let k = source_of(i);
+                (format!("particles[{k}]"), raw.particles[k].span())
+            } else {
+                (
+                    "walls".to_string(),
+                    raw.walls.first().map_or(0..0, |w| w.span()),
+                )
+            }
+        },
+        &tolerance,
+    )?;
 
     // time step against the contact time
     let tc = crate::sim::estimate_contact_time(&params, &particles);
@@ -800,6 +867,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         particles,
         steps,
         output_every,
+        files,
         warnings,
     })
 }
@@ -1414,6 +1482,8 @@ fn read_csv<D: Dim>(
     let vel_cols: Vec<Option<usize>> = vaxes[..D::DIM].iter().map(|a| col(a)).collect();
     let r_col = col("radius");
     let m_col = col("mass");
+    let t_col = col("type");
+    let f_col = col("frozen");
     if r_col.is_none() && fixed_radius.is_none() {
         return Err(cx.err(
             file.span(),
@@ -1457,7 +1527,13 @@ fn read_csv<D: Dim>(
                 format!("{shown}:{line}: column `radius`: must be positive, got {radius}"),
             ));
         }
+        let frozen = match f_col {
+            Some(c) => num(c, "frozen")? != 0.0,
+            None => false,
+        };
         let mass = match m_col {
+            // frozen particles may carry mass 0 (generated wall particles)
+            Some(c) if frozen => num(c, "mass")?.max(0.0),
             Some(c) => {
                 let m = num(c, "mass")?;
                 if m <= 0.0 {
@@ -1472,6 +1548,22 @@ fn read_csv<D: Dim>(
             None => mass_for(radius)?,
         };
         let mut p = make(x, radius, mass);
+        if f_col.is_some() {
+            p.frozen = frozen;
+        }
+        if let Some(c) = t_col {
+            let t = num(c, "type")?;
+            if t < 0.0 || t.fract() != 0.0 {
+                return Err(cx.err(
+                    file.span(),
+                    field,
+                    format!(
+                        "{shown}:{line}: column `type`: must be a non-negative integer, got {t}"
+                    ),
+                ));
+            }
+            p.kind = t as u32;
+        }
         for (a, c) in vel_cols.iter().enumerate() {
             if let Some(c) = c {
                 p.vel.set(a, num(*c, vaxes[a])?);
@@ -1493,6 +1585,7 @@ fn check_initial_overlaps<D: Dim>(
     params: &SimParams<D>,
     p: &Particles<D>,
     ranges: &dyn Fn(usize) -> (String, Range<usize>),
+    tolerance: &dyn Fn(usize) -> f64,
 ) -> R<()> {
     let mut grid = CellGrid::<D>::new(
         params.box_min,
@@ -1513,7 +1606,7 @@ fn check_initial_overlaps<D: Dim>(
         let (i, j) = (a as usize, b as usize);
         let d = (p.pos[j] - p.pos[i]).length();
         let ov = p.radius[i] + p.radius[j] - d;
-        if ov > 1e-9 * p.radius[i].min(p.radius[j]) {
+        if ov > tolerance(i).max(tolerance(j)) * p.radius[i].min(p.radius[j]) {
             let (field, span) = ranges(i);
             return Err(cx.err(
                 span,
@@ -1534,7 +1627,7 @@ fn check_initial_overlaps<D: Dim>(
         }
         for (k, w) in params.walls.iter().enumerate() {
             let s = w.distance(p.pos[i]);
-            if s < p.radius[i] * (1.0 - 1e-9) {
+            if s < p.radius[i] * (1.0 - tolerance(i)) {
                 let (field, span) = ranges(i);
                 return Err(cx.err(
                     span,

@@ -15,7 +15,7 @@ use crate::wall::Plane;
 use rayon::prelude::*;
 
 /// Which contact search to use.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum SearchKind {
     /// O(N²) test of all pairs.
     BruteForce,
@@ -27,7 +27,8 @@ pub enum SearchKind {
 }
 
 /// Everything that defines a simulation except its particles.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct SimParams<D: Dim> {
     /// Lower corner of the box (m). Mobile particles whose centre leaves the
     /// box are removed and counted as escaped.
@@ -58,7 +59,7 @@ pub struct SimParams<D: Dim> {
 }
 
 /// A mobile particle that left the box or tunnelled through a wall.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Escape<V> {
     /// Stable particle id.
     pub id: u64,
@@ -75,7 +76,7 @@ pub struct Escape<V> {
 }
 
 /// How a particle escaped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum EscapeRoute {
     /// Its centre left the box.
     Box,
@@ -84,7 +85,7 @@ pub enum EscapeRoute {
 }
 
 /// The energy ledger (J), SPEC §1.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Energies {
     /// Σ ½ m v² over mobile particles.
     pub kinetic: f64,
@@ -105,7 +106,7 @@ impl Energies {
 }
 
 /// One row of diagnostics (the CSV columns of `diagnostics.csv`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Step number.
     pub step: u64,
@@ -199,7 +200,45 @@ pub struct StepReport {
     pub escaped: usize,
 }
 
-#[derive(Clone, Copy, Debug, Default)]
+/// The complete mutable state of a [`Simulation`], for checkpoints: with
+/// the same parameters, [`Simulation::from_state`] continues bit for bit.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
+pub struct SimState<D: Dim> {
+    particles: Particles<D>,
+    pairs: Vec<Pair>,
+    list_ref_pos: Vec<D::Vector>,
+    list_builds: u64,
+    x_prev: Vec<D::Vector>,
+    v_prev: Vec<D::Vector>,
+    disp: Vec<D::Vector>,
+    f_damp: Vec<D::Vector>,
+    started: bool,
+    step: u64,
+    time: f64,
+    elastic: f64,
+    dissipated: f64,
+    contacts: usize,
+    worst_step: Worst,
+    interval_overlap: f64,
+    interval_rel: f64,
+    escapes: Vec<Escape<D::Vector>>,
+    suggested_dt: f64,
+}
+
+impl<D: Dim> SimState<D> {
+    /// Step number of the state.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// The particles of the state.
+    pub fn particles(&self) -> &Particles<D> {
+        &self.particles
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Worst {
     overlap: f64,
     rel: f64,
@@ -208,7 +247,7 @@ struct Worst {
     partner: Partner,
 }
 
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 enum Partner {
     #[default]
     None,
@@ -253,33 +292,7 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        if !(params.dt > 0.0 && params.dt.is_finite()) {
-            return Err(SetupError::BadTimeStep(params.dt));
-        }
-        if !(params.skin >= 0.0 && params.skin.is_finite()) {
-            return Err(SetupError::BadSkin(params.skin));
-        }
-        let two_r = 2.0 * particles.max_radius() + params.skin;
-        let search = match params.search {
-            SearchKind::BruteForce => Search::BruteForce,
-            SearchKind::CellGrid { cell_size } => {
-                let cell = cell_size.unwrap_or(two_r.max(f64::MIN_POSITIVE));
-                if cell < two_r {
-                    return Err(SetupError::CellTooSmall { cell, two_r });
-                }
-                let cell = if cell > 0.0 {
-                    cell
-                } else {
-                    // no particles: any cell size will do
-                    (params.box_max - params.box_min).length()
-                };
-                Search::CellGrid(Box::new(CellGrid::new(
-                    params.box_min,
-                    params.box_max,
-                    cell,
-                )?))
-            }
-        };
+        let search = Self::make_search(&params, &particles)?;
         let mut sim = Self {
             particles,
             params,
@@ -309,6 +322,109 @@ impl<D: Dim> Simulation<D> {
         sim.remove_escaped();
         sim.compute_forces();
         Ok(sim)
+    }
+
+    /// The state, for a checkpoint.
+    pub fn state(&self) -> SimState<D> {
+        SimState {
+            particles: self.particles.clone(),
+            pairs: self.list.pairs().to_vec(),
+            list_ref_pos: self.list.ref_pos().to_vec(),
+            list_builds: self.list.builds(),
+            x_prev: self.x_prev.clone(),
+            v_prev: self.v_prev.clone(),
+            disp: self.disp.clone(),
+            f_damp: self.f_damp.clone(),
+            started: self.started,
+            step: self.step,
+            time: self.time,
+            elastic: self.elastic,
+            dissipated: self.dissipated,
+            contacts: self.contacts,
+            worst_step: self.worst_step,
+            interval_overlap: self.interval_overlap,
+            interval_rel: self.interval_rel,
+            escapes: self.escapes.clone(),
+            suggested_dt: self.suggested_dt,
+        }
+    }
+
+    /// Continues from a saved state with the same parameters; the forces
+    /// are those stored with the particles, so the next [`Self::step`] is
+    /// exactly the step the original run would have taken.
+    pub fn from_state(params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
+        let search = Self::make_search(&params, &s.particles)?;
+        let mut list = PairList::new();
+        list.restore(
+            s.pairs,
+            s.list_ref_pos,
+            s.list_builds,
+            &s.particles,
+            &params.walls,
+            params.skin,
+        );
+        let np = list.pairs().len();
+        let mut sim = Self {
+            particles: s.particles,
+            params,
+            search,
+            list,
+            pair_force: vec![D::Vector::ZERO; np],
+            pair_damp: vec![D::Vector::ZERO; np],
+            custom: Vec::new(),
+            x_prev: s.x_prev,
+            v_prev: s.v_prev,
+            disp: s.disp,
+            f_damp: s.f_damp,
+            started: s.started,
+            step: s.step,
+            time: s.time,
+            elastic: s.elastic,
+            dissipated: s.dissipated,
+            contacts: s.contacts,
+            worst_step: s.worst_step,
+            interval_overlap: s.interval_overlap,
+            interval_rel: s.interval_rel,
+            escapes: s.escapes,
+            keep: Vec::new(),
+            suggested_dt: s.suggested_dt,
+        };
+        sim.keep.clear();
+        Ok(sim)
+    }
+
+    fn make_search(
+        params: &SimParams<D>,
+        particles: &Particles<D>,
+    ) -> Result<Search<D>, SetupError> {
+        if !(params.dt > 0.0 && params.dt.is_finite()) {
+            return Err(SetupError::BadTimeStep(params.dt));
+        }
+        if !(params.skin >= 0.0 && params.skin.is_finite()) {
+            return Err(SetupError::BadSkin(params.skin));
+        }
+        let two_r = 2.0 * particles.max_radius() + params.skin;
+        let search = match params.search {
+            SearchKind::BruteForce => Search::BruteForce,
+            SearchKind::CellGrid { cell_size } => {
+                let cell = cell_size.unwrap_or(two_r.max(f64::MIN_POSITIVE));
+                if cell < two_r {
+                    return Err(SetupError::CellTooSmall { cell, two_r });
+                }
+                let cell = if cell > 0.0 {
+                    cell
+                } else {
+                    // no particles: any cell size will do
+                    (params.box_max - params.box_min).length()
+                };
+                Search::CellGrid(Box::new(CellGrid::new(
+                    params.box_min,
+                    params.box_max,
+                    cell,
+                )?))
+            }
+        };
+        Ok(search)
     }
 
     /// Adds a user-defined body force (acts from the next force evaluation).

@@ -11,7 +11,7 @@ use crate::particles::ParticleInit;
 /// A particle whose centre has crossed to the outside (`(x − p)·n < 0`) has
 /// tunnelled through the wall; the simulation removes it and counts it as
 /// escaped.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Plane<V> {
     /// A point on the wall (m).
     pub point: V,
@@ -61,7 +61,7 @@ impl<V: Vector> Plane<V> {
 
 /// A face of an axis-aligned box: `axis` (0 = x, 1 = y, 2 = z) and whether it
 /// is the upper (`max`) face.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub struct BoxSide {
     /// Axis index.
     pub axis: usize,

@@ -1,0 +1,243 @@
+//! ParaView, OVITO and CSV outputs, read back by independent readers: the
+//! VTK library (Python `vtk`) and OVITO's Python module, run as
+//! subprocesses (`AREIA_PYTHON`, default `python3`; `.ci/run` installs both
+//! in a virtual environment). Where the readers are missing the reader tests
+//! fail under CI (`CI` set) and are skipped, loudly, elsewhere.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use areia::prelude::*;
+use areia::run::run;
+use areia::scenario::{AnyScenario, Setup, load_str};
+
+const SCENARIO: &str = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.2, 0.2]
+[time]
+dt = 1e-5
+steps = 2000
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+[[walls]]
+kind = "plane"
+point = [0.0, 0.15]
+normal = [0.0, -1.0]
+[[particles]]
+source = "lattice"
+origin = [0.05, 0.01]
+counts = [8, 4]
+radius = 0.005
+density = 2500.0
+mass_model = "sphere"
+velocity = [0.3, 0.0]
+type = 2
+[output]
+every = 100
+formats = ["vtk", "dump", "csv"]
+files_every = 500
+"#;
+
+fn setup2(text: &str) -> Setup<D2> {
+    let AnyScenario::D2(s) = load_str(text, "outputs.toml", Path::new(".")).unwrap() else {
+        panic!()
+    };
+    s
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("areia-outputs-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// The Python that has the readers, or None (and why).
+fn python(module: &str) -> Option<String> {
+    let py = std::env::var("AREIA_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&py)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{py} cannot import {module}: .ci/run must install it (pip install vtk ovito)");
+    }
+    eprintln!(
+        "SKIPPED: {py} cannot import {module}; set AREIA_PYTHON to a Python with vtk and ovito"
+    );
+    None
+}
+
+fn reader(py: &str, script: &str, arg: &Path) -> serde_json::Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/python")
+        .join(script);
+    let o = Command::new(py).arg(path).arg(arg).output().unwrap();
+    assert!(
+        o.status.success(),
+        "{script}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// The last CSV snapshot as areia wrote it: the reference the readers are
+/// compared with (its floats are exact).
+fn snapshot(dir: &Path, step: u64) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(dir.join(format!("state_{step:08}.csv"))).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), areia::output::snapshot_header(2));
+    lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn paraview_files_read_by_vtk() {
+    let dir = tmp("vtk");
+    run(setup2(SCENARIO), Some(&dir), |_, _| {}).unwrap();
+    let Some(py) = python("vtk") else { return };
+    let v = reader(&py, "check_vtk.py", &dir);
+    // the .pvd lists every output step with its time
+    let files: Vec<String> = v["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(
+        files,
+        (0..=4)
+            .map(|k| format!("particles_{:08}.vtp", 500 * k))
+            .collect::<Vec<_>>()
+    );
+    let times: Vec<f64> = v["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
+    assert_eq!(
+        times,
+        (0..=4).map(|k| (500 * k) as f64 * 1e-5).collect::<Vec<_>>()
+    );
+    assert!(
+        v["counts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c.as_f64().unwrap() == 32.0)
+    );
+    assert_eq!(v["verts"].as_f64().unwrap(), 32.0);
+    // every array of the last dataset equals areia's snapshot, exactly
+    let snap = snapshot(&dir, 2000);
+    let pts = v["points"].as_array().unwrap();
+    let vel = v["velocity"].as_array().unwrap();
+    for (i, row) in snap.iter().enumerate() {
+        let p = pts[i].as_array().unwrap();
+        assert_eq!(
+            (
+                p[0].as_f64().unwrap(),
+                p[1].as_f64().unwrap(),
+                p[2].as_f64().unwrap()
+            ),
+            (row[0], row[1], 0.0),
+            "position {i}"
+        );
+        let u = vel[i].as_array().unwrap();
+        assert_eq!(
+            (u[0].as_f64().unwrap(), u[1].as_f64().unwrap()),
+            (row[2], row[3]),
+            "velocity {i}"
+        );
+        assert_eq!(v["radius"].as_array().unwrap()[i].as_f64().unwrap(), row[4]);
+        assert_eq!(v["type"].as_array().unwrap()[i].as_f64().unwrap(), row[6]);
+        assert_eq!(v["frozen"].as_array().unwrap()[i].as_f64().unwrap(), row[7]);
+        assert_eq!(v["id"].as_array().unwrap()[i].as_f64().unwrap(), row[8]);
+    }
+    // 4 box sides and one plane: five segments
+    assert_eq!(v["wall_cells"].as_f64().unwrap(), 5.0);
+}
+
+#[test]
+fn dumps_read_by_ovito() {
+    for gz in [false, true] {
+        let dir = tmp(if gz { "dumpgz" } else { "dump" });
+        let text = if gz {
+            SCENARIO.replace("\"dump\"", "\"dump.gz\"")
+        } else {
+            SCENARIO.to_string()
+        };
+        run(setup2(&text), Some(&dir), |_, _| {}).unwrap();
+        let Some(py) = python("ovito") else { return };
+        let file = dir.join(if gz {
+            "dump.lammpstrj.gz"
+        } else {
+            "dump.lammpstrj"
+        });
+        let v = reader(&py, "check_dump.py", &file);
+        assert_eq!(v["frames"].as_f64().unwrap(), 5.0);
+        assert_eq!(v["n"].as_f64().unwrap(), 32.0);
+        let snap = snapshot(&dir, 2000);
+        for (i, row) in snap.iter().enumerate() {
+            assert_eq!(
+                v["id"].as_array().unwrap()[i].as_f64().unwrap(),
+                row[8] + 1.0,
+                "LAMMPS ids start at 1"
+            );
+            // OVITO keeps radii in single precision
+            let r = v["radius"].as_array().unwrap()[i].as_f64().unwrap();
+            assert!((r / row[4] - 1.0).abs() < 1e-7, "radius {r}");
+            // OVITO's text parser rounds some decimals one ulp off
+            let ulps = |a: f64, b: f64| (a - b).abs() <= 2.0 * f64::EPSILON * b.abs();
+            let u = v["velocity"].as_array().unwrap()[i].as_array().unwrap();
+            let p = v["position"].as_array().unwrap()[i].as_array().unwrap();
+            assert!(
+                ulps(u[0].as_f64().unwrap(), row[2]) && ulps(u[1].as_f64().unwrap(), row[3]),
+                "velocity {i}"
+            );
+            assert!(
+                ulps(p[0].as_f64().unwrap(), row[0]) && ulps(p[1].as_f64().unwrap(), row[1]),
+                "position {i}"
+            );
+        }
+    }
+}
+
+/// A CSV snapshot seeds a new run: the particles come back exactly.
+#[test]
+fn csv_snapshot_round_trips_into_a_new_run() {
+    let dir = tmp("csv");
+    run(setup2(SCENARIO), Some(&dir), |_, _| {}).unwrap();
+    let text = format!(
+        "{}\n[[particles]]\nsource = \"csv\"\nfile = \"state_00002000.csv\"\noverlap_tolerance = 0.05\n",
+        SCENARIO.split("[[particles]]").next().unwrap()
+    );
+    let AnyScenario::D2(s) = load_str(&text, "seeded.toml", &dir).unwrap() else {
+        panic!()
+    };
+    let snap = snapshot(&dir, 2000);
+    assert_eq!(s.particles.len(), snap.len());
+    for (i, row) in snap.iter().enumerate() {
+        assert_eq!(s.particles.pos[i], glam::DVec2::new(row[0], row[1]));
+        assert_eq!(s.particles.vel[i], glam::DVec2::new(row[2], row[3]));
+        assert_eq!(
+            (s.particles.radius[i], s.particles.mass[i]),
+            (row[4], row[5])
+        );
+        assert_eq!(s.particles.kind[i], 2);
+    }
+    // and it runs
+    let mut sim = s.simulation().unwrap();
+    sim.run(100).unwrap();
+}

@@ -67,6 +67,24 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Redraw a finished (or running) run from its output folder: frames from
+    /// its CSV snapshots, a video, and the plots of its diagnostics.
+    Render {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// Frame formats, comma separated: png, svg, ps.
+        #[arg(long, default_value = "png", value_delimiter = ',')]
+        formats: Vec<String>,
+        /// Video: mp4 (GIF if ffmpeg is missing), gif, or none.
+        #[arg(long, default_value = "mp4")]
+        video: String,
+        /// Colour by: speed, force, type, id (default: the run's).
+        #[arg(long)]
+        color_by: Option<String>,
+        /// Image width in pixels (default: the run's).
+        #[arg(long)]
+        width: Option<u32>,
+    },
     /// Validate a scenario and print derived quantities and warnings.
     Check {
         /// The scenario file (TOML).
@@ -134,11 +152,86 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Some(Command::Render {
+            dir,
+            formats,
+            video,
+            color_by,
+            width,
+        }) => render_cmd(&dir, formats, &video, color_by, width),
         Some(Command::Check { scenario }) => match load_file(&scenario) {
             Ok(AnyScenario::D2(s)) => check(&s),
             Ok(AnyScenario::D3(s)) => check(&s),
             Err(e) => invalid(&e),
         },
+    }
+}
+
+fn render_cmd(
+    dir: &Path,
+    formats: Vec<String>,
+    video: &str,
+    color_by: Option<String>,
+    width: Option<u32>,
+) -> ExitCode {
+    let formats: Vec<String> = formats
+        .into_iter()
+        .filter(|f| !f.is_empty() && f != "none")
+        .collect();
+    if let Some(f) = formats
+        .iter()
+        .find(|f| !["png", "svg", "ps"].contains(&f.as_str()))
+    {
+        eprintln!("error: --formats: unknown frame format \"{f}\", expected any of: png, svg, ps");
+        return ExitCode::from(2);
+    }
+    let video = match video {
+        "mp4" => Some(false),
+        "gif" => Some(true),
+        "none" => None,
+        v => {
+            eprintln!("error: --video: unknown value \"{v}\", expected mp4, gif or none");
+            return ExitCode::from(2);
+        }
+    };
+    let style = if color_by.is_some() || width.is_some() {
+        let info = std::fs::read_to_string(dir.join("render.toml"))
+            .ok()
+            .and_then(|t| toml::from_str::<areia::render::RenderInfo>(&t).ok());
+        let mut st = info.map(|i| i.style).unwrap_or_default();
+        if let Some(c) = color_by {
+            match areia::render::ColorBy::parse(&c) {
+                Some(c) => st.color_by = c,
+                None => {
+                    eprintln!(
+                        "error: --color-by: unknown field \"{c}\", expected speed, force, type or id"
+                    );
+                    return ExitCode::from(2);
+                }
+            }
+        }
+        if let Some(w) = width {
+            if !(100..=8000).contains(&w) {
+                eprintln!("error: --width must lie in 100..=8000");
+                return ExitCode::from(2);
+            }
+            st.width = w;
+        }
+        Some(st)
+    } else {
+        None
+    };
+    match areia::render::render_dir(dir, &formats, video, style) {
+        Ok(notes) => {
+            for n in notes {
+                println!("{n}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
     }
 }
 
@@ -214,17 +307,38 @@ fn go<D: Dim>(
     let resumed_at = from.as_ref().map(|f| f.0.step());
     let tty = std::io::stderr().is_terminal();
     let mut next_report = 0u64;
+    let clock = std::time::Instant::now();
+    let first_step = resumed_at.unwrap_or(0);
     let progress = |sample: &areia::sim::Sample, total: u64| {
+        // a terminal gets a line rewritten in place several times a second
+        // of progress; a log gets twenty lines over the run
+        let every = if tty {
+            (total / 200).max(1)
+        } else {
+            (total / 20).max(1)
+        };
         if quiet || sample.step < next_report {
             return;
         }
-        next_report = sample.step + (total / 20).max(1);
+        next_report = sample.step + every;
+        let secs = clock.elapsed().as_secs_f64().max(1e-9);
+        let done = sample.step.saturating_sub(first_step) as f64;
+        let rate = done / secs;
+        let eta = if rate > 0.0 {
+            (total - sample.step) as f64 / rate
+        } else {
+            f64::NAN
+        };
         let line = format!(
-            "step {:>9}/{total}  t = {:.4e} s  total = {:.6e} J  max overlap = {:.3} %  escaped = {}",
+            "{:>5.1} %  step {}/{total}  t = {:.4e} s  {:.3e} steps/s  {:.3e} particle-steps/s  ETA {:.0} s  max overlap {:.3} %  total E {:.6e} J  escaped {}",
+            100.0 * sample.step as f64 / total.max(1) as f64,
             sample.step,
             sample.time,
-            sample.energies.total(),
+            rate,
+            rate * sample.particles as f64,
+            eta,
             100.0 * sample.max_overlap_rel,
+            sample.energies.total(),
             sample.escaped
         );
         if tty {

@@ -322,3 +322,58 @@ fn interrupt_and_resume_match_an_uninterrupted_run() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("truncated"));
 }
+
+/// Without ffmpeg the video falls back to an animated GIF, with a message;
+/// `areia render` redraws frames and a video from the saved snapshots.
+#[test]
+fn video_falls_back_to_gif_and_render_redraws() {
+    let d = tmp("video");
+    let text = SMALL.replace(
+        "[output]\nevery = 100",
+        "[output]\nevery = 100\nformats = [\"csv\"]\nfiles_every = 500\nframes = [\"png\"]\nframes_every = 500\nvideo = \"mp4\"",
+    );
+    let sc = d.join("v.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .env("AREIA_FFMPEG", "/nonexistent/ffmpeg")
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("/nonexistent/ffmpeg not found: writing an animated GIF instead of MP4"),
+        "{s}"
+    );
+    assert!(out.join("video.gif").exists() && !out.join("video.mp4").exists());
+    assert!(out.join("frames/frame_00002000.png").exists());
+    std::fs::remove_dir_all(out.join("frames")).unwrap();
+    let o = areia()
+        .env("AREIA_FFMPEG", "/nonexistent/ffmpeg")
+        .args([
+            "render",
+            out.to_str().unwrap(),
+            "--formats",
+            "png,svg",
+            "--video",
+            "gif",
+            "--color-by",
+            "id",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("5 frames in"));
+    for step in [0, 500, 1000, 1500, 2000] {
+        assert!(out.join(format!("frames/frame_{step:08}.png")).exists());
+        assert!(out.join(format!("frames/frame_{step:08}.svg")).exists());
+    }
+    assert!(out.join("plots.png").exists());
+}

@@ -131,6 +131,17 @@ pub struct FileOutputs {
     pub csv: bool,
     /// Steps between checkpoints (`None`: only on interruption).
     pub checkpoint_every: Option<u64>,
+    /// Steps between frames (`None`: no frames and no video).
+    pub frames_every: Option<u64>,
+    /// Frame formats: any of `png`, `svg`, `ps`.
+    pub frames: Vec<String>,
+    /// Video: `None`, MP4 (`Some(false)`, GIF if ffmpeg is missing) or GIF
+    /// (`Some(true)`).
+    pub video: Option<bool>,
+    /// Video frame rate (frames per second).
+    pub fps: u32,
+    /// How frames look.
+    pub style: crate::render::FrameStyle,
 }
 
 impl FileOutputs {
@@ -138,6 +149,85 @@ impl FileOutputs {
     pub fn any_format(&self) -> bool {
         self.vtk || self.dump.is_some() || self.csv
     }
+
+    /// True if frames or a video are wanted.
+    pub fn any_picture(&self) -> bool {
+        !self.frames.is_empty() || self.video.is_some()
+    }
+}
+
+/// Reads `diagnostics.csv` rows back (for plots).
+pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut out = Vec::new();
+    for line in text.lines().skip(1) {
+        let v: Vec<&str> = line.split(',').collect();
+        if v.len() != 12 {
+            continue;
+        }
+        let f = |k: usize| v[k].parse::<f64>().unwrap_or(f64::NAN);
+        let u = |k: usize| v[k].parse::<u64>().unwrap_or(0);
+        out.push(Sample {
+            step: u(0),
+            time: f(1),
+            energies: crate::sim::Energies {
+                kinetic: f(2),
+                potential: f(3),
+                elastic: f(4),
+                dissipated: f(5),
+            },
+            max_overlap: f(7),
+            max_overlap_rel: f(8),
+            contacts: u(9) as usize,
+            particles: u(10) as usize,
+            escaped: u(11) as usize,
+        });
+    }
+    Ok(out)
+}
+
+/// Reads a CSV state snapshot (`state_<step>.csv`) back into particles.
+pub fn read_snapshot<D: Dim>(path: &Path) -> io::Result<Particles<D>> {
+    let text = std::fs::read_to_string(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| io::Error::other(format!("{}: no column `{n}`", path.display())))
+    };
+    let axes = ["x", "y", "z"];
+    let vaxes = ["vx", "vy", "vz"];
+    let pc: Vec<usize> = axes[..D::DIM]
+        .iter()
+        .map(|a| col(a))
+        .collect::<io::Result<_>>()?;
+    let vc: Vec<usize> = vaxes[..D::DIM]
+        .iter()
+        .map(|a| col(a))
+        .collect::<io::Result<_>>()?;
+    let (rc, mc, tc, fc) = (col("radius")?, col("mass")?, col("type")?, col("frozen")?);
+    let mut p = Particles::new();
+    for (k, line) in lines.enumerate() {
+        let v: Vec<&str> = line.split(',').collect();
+        let num = |c: usize| {
+            v.get(c).and_then(|s| s.parse::<f64>().ok()).ok_or_else(|| {
+                io::Error::other(format!("{}:{}: bad number", path.display(), k + 2))
+            })
+        };
+        let mut x = D::Vector::ZERO;
+        let mut u = D::Vector::ZERO;
+        for a in 0..D::DIM {
+            x.set(a, num(pc[a])?);
+            u.set(a, num(vc[a])?);
+        }
+        let mut q = crate::particles::ParticleInit::new(x, num(rc)?, num(mc)?).with_vel(u);
+        q.kind = num(tc)? as u32;
+        q.frozen = num(fc)? != 0.0;
+        p.push(q);
+    }
+    Ok(p)
 }
 
 /// Writes `bytes` to `path` atomically: to `path.tmp`, synced, then renamed,

@@ -12,8 +12,9 @@ use crate::checkpoint::Checkpoint;
 use crate::math::Dim;
 use crate::output::{
     DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, particles_vtp, pvd_bytes,
-    snapshot_csv, walls_vtp, write_atomic, write_escapes,
+    read_diagnostics, snapshot_csv, walls_vtp, write_atomic, write_escapes,
 };
+use crate::render::{self, Video};
 use crate::scenario::Setup;
 use crate::sim::{Sample, SimState, Simulation, StepError};
 
@@ -65,6 +66,8 @@ pub struct Summary {
     pub interrupted: Option<PathBuf>,
     /// The last diagnostics row.
     pub last: Sample,
+    /// Notes on the outputs (video file, fallbacks, plot errors).
+    pub notes: Vec<String>,
 }
 
 impl Summary {
@@ -101,6 +104,9 @@ impl Summary {
         ];
         if let Some(e) = &self.error {
             v.push(format!("STOPPED EARLY      {e}"));
+        }
+        for n in &self.notes {
+            v.push(format!("note               {n}"));
         }
         if let Some(c) = &self.interrupted {
             v.push(format!(
@@ -186,6 +192,9 @@ pub fn run_with<D: Dim>(
     let start_step = sim.step_count();
     if let Some(dir) = out {
         std::fs::create_dir_all(dir)?;
+        let info = render::RenderInfo::of(sim.params(), &files.style, files.fps);
+        let text = toml::to_string(&info).map_err(std::io::Error::other)?;
+        write_atomic(&dir.join("render.toml"), text.as_bytes())?;
     }
     let mut diag = match out {
         Some(dir) => {
@@ -267,7 +276,72 @@ pub fn run_with<D: Dim>(
         }
         Ok(())
     };
+    let mut video: Option<Video> = None;
+    let mut notes: Vec<String> = Vec::new();
+    let pictures = |sim: &Simulation<D>,
+                    video: &mut Option<Video>,
+                    notes: &mut Vec<String>|
+     -> std::io::Result<()> {
+        let (Some(dir), Some(every)) = (out, files.frames_every) else {
+            return Ok(());
+        };
+        let s = sim.step_count();
+        if s % every != 0 {
+            return Ok(());
+        }
+        let prm = sim.params();
+        let scene = render::scene(
+            &sim.particles,
+            prm.box_min,
+            prm.box_max,
+            &prm.walls,
+            sim.time(),
+            &files.style,
+        );
+        let frames = dir.join("frames");
+        if !files.frames.is_empty() {
+            std::fs::create_dir_all(&frames)?;
+        }
+        let want_png = files.frames.iter().any(|f| f == "png");
+        if want_png || files.video.is_some() {
+            let pm = render::raster(&scene);
+            if want_png {
+                let bytes = pm.encode_png().map_err(std::io::Error::other)?;
+                write_atomic(&frames.join(format!("frame_{s:08}.png")), &bytes)?;
+            }
+            if let Some(gif) = files.video {
+                if video.is_none() {
+                    let name = if resumed {
+                        format!("video.from-{start_step:08}")
+                    } else {
+                        "video".to_string()
+                    };
+                    let (v, note) =
+                        Video::open(&dir.join(name), scene.width, scene.height, files.fps, gif)?;
+                    notes.extend(note);
+                    *video = Some(v);
+                }
+                if let Some(v) = video.as_mut() {
+                    v.push(&pm)?;
+                }
+            }
+        }
+        if files.frames.iter().any(|f| f == "svg") {
+            write_atomic(
+                &frames.join(format!("frame_{s:08}.svg")),
+                render::svg(&scene).as_bytes(),
+            )?;
+        }
+        if files.frames.iter().any(|f| f == "ps") {
+            write_atomic(
+                &frames.join(format!("frame_{s:08}.eps")),
+                render::postscript(&scene).as_bytes(),
+            )?;
+        }
+        Ok(())
+    };
     if !resumed {
+        pictures(&sim, &mut video, &mut notes)?;
         let first = sim.sample();
         if let Some(d) = diag.as_mut() {
             d.write(&first)?;
@@ -308,6 +382,7 @@ pub fn run_with<D: Dim>(
             break;
         }
         write_files(&sim, &mut pvd, &mut dump)?;
+        pictures(&sim, &mut video, &mut notes)?;
         let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
         let due = files.checkpoint_every.is_some_and(|c| k % c == 0);
         if let Some(dir) = out
@@ -326,11 +401,21 @@ pub fn run_with<D: Dim>(
     if let Some(d) = dump {
         d.finish()?;
     }
+    if let Some(v) = video {
+        notes.push(format!("video {}", v.finish()?.display()));
+    }
     if let Some(dir) = out {
         write_escapes(
             BufWriter::new(File::create(dir.join("escapes.csv"))?),
             sim.escapes(),
         )?;
+        drop(diag);
+        if let Ok(rows) = read_diagnostics(&dir.join("diagnostics.csv"))
+            && rows.len() > 1
+            && let Err(e) = render::plots(&rows, &dir.join("plots"))
+        {
+            notes.push(format!("plots failed: {e}"));
+        }
     }
     let end = sim.peek_sample();
     Ok(Summary {
@@ -350,6 +435,7 @@ pub fn run_with<D: Dim>(
         error,
         interrupted,
         last,
+        notes,
     })
 }
 

@@ -183,6 +183,14 @@ struct RawOutput {
     files_every: Option<S<i64>>,
     checkpoint_interval: Option<S<f64>>,
     checkpoint_every: Option<S<i64>>,
+    frames: Option<S<Vec<String>>>,
+    frames_interval: Option<S<f64>>,
+    frames_every: Option<S<i64>>,
+    video: Option<S<String>>,
+    video_fps: Option<S<i64>>,
+    color_by: Option<S<String>>,
+    image_width: Option<S<i64>>,
+    view: Option<S<Vec<f64>>>,
 }
 
 // ---------------------------------------------------------------- results
@@ -733,7 +741,10 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     // output
     let mut output_every = (steps / 100).max(1);
     let mut overlap_limit = 0.5;
-    let mut files = crate::output::FileOutputs::default();
+    let mut files = crate::output::FileOutputs {
+        fps: 25,
+        ..Default::default()
+    };
     if let Some(o) = &raw.output {
         match (&o.interval, &o.every) {
             (Some(i), None) => {
@@ -785,6 +796,58 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
             }
         };
         files.every = every(&o.files_interval, &o.files_every, "files")?;
+        if let Some(f) = &o.frames {
+            for name in f.get_ref() {
+                if !["png", "svg", "ps"].contains(&name.as_str()) {
+                    return Err(cx.err(
+                        f.span(),
+                        "output.frames",
+                        format!("unknown frame format \"{name}\", expected any of: png, svg, ps"),
+                    ));
+                }
+                files.frames.push(name.clone());
+            }
+        }
+        if let Some(v) = &o.video {
+            files.video = match cx.choice(v, "output.video", &["mp4", "gif", "none"])? {
+                "mp4" => Some(false),
+                "gif" => Some(true),
+                _ => None,
+            };
+        }
+        files.frames_every = every(&o.frames_interval, &o.frames_every, "frames")?;
+        if files.any_picture() && files.frames_every.is_none() {
+            files.frames_every = Some(output_every);
+        }
+        if let Some(r) = &o.video_fps {
+            files.fps = cx.count(r, "output.video_fps")? as u32;
+        }
+        if let Some(c) = &o.color_by {
+            let name = cx.choice(c, "output.color_by", &["speed", "force", "type", "id"])?;
+            files.style.color_by = crate::render::ColorBy::parse(name).expect("listed");
+        }
+        if let Some(w) = &o.image_width {
+            let v = cx.count(w, "output.image_width")?;
+            if !(100..=8000).contains(&v) {
+                return Err(cx.err(
+                    w.span(),
+                    "output.image_width",
+                    format!("must lie in 100..=8000 px, got {v}"),
+                ));
+            }
+            files.style.width = v as u32;
+        }
+        if let Some(v) = &o.view {
+            let d = v.get_ref();
+            if d.len() != 3 || d.iter().all(|x| *x == 0.0) || d.iter().any(|x| !x.is_finite()) {
+                return Err(cx.err(
+                    v.span(),
+                    "output.view",
+                    "needs a non-zero direction [x, y, z]",
+                ));
+            }
+            files.style.view = [d[0], d[1], d[2]];
+        }
         files.checkpoint_every = every(&o.checkpoint_interval, &o.checkpoint_every, "checkpoint")?;
         if files.any_format() && files.every.is_none() {
             files.every = Some(output_every);

@@ -1,0 +1,1095 @@
+//! Pictures of a run: frames (PNG, SVG, PostScript), video (MP4 through
+//! ffmpeg, animated GIF without it) and plots of the diagnostics.
+//!
+//! A frame is first described as a [`Scene`] (discs in image coordinates,
+//! wall segments, labels), then drawn by one of three back ends. In 2D the
+//! discs are drawn to scale; in 3D the spheres are projected orthographically
+//! along a view direction, sorted far to near and shaded. Text uses the
+//! DejaVu Sans font embedded in the binary (no system fonts are needed).
+
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
+use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
+
+use crate::math::{Dim, Vector};
+use crate::particles::Particles;
+use crate::wall::Plane;
+
+/// The field that colours the particles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum ColorBy {
+    /// |v| (m/s), continuous colour map.
+    #[default]
+    Speed,
+    /// |F| (N), continuous colour map.
+    Force,
+    /// Type index, one colour per type.
+    Type,
+    /// Particle id, continuous colour map (shows mixing).
+    Id,
+}
+
+impl ColorBy {
+    /// Parses `speed`, `force`, `type`, `id`.
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "speed" => ColorBy::Speed,
+            "force" => ColorBy::Force,
+            "type" => ColorBy::Type,
+            "id" => ColorBy::Id,
+            _ => return None,
+        })
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            ColorBy::Speed => "speed (m/s)",
+            ColorBy::Force => "force (N)",
+            ColorBy::Type => "type",
+            ColorBy::Id => "id",
+        }
+    }
+}
+
+/// How frames look.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrameStyle {
+    /// Image width in pixels (the height follows the box's aspect).
+    pub width: u32,
+    /// Colouring field.
+    pub color_by: ColorBy,
+    /// 3D: the direction the camera looks along (default +y: the x–z plane
+    /// seen from the front).
+    pub view: [f64; 3],
+}
+
+impl Default for FrameStyle {
+    fn default() -> Self {
+        Self {
+            width: 800,
+            color_by: ColorBy::Speed,
+            view: [0.0, 1.0, 0.0],
+        }
+    }
+}
+
+/// One disc of a scene, in image pixels (y down).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Disc {
+    /// Centre x (px).
+    pub x: f64,
+    /// Centre y (px).
+    pub y: f64,
+    /// Radius (px).
+    pub r: f64,
+    /// Fill colour.
+    pub rgb: [u8; 3],
+    /// Drawn with a spherical shading (3D).
+    pub shaded: bool,
+}
+
+/// A frame ready to draw.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// Image width (px), even.
+    pub width: u32,
+    /// Image height (px), even.
+    pub height: u32,
+    /// Discs in drawing order (far to near).
+    pub discs: Vec<Disc>,
+    /// Segments (walls, box outline), px.
+    pub lines: Vec<[[f64; 2]; 2]>,
+    /// Time stamp text.
+    pub stamp: String,
+    /// Colour bar: label and value range (continuous fields).
+    pub bar: Option<(String, f64, f64)>,
+    /// The plot area: left, top, right, bottom (px).
+    pub area: [f64; 4],
+}
+
+const VIRIDIS: [[f64; 3]; 5] = [
+    [68.0, 1.0, 84.0],
+    [59.0, 82.0, 139.0],
+    [33.0, 145.0, 140.0],
+    [94.0, 201.0, 98.0],
+    [253.0, 231.0, 37.0],
+];
+const PALETTE: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+];
+const FROZEN: [u8; 3] = [150, 150, 150];
+
+/// The viridis-like colour map at `t` ∈ [0, 1].
+pub fn colormap(t: f64) -> [u8; 3] {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let s = t * (VIRIDIS.len() - 1) as f64;
+    let k = (s.floor() as usize).min(VIRIDIS.len() - 2);
+    let f = s - k as f64;
+    let c = |i: usize| (VIRIDIS[k][i] * (1.0 - f) + VIRIDIS[k + 1][i] * f).round() as u8;
+    [c(0), c(1), c(2)]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn unit(a: [f64; 3]) -> [f64; 3] {
+    let l = dot3(a, a).sqrt();
+    if l > 0.0 {
+        [a[0] / l, a[1] / l, a[2] / l]
+    } else {
+        [0.0, 1.0, 0.0]
+    }
+}
+
+/// Clips the segment p + s (q − p), s ∈ [0, 1], to the rectangle.
+fn clip(p: [f64; 2], q: [f64; 2], lo: [f64; 2], hi: [f64; 2]) -> Option<[[f64; 2]; 2]> {
+    let (mut a, mut b) = (0.0f64, 1.0f64);
+    let d = [q[0] - p[0], q[1] - p[1]];
+    for k in 0..2 {
+        if d[k] == 0.0 {
+            if p[k] < lo[k] || p[k] > hi[k] {
+                return None;
+            }
+            continue;
+        }
+        let (t1, t2) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
+        a = a.max(t1.min(t2));
+        b = b.min(t1.max(t2));
+    }
+    (a <= b).then(|| {
+        [
+            [p[0] + a * d[0], p[1] + a * d[1]],
+            [p[0] + b * d[0], p[1] + b * d[1]],
+        ]
+    })
+}
+
+/// Describes the particles of one instant as a [`Scene`].
+pub fn scene<D: Dim>(
+    p: &Particles<D>,
+    box_min: D::Vector,
+    box_max: D::Vector,
+    walls: &[Plane<D::Vector>],
+    time: f64,
+    style: &FrameStyle,
+) -> Scene {
+    // projection basis: 2D identity; 3D camera looking along `view`
+    let view = unit(style.view);
+    let up0 = if view[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let right = unit(cross(view, up0));
+    let up = cross(right, view);
+    let project = |x: [f64; 3]| -> (f64, f64, f64) {
+        if D::DIM == 2 {
+            (x[0], x[1], 0.0)
+        } else {
+            (dot3(x, right), dot3(x, up), dot3(x, view))
+        }
+    };
+    // bounds of the projected box
+    let (lo, hi) = (box_min.to_array3(), box_max.to_array3());
+    let (mut a0, mut a1, mut b0, mut b1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for c in 0..8 {
+        let corner = [
+            if c & 1 == 0 { lo[0] } else { hi[0] },
+            if c & 2 == 0 { lo[1] } else { hi[1] },
+            if c & 4 == 0 { lo[2] } else { hi[2] },
+        ];
+        let (a, b, _) = project(corner);
+        a0 = a0.min(a);
+        a1 = a1.max(a);
+        b0 = b0.min(b);
+        b1 = b1.max(b);
+    }
+    let bar_w = if style.color_by == ColorBy::Type {
+        0.0
+    } else {
+        110.0
+    };
+    let margin = 20.0;
+    let top = 40.0;
+    let plot_w = (style.width as f64 - 2.0 * margin - bar_w).max(50.0);
+    let scale = plot_w / (a1 - a0).max(f64::MIN_POSITIVE);
+    let plot_h = (b1 - b0) * scale;
+    let width = (style.width + 1) & !1;
+    let height = ((plot_h + top + margin).ceil() as u32 + 1) & !1;
+    let to_px = |a: f64, b: f64| [margin + (a - a0) * scale, top + (b1 - b) * scale];
+    // colour values
+    let value = |i: usize| match style.color_by {
+        ColorBy::Speed => p.vel[i].length(),
+        ColorBy::Force => p.force[i].length(),
+        ColorBy::Type => p.kind[i] as f64,
+        ColorBy::Id => p.id[i] as f64,
+    };
+    let (mut vmin, mut vmax) = (f64::MAX, f64::MIN);
+    for i in 0..p.len() {
+        if !p.frozen[i] {
+            let v = value(i);
+            vmin = vmin.min(v);
+            vmax = vmax.max(v);
+        }
+    }
+    if vmin > vmax {
+        (vmin, vmax) = (0.0, 1.0);
+    }
+    if vmax - vmin < 1e-300 {
+        vmax = vmin + 1.0;
+    }
+    let mut order: Vec<(f64, usize)> = (0..p.len())
+        .map(|i| (project(p.pos[i].to_array3()).2, i))
+        .collect();
+    // frozen first (under), then far to near
+    order.sort_by(|x, y| p.frozen[y.1].cmp(&p.frozen[x.1]).then(y.0.total_cmp(&x.0)));
+    let discs = order
+        .iter()
+        .map(|&(_, i)| {
+            let (a, b, _) = project(p.pos[i].to_array3());
+            let [x, y] = to_px(a, b);
+            let rgb = if p.frozen[i] {
+                FROZEN
+            } else if style.color_by == ColorBy::Type {
+                PALETTE[p.kind[i] as usize % PALETTE.len()]
+            } else {
+                colormap((value(i) - vmin) / (vmax - vmin))
+            };
+            Disc {
+                x,
+                y,
+                r: p.radius[i] * scale,
+                rgb,
+                shaded: D::DIM == 3,
+            }
+        })
+        .collect();
+    let mut lines = Vec::new();
+    let (plo, phi) = (to_px(a0, b1), to_px(a1, b0));
+    if D::DIM == 2 {
+        let half = (box_max - box_min).length();
+        let centre = (box_min + box_max) * 0.5;
+        for w in walls {
+            let c = (centre - w.normal * w.distance(centre)).to_array3();
+            let n = w.normal.to_array3();
+            let t = [-n[1], n[0]];
+            let (p1, p2) = (
+                to_px(c[0] - half * t[0], c[1] - half * t[1]),
+                to_px(c[0] + half * t[0], c[1] + half * t[1]),
+            );
+            if let Some(s) = clip(p1, p2, plo, phi) {
+                lines.push(s);
+            }
+        }
+    } else {
+        // the box's edges
+        for c in 0..8usize {
+            for bit in [1usize, 2, 4] {
+                if c & bit == 0 {
+                    let corner = |c: usize| {
+                        [
+                            if c & 1 == 0 { lo[0] } else { hi[0] },
+                            if c & 2 == 0 { lo[1] } else { hi[1] },
+                            if c & 4 == 0 { lo[2] } else { hi[2] },
+                        ]
+                    };
+                    let (a, b, _) = project(corner(c));
+                    let (e, f, _) = project(corner(c | bit));
+                    lines.push([to_px(a, b), to_px(e, f)]);
+                }
+            }
+        }
+    }
+    Scene {
+        width,
+        height,
+        discs,
+        lines,
+        stamp: format!("t = {time:.5} s   N = {}", p.mobile_count()),
+        bar: (style.color_by != ColorBy::Type)
+            .then(|| (style.color_by.label().to_string(), vmin, vmax)),
+        area: [plo[0], plo[1], phi[0], phi[1]],
+    }
+}
+
+fn font() -> FontRef<'static> {
+    FontRef::try_from_slice(dejavu::sans::regular()).expect("embedded DejaVu Sans")
+}
+
+/// Draws `text` with its top-left corner at (x, y), `size` px high.
+fn draw_text(pm: &mut Pixmap, x: f32, y: f32, size: f32, text: &str, rgb: [u8; 3]) {
+    let f = font();
+    let scale = PxScale::from(size);
+    let sf = f.as_scaled(scale);
+    let (w, h) = (pm.width() as i32, pm.height() as i32);
+    let mut caret = x;
+    let data = pm.data_mut();
+    for ch in text.chars() {
+        let id = f.glyph_id(ch);
+        let g = id.with_scale_and_position(scale, point(caret, y + sf.ascent()));
+        caret += sf.h_advance(id);
+        if let Some(og) = f.outline_glyph(g) {
+            let b = og.px_bounds();
+            og.draw(|gx, gy, cov| {
+                let (px, py) = (b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32);
+                if px < 0 || py < 0 || px >= w || py >= h {
+                    return;
+                }
+                let k = 4 * (py * w + px) as usize;
+                for c in 0..3 {
+                    let old = data[k + c] as f32;
+                    data[k + c] = (old * (1.0 - cov) + rgb[c] as f32 * cov).round() as u8;
+                }
+            });
+        }
+    }
+}
+
+/// Rasterizes a scene (opaque RGBA pixels, white background).
+pub fn raster(s: &Scene) -> Pixmap {
+    let mut pm = Pixmap::new(s.width, s.height).expect("non-zero image");
+    pm.fill(Color::WHITE);
+    let mut paint = Paint {
+        anti_alias: true,
+        ..Paint::default()
+    };
+    for d in &s.discs {
+        let Some(path) = PathBuilder::from_circle(d.x as f32, d.y as f32, d.r.max(0.4) as f32)
+        else {
+            continue;
+        };
+        let [r, g, b] = d.rgb;
+        if d.shaded {
+            let light = |c: u8| c.saturating_add(((255 - c) as f32 * 0.6) as u8);
+            let dark = |c: u8| (c as f32 * 0.55) as u8;
+            let stops = vec![
+                tiny_skia::GradientStop::new(
+                    0.0,
+                    Color::from_rgba8(light(r), light(g), light(b), 255),
+                ),
+                tiny_skia::GradientStop::new(
+                    1.0,
+                    Color::from_rgba8(dark(r), dark(g), dark(b), 255),
+                ),
+            ];
+            let (cx, cy, rr) = (d.x as f32, d.y as f32, d.r.max(0.4) as f32);
+            paint.shader = tiny_skia::RadialGradient::new(
+                tiny_skia::Point::from_xy(cx - 0.35 * rr, cy - 0.35 * rr),
+                0.0,
+                tiny_skia::Point::from_xy(cx, cy),
+                rr * 1.1,
+                stops,
+                tiny_skia::SpreadMode::Pad,
+                Transform::identity(),
+            )
+            .unwrap_or(tiny_skia::Shader::SolidColor(Color::from_rgba8(
+                r, g, b, 255,
+            )));
+        } else {
+            paint.set_color_rgba8(r, g, b, 255);
+        }
+        pm.fill_path(
+            &path,
+            &paint,
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+    }
+    paint.set_color_rgba8(0, 0, 0, 255);
+    let stroke = Stroke {
+        width: 2.0,
+        ..Stroke::default()
+    };
+    for l in &s.lines {
+        let mut pb = PathBuilder::new();
+        pb.move_to(l[0][0] as f32, l[0][1] as f32);
+        pb.line_to(l[1][0] as f32, l[1][1] as f32);
+        if let Some(path) = pb.finish() {
+            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+        }
+    }
+    draw_text(&mut pm, 20.0, 10.0, 18.0, &s.stamp, [0, 0, 0]);
+    if let Some((label, lo, hi)) = &s.bar {
+        let (x0, y0, y1) = (
+            s.width as f32 - 100.0,
+            s.area[1] as f32 + 20.0,
+            s.area[3] as f32 - 20.0,
+        );
+        let n = ((y1 - y0).max(1.0)) as i32;
+        for k in 0..n {
+            let [r, g, b] = colormap(1.0 - k as f64 / n.max(1) as f64);
+            paint.set_color_rgba8(r, g, b, 255);
+            if let Some(rect) = tiny_skia::Rect::from_xywh(x0, y0 + k as f32, 20.0, 1.0) {
+                pm.fill_rect(rect, &paint, Transform::identity(), None);
+            }
+        }
+        draw_text(&mut pm, x0 - 10.0, y0 - 20.0, 13.0, label, [0, 0, 0]);
+        draw_text(
+            &mut pm,
+            x0 + 24.0,
+            y0 - 6.0,
+            12.0,
+            &format!("{hi:.3e}"),
+            [0, 0, 0],
+        );
+        draw_text(
+            &mut pm,
+            x0 + 24.0,
+            y1 - 8.0,
+            12.0,
+            &format!("{lo:.3e}"),
+            [0, 0, 0],
+        );
+    }
+    pm
+}
+
+/// The scene as SVG.
+pub fn svg(s: &Scene) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\">",
+        w = s.width,
+        h = s.height
+    );
+    let _ = writeln!(
+        o,
+        "<rect width=\"{}\" height=\"{}\" fill=\"white\"/>",
+        s.width, s.height
+    );
+    for d in &s.discs {
+        let [r, g, b] = d.rgb;
+        let _ = writeln!(
+            o,
+            "<circle cx=\"{:.3}\" cy=\"{:.3}\" r=\"{:.3}\" fill=\"rgb({r},{g},{b})\"/>",
+            d.x,
+            d.y,
+            d.r.max(0.4)
+        );
+    }
+    for l in &s.lines {
+        let _ = writeln!(
+            o,
+            "<line x1=\"{:.3}\" y1=\"{:.3}\" x2=\"{:.3}\" y2=\"{:.3}\" stroke=\"black\" stroke-width=\"2\"/>",
+            l[0][0], l[0][1], l[1][0], l[1][1]
+        );
+    }
+    let _ = writeln!(
+        o,
+        "<text x=\"20\" y=\"26\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"18\">{}</text>",
+        s.stamp
+    );
+    if let Some((label, lo, hi)) = &s.bar {
+        let (x0, y0, y1) = (s.width as f64 - 100.0, s.area[1] + 20.0, s.area[3] - 20.0);
+        let _ = writeln!(
+            o,
+            "<defs><linearGradient id=\"bar\" x1=\"0\" y1=\"1\" x2=\"0\" y2=\"0\">"
+        );
+        for k in 0..=4 {
+            let [r, g, b] = colormap(k as f64 / 4.0);
+            let _ = writeln!(
+                o,
+                "<stop offset=\"{}\" stop-color=\"rgb({r},{g},{b})\"/>",
+                k as f64 / 4.0
+            );
+        }
+        let _ = writeln!(o, "</linearGradient></defs>");
+        let _ = writeln!(
+            o,
+            "<rect x=\"{x0}\" y=\"{y0}\" width=\"20\" height=\"{}\" fill=\"url(#bar)\"/>",
+            (y1 - y0).max(1.0)
+        );
+        let _ = writeln!(
+            o,
+            "<text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"13\">{label}</text>",
+            x0 - 10.0,
+            y0 - 8.0
+        );
+        let _ = writeln!(
+            o,
+            "<text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"12\">{hi:.3e}</text>",
+            x0 + 24.0,
+            y0 + 6.0
+        );
+        let _ = writeln!(
+            o,
+            "<text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"12\">{lo:.3e}</text>",
+            x0 + 24.0,
+            y1
+        );
+    }
+    o.push_str("</svg>\n");
+    o
+}
+
+/// The scene as Encapsulated PostScript (as the report made its frames).
+pub fn postscript(s: &Scene) -> String {
+    use std::fmt::Write as _;
+    let h = s.height as f64;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "%!PS-Adobe-3.0 EPSF-3.0\n%%BoundingBox: 0 0 {} {}\n%%Creator: areia",
+        s.width, s.height
+    );
+    let _ = writeln!(
+        o,
+        "/c {{ newpath 0 360 arc fill }} def\n1 1 1 setrgbcolor 0 0 {} {} rectfill",
+        s.width, s.height
+    );
+    for d in &s.discs {
+        let [r, g, b] = d.rgb;
+        let _ = writeln!(
+            o,
+            "{:.4} {:.4} {:.4} setrgbcolor {:.3} {:.3} {:.3} c",
+            r as f64 / 255.0,
+            g as f64 / 255.0,
+            b as f64 / 255.0,
+            d.x,
+            h - d.y,
+            d.r.max(0.4)
+        );
+    }
+    let _ = writeln!(o, "0 0 0 setrgbcolor 2 setlinewidth");
+    for l in &s.lines {
+        let _ = writeln!(
+            o,
+            "newpath {:.3} {:.3} moveto {:.3} {:.3} lineto stroke",
+            l[0][0],
+            h - l[0][1],
+            l[1][0],
+            h - l[1][1]
+        );
+    }
+    let _ = writeln!(
+        o,
+        "/Helvetica findfont 18 scalefont setfont 20 {} moveto ({}) show",
+        h - 26.0,
+        s.stamp
+    );
+    if let Some((label, lo, hi)) = &s.bar {
+        let (x0, y0, y1) = (s.width as f64 - 100.0, s.area[1] + 20.0, s.area[3] - 20.0);
+        let n = (y1 - y0).max(1.0) as i32;
+        for k in 0..n {
+            let [r, g, b] = colormap(1.0 - k as f64 / n as f64);
+            let _ = writeln!(
+                o,
+                "{:.4} {:.4} {:.4} setrgbcolor {x0} {} 20 1 rectfill",
+                r as f64 / 255.0,
+                g as f64 / 255.0,
+                b as f64 / 255.0,
+                h - y0 - k as f64 - 1.0
+            );
+        }
+        let _ = writeln!(
+            o,
+            "0 0 0 setrgbcolor /Helvetica findfont 12 scalefont setfont"
+        );
+        let _ = writeln!(o, "{} {} moveto ({label}) show", x0 - 10.0, h - y0 + 8.0);
+        let _ = writeln!(o, "{} {} moveto ({hi:.3e}) show", x0 + 24.0, h - y0 - 6.0);
+        let _ = writeln!(o, "{} {} moveto ({lo:.3e}) show", x0 + 24.0, h - y1);
+    }
+    o.push_str("showpage\n%%EOF\n");
+    o
+}
+
+/// A video being written: MP4 through an ffmpeg subprocess fed raw RGBA
+/// frames on its stdin, or an animated GIF when ffmpeg is not available.
+pub enum Video {
+    /// ffmpeg encoding `path`.
+    Ffmpeg {
+        /// The encoder process.
+        child: Child,
+        /// Output file.
+        path: PathBuf,
+    },
+    /// Native GIF encoder.
+    Gif {
+        /// The encoder.
+        enc: Box<gif::Encoder<io::BufWriter<std::fs::File>>>,
+        /// Output file.
+        path: PathBuf,
+        /// Frame delay (1/100 s).
+        delay: u16,
+    },
+}
+
+/// The ffmpeg program: `AREIA_FFMPEG` if set, else `ffmpeg` on the PATH.
+pub fn ffmpeg_program() -> String {
+    std::env::var("AREIA_FFMPEG").unwrap_or_else(|_| "ffmpeg".into())
+}
+
+/// True when [`ffmpeg_program`] runs.
+pub fn ffmpeg_available() -> bool {
+    Command::new(ffmpeg_program())
+        .arg("-version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+impl Video {
+    /// Starts `base.mp4` (or, without ffmpeg or with `gif = true`,
+    /// `base.gif`) of `width × height` frames at `fps`. Returns the video
+    /// and, when it fell back to GIF, a message saying why.
+    pub fn open(
+        base: &Path,
+        width: u32,
+        height: u32,
+        fps: u32,
+        gif: bool,
+    ) -> io::Result<(Video, Option<String>)> {
+        if !gif && ffmpeg_available() {
+            let path = base.with_extension("mp4");
+            let child = Command::new(ffmpeg_program())
+                .args([
+                    "-y",
+                    "-loglevel",
+                    "error",
+                    "-f",
+                    "rawvideo",
+                    "-pix_fmt",
+                    "rgba",
+                    "-s",
+                ])
+                .arg(format!("{width}x{height}"))
+                .args([
+                    "-r",
+                    &fps.to_string(),
+                    "-i",
+                    "-",
+                    "-c:v",
+                    "libx264",
+                    "-pix_fmt",
+                    "yuv420p",
+                ])
+                .arg(&path)
+                .stdin(Stdio::piped())
+                .stdout(Stdio::null())
+                .spawn()?;
+            return Ok((Video::Ffmpeg { child, path }, None));
+        }
+        let note = (!gif).then(|| {
+            format!(
+                "{} not found: writing an animated GIF instead of MP4 (install ffmpeg for MP4)",
+                ffmpeg_program()
+            )
+        });
+        let path = base.with_extension("gif");
+        let mut enc = gif::Encoder::new(
+            io::BufWriter::new(std::fs::File::create(&path)?),
+            width as u16,
+            height as u16,
+            &[],
+        )
+        .map_err(io::Error::other)?;
+        enc.set_repeat(gif::Repeat::Infinite)
+            .map_err(io::Error::other)?;
+        Ok((
+            Video::Gif {
+                enc: Box::new(enc),
+                path,
+                delay: (100 / fps.max(1)).max(2) as u16,
+            },
+            note,
+        ))
+    }
+
+    /// Appends one frame (RGBA, the size given to [`Video::open`]).
+    pub fn push(&mut self, pm: &Pixmap) -> io::Result<()> {
+        match self {
+            Video::Ffmpeg { child, .. } => {
+                child.stdin.as_mut().expect("piped").write_all(pm.data())
+            }
+            Video::Gif { enc, delay, .. } => {
+                let mut rgba = pm.data().to_vec();
+                let mut f = gif::Frame::from_rgba_speed(
+                    pm.width() as u16,
+                    pm.height() as u16,
+                    &mut rgba,
+                    20,
+                );
+                f.delay = *delay;
+                enc.write_frame(&f).map_err(io::Error::other)
+            }
+        }
+    }
+
+    /// Finishes the file and returns its path.
+    pub fn finish(self) -> io::Result<PathBuf> {
+        match self {
+            Video::Ffmpeg { mut child, path } => {
+                drop(child.stdin.take());
+                let st = child.wait()?;
+                if !st.success() {
+                    return Err(io::Error::other(format!(
+                        "ffmpeg failed ({st}) writing {}",
+                        path.display()
+                    )));
+                }
+                Ok(path)
+            }
+            Video::Gif { enc, path, .. } => {
+                drop(enc);
+                Ok(path)
+            }
+        }
+    }
+}
+
+/// Plots of a run's diagnostics rows (`step,time,...` as in
+/// `diagnostics.csv`): energy changes since the start, the maximum relative
+/// overlap, contacts and escaped particles, against time. Writes `base.png`
+/// and `base.svg`.
+pub fn plots(rows: &[crate::sim::Sample], base: &Path) -> Result<(), String> {
+    let _ = plotters::style::register_font(
+        "sans-serif",
+        plotters::style::FontStyle::Normal,
+        dejavu::sans::regular(),
+    );
+    let png = base.with_extension("png");
+    let svgp = base.with_extension("svg");
+    draw_plots(
+        plotters::prelude::BitMapBackend::new(&png, (900, 1000)),
+        rows,
+    )?;
+    draw_plots(plotters::prelude::SVGBackend::new(&svgp, (900, 1000)), rows)
+}
+
+fn draw_plots<B: plotters::prelude::DrawingBackend>(
+    backend: B,
+    rows: &[crate::sim::Sample],
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let e = |x: DrawingAreaErrorKind<B::ErrorType>| x.to_string();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let panels = root.split_evenly((3, 1));
+    let t: Vec<f64> = rows.iter().map(|r| r.time).collect();
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last().copied().unwrap_or(1.0).max(1e-300),
+    );
+    let first = rows.first().map(|r| r.energies).unwrap_or_default();
+    let series: Vec<(&str, RGBColor, Vec<f64>)> = vec![
+        (
+            "kinetic",
+            RGBColor(31, 119, 180),
+            rows.iter()
+                .map(|r| r.energies.kinetic - first.kinetic)
+                .collect(),
+        ),
+        (
+            "potential",
+            RGBColor(255, 127, 14),
+            rows.iter()
+                .map(|r| r.energies.potential - first.potential)
+                .collect(),
+        ),
+        (
+            "elastic",
+            RGBColor(44, 160, 44),
+            rows.iter()
+                .map(|r| r.energies.elastic - first.elastic)
+                .collect(),
+        ),
+        (
+            "dissipated",
+            RGBColor(214, 39, 40),
+            rows.iter()
+                .map(|r| r.energies.dissipated - first.dissipated)
+                .collect(),
+        ),
+        (
+            "total",
+            RGBColor(0, 0, 0),
+            rows.iter()
+                .map(|r| r.energies.total() - first.total())
+                .collect(),
+        ),
+    ];
+    let range = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        if lo > hi {
+            (0.0, 1.0)
+        } else if hi - lo < 1e-300 {
+            (lo - 1.0, hi + 1.0)
+        } else {
+            (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+        }
+    };
+    let (lo, hi) = range(&mut series.iter().flat_map(|s| s.2.iter().copied()));
+    let mut c = ChartBuilder::on(&panels[0])
+        .caption("energy change since t = 0 (J)", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, lo..hi)
+        .map_err(e)?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("J")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    for (name, col, v) in &series {
+        let col = *col;
+        c.draw_series(LineSeries::new(
+            t.iter().copied().zip(v.iter().copied()),
+            col.stroke_width(2),
+        ))
+        .map_err(e)?
+        .label(*name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    let ov: Vec<f64> = rows.iter().map(|r| 100.0 * r.max_overlap_rel).collect();
+    let (lo, hi) = range(&mut ov.iter().copied());
+    let mut c = ChartBuilder::on(&panels[1])
+        .caption(
+            "maximum overlap (% of the smaller radius)",
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, lo.min(0.0)..hi)
+        .map_err(e)?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("%")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    c.draw_series(LineSeries::new(
+        t.iter().copied().zip(ov),
+        RGBColor(214, 39, 40).stroke_width(2),
+    ))
+    .map_err(e)?;
+    let cs: Vec<f64> = rows.iter().map(|r| r.contacts as f64).collect();
+    let es: Vec<f64> = rows.iter().map(|r| r.escaped as f64).collect();
+    let (_, hi) = range(&mut cs.iter().chain(&es).copied());
+    let mut c = ChartBuilder::on(&panels[2])
+        .caption("contacts and escaped particles", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(80)
+        .build_cartesian_2d(t0..t1, 0.0..hi.max(1.0))
+        .map_err(e)?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("count")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    let blue = RGBColor(31, 119, 180);
+    let red = RGBColor(214, 39, 40);
+    c.draw_series(LineSeries::new(
+        t.iter().copied().zip(cs),
+        blue.stroke_width(2),
+    ))
+    .map_err(e)?
+    .label("contacts")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+    c.draw_series(LineSeries::new(
+        t.iter().copied().zip(es),
+        red.stroke_width(2),
+    ))
+    .map_err(e)?
+    .label("escaped")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// What `areia render` needs to redraw a run from its files, written by a
+/// run as `render.toml` in its output folder.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RenderInfo {
+    /// 2 or 3.
+    pub dimension: u8,
+    /// Time step (s): a snapshot's time is its step times this.
+    pub dt: f64,
+    /// Box lower corner (m).
+    pub box_min: Vec<f64>,
+    /// Box upper corner (m).
+    pub box_max: Vec<f64>,
+    /// Analytic walls: point and normal.
+    pub walls: Vec<[Vec<f64>; 2]>,
+    /// The run's frame style.
+    pub style: FrameStyle,
+    /// Video frame rate.
+    pub fps: u32,
+}
+
+impl RenderInfo {
+    /// The description of a run's geometry and style.
+    pub fn of<D: Dim>(params: &crate::sim::SimParams<D>, style: &FrameStyle, fps: u32) -> Self {
+        let v = |x: D::Vector| x.to_array3()[..D::DIM].to_vec();
+        Self {
+            dimension: D::DIM as u8,
+            dt: params.dt,
+            box_min: v(params.box_min),
+            box_max: v(params.box_max),
+            walls: params
+                .walls
+                .iter()
+                .map(|w| [v(w.point), v(w.normal)])
+                .collect(),
+            style: style.clone(),
+            fps,
+        }
+    }
+}
+
+/// Redraws a run from its output folder: every `state_<step>.csv` snapshot
+/// becomes a frame in `frames/` (formats `png`, `svg`, `ps`) and, with
+/// `video`, a frame of `video.mp4` / `video.gif`; `diagnostics.csv` gives
+/// `plots.png` and `plots.svg`. Returns notes (files written, fallbacks).
+pub fn render_dir(
+    dir: &Path,
+    formats: &[String],
+    video: Option<bool>,
+    style: Option<FrameStyle>,
+) -> Result<Vec<String>, String> {
+    let text = std::fs::read_to_string(dir.join("render.toml")).map_err(|e| {
+        format!(
+            "{}: {e} (was it written by areia run?)",
+            dir.join("render.toml").display()
+        )
+    })?;
+    let info: RenderInfo = toml::from_str(&text).map_err(|e| format!("render.toml: {e}"))?;
+    match info.dimension {
+        2 => render_dir_d::<crate::math::D2>(dir, &info, formats, video, style),
+        3 => render_dir_d::<crate::math::D3>(dir, &info, formats, video, style),
+        d => Err(format!("render.toml: dimension {d}")),
+    }
+}
+
+fn render_dir_d<D: Dim>(
+    dir: &Path,
+    info: &RenderInfo,
+    formats: &[String],
+    video: Option<bool>,
+    style: Option<FrameStyle>,
+) -> Result<Vec<String>, String> {
+    let vec = |v: &[f64]| {
+        D::Vector::from_slice(v).ok_or("render.toml: vector of the wrong length".to_string())
+    };
+    let (lo, hi) = (vec(&info.box_min)?, vec(&info.box_max)?);
+    let walls: Vec<Plane<D::Vector>> = info
+        .walls
+        .iter()
+        .map(|[p, n]| {
+            Ok(Plane {
+                point: vec(p)?,
+                normal: vec(n)?,
+            })
+        })
+        .collect::<Result<_, String>>()?;
+    let style = style.unwrap_or_else(|| info.style.clone());
+    let mut snaps: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?.to_string();
+            let step = name
+                .strip_prefix("state_")?
+                .strip_suffix(".csv")?
+                .parse()
+                .ok()?;
+            Some((step, p))
+        })
+        .collect();
+    snaps.sort();
+    let mut notes = Vec::new();
+    if snaps.is_empty() {
+        notes.push(format!(
+            "no state_<step>.csv snapshots in {}: no frames (run with output.formats = [\"csv\"])",
+            dir.display()
+        ));
+    }
+    let frames = dir.join("frames");
+    if !formats.is_empty() && !snaps.is_empty() {
+        std::fs::create_dir_all(&frames).map_err(|e| e.to_string())?;
+    }
+    let mut vid: Option<Video> = None;
+    let io = |e: io::Error| e.to_string();
+    for (step, path) in &snaps {
+        let p: Particles<D> = crate::output::read_snapshot(path).map_err(io)?;
+        let sc = scene(&p, lo, hi, &walls, *step as f64 * info.dt, &style);
+        if formats.iter().any(|f| f == "png") || video.is_some() {
+            let pm = raster(&sc);
+            if formats.iter().any(|f| f == "png") {
+                pm.save_png(frames.join(format!("frame_{step:08}.png")))
+                    .map_err(|e| e.to_string())?;
+            }
+            if let Some(gif) = video {
+                if vid.is_none() {
+                    let (v, note) =
+                        Video::open(&dir.join("video"), sc.width, sc.height, info.fps, gif)
+                            .map_err(io)?;
+                    notes.extend(note);
+                    vid = Some(v);
+                }
+                vid.as_mut().expect("opened").push(&pm).map_err(io)?;
+            }
+        }
+        if formats.iter().any(|f| f == "svg") {
+            std::fs::write(frames.join(format!("frame_{step:08}.svg")), svg(&sc)).map_err(io)?;
+        }
+        if formats.iter().any(|f| f == "ps") {
+            std::fs::write(frames.join(format!("frame_{step:08}.eps")), postscript(&sc))
+                .map_err(io)?;
+        }
+    }
+    if !snaps.is_empty() && !formats.is_empty() {
+        notes.push(format!("{} frames in {}", snaps.len(), frames.display()));
+    }
+    if let Some(v) = vid {
+        notes.push(format!("video {}", v.finish().map_err(io)?.display()));
+    }
+    let rows = crate::output::read_diagnostics(&dir.join("diagnostics.csv"))
+        .map_err(|e| format!("diagnostics.csv: {e}"))?;
+    plots(&rows, &dir.join("plots"))?;
+    notes.push(format!("plots {}", dir.join("plots.png").display()));
+    Ok(notes)
+}

@@ -329,8 +329,15 @@ fn go<D: Dim>(
         } else {
             f64::NAN
         };
+        let frac = sample.step as f64 / total.max(1) as f64;
+        let filled = (20.0 * frac).round() as usize;
+        let bar = format!(
+            "[{}{}]",
+            "#".repeat(filled.min(20)),
+            ".".repeat(20 - filled.min(20))
+        );
         let line = format!(
-            "{:>5.1} %  step {}/{total}  t = {:.4e} s  {:.3e} steps/s  {:.3e} particle-steps/s  ETA {:.0} s  max overlap {:.3} %  total E {:.6e} J  escaped {}",
+            "{bar} {:>5.1} %  step {}/{total}  t = {:.4e} s  {:.3e} steps/s  {:.3e} particle-steps/s  ETA {:.0} s  max overlap {:.3} %  total E {:.6e} J  escaped {}",
             100.0 * sample.step as f64 / total.max(1) as f64,
             sample.step,
             sample.time,

@@ -69,6 +69,24 @@ pub fn verlet_first_half<V: Vector>(
     finite
 }
 
+/// First half of velocity Verlet without recording the displacement
+/// (which is `v Δt` with the returned velocities).
+pub fn verlet_kick_drift<V: Vector>(
+    x: &mut [V],
+    v: &mut [V],
+    f: &[V],
+    inv_m: &[f64],
+    dt: f64,
+) -> bool {
+    let mut finite = true;
+    for i in 0..x.len() {
+        v[i] += f[i] * (0.5 * dt * inv_m[i]);
+        x[i] += v[i] * dt;
+        finite &= x[i].is_finite();
+    }
+    finite
+}
+
 /// Second half of velocity Verlet: `v += f/m Δt/2` with the new forces.
 pub fn verlet_second_half<V: Vector>(v: &mut [V], f: &[V], inv_m: &[f64], dt: f64) {
     for i in 0..v.len() {

@@ -544,9 +544,13 @@ impl<D: Dim> Simulation<D> {
     pub fn step(&mut self) -> Result<StepReport, StepError> {
         let dt = self.params.dt;
         let p = &mut self.particles;
-        self.disp.resize(p.len(), D::Vector::ZERO);
-        let disp = &mut self.disp;
         let integrator = self.params.integrator;
+        // velocity Verlet's displacement is v_half Δt, known at the force
+        // evaluation: it needs no array
+        let vv = integrator == Integrator::VelocityVerlet;
+        self.disp
+            .resize(if vv { 0 } else { p.len() }, D::Vector::ZERO);
+        let disp = &mut self.disp;
         if integrator == Integrator::CentralDifference && !self.started {
             // start-up: one velocity-Verlet step, remembering the state
             self.x_prev.clone_from(&p.pos);
@@ -555,13 +559,14 @@ impl<D: Dim> Simulation<D> {
         let verlet = integrator == Integrator::VelocityVerlet
             || (integrator == Integrator::CentralDifference && !self.started);
         self.started = true;
-        let finite = if verlet && parallel(p.len()) {
+        let finite = if vv && parallel(p.len()) {
             let xv = p.pos.par_chunks_mut(BLOCK).zip(p.vel.par_chunks_mut(BLOCK));
-            let xvd = xv.zip(disp.par_chunks_mut(BLOCK));
             let fm = p.force.par_chunks(BLOCK).zip(p.inv_mass.par_chunks(BLOCK));
-            xvd.zip(fm)
-                .map(|(((x, v), d), (f, m))| integrate::verlet_first_half(x, v, d, f, m, dt))
+            xv.zip(fm)
+                .map(|((x, v), (f, m))| integrate::verlet_kick_drift(x, v, f, m, dt))
                 .reduce(|| true, |a, b| a && b)
+        } else if vv {
+            integrate::verlet_kick_drift(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
         } else if verlet {
             integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
         } else if integrator == Integrator::Euler {
@@ -735,9 +740,11 @@ impl<D: Dim> Simulation<D> {
                 .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
         }
         let n = self.particles.len();
-        let first_eval = self.step == 0 || self.disp.len() != n;
+        let first_eval = self.step == 0 || self.f_damp.len() != n;
+        let vv = self.params.integrator == Integrator::VelocityVerlet;
+        let dt = self.params.dt;
         self.f_damp.resize(n, D::Vector::ZERO);
-        self.disp.resize(n, D::Vector::ZERO);
+        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
         let np = self.list.pairs().len();
         self.pair_force.resize(np, D::Vector::ZERO);
         self.pair_damp.resize(np, D::Vector::ZERO);
@@ -836,7 +843,9 @@ impl<D: Dim> Simulation<D> {
                     *fd = D::Vector::ZERO;
                     continue;
                 }
-                t.work_old += fd.dot(disp[i]);
+                // this step's displacement
+                let dx = if vv { vel[i] * dt } else { disp[i] };
+                t.work_old += fd.dot(dx);
                 let mut total = fields.gravity * mass[i] + fields.electric * charge[i];
                 if !custom.is_empty() {
                     let input = BodyInput {
@@ -880,7 +889,7 @@ impl<D: Dim> Simulation<D> {
                 }
                 *f = total;
                 *fd = damp;
-                t.work_new += damp.dot(disp[i]);
+                t.work_new += damp.dot(dx);
             }
             t
         };

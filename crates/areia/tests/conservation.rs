@@ -123,7 +123,10 @@ fn scenario(name: &str) -> AnyScenario {
 }
 
 /// Runs `setup` and returns (max |total − total₀|, peak kinetic, final dissipated,
-/// drift of the last tenth's mean over the first tenth's mean).
+/// drift: the mean of `total` over the last third of the run minus its mean
+/// over the middle third, both after the impact: a secular trend shows
+/// there, while the bounded shadow-energy offset of velocity Verlet, which
+/// depends on how many contacts are active, does not).
 fn ledger<D: Dim>(mut setup: Setup<D>, dt: Option<f64>) -> (f64, f64, f64, f64) {
     if let Some(dt) = dt {
         let t = setup.params.dt * setup.steps as f64;
@@ -141,15 +144,16 @@ fn ledger<D: Dim>(mut setup: Setup<D>, dt: Option<f64>) -> (f64, f64, f64, f64) 
         peak = peak.max(e.kinetic);
         totals.push(e.total());
     }
-    let tenth = totals.len() / 10;
+    let third = totals.len() / 3;
     let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
-    let drift = mean(&totals[totals.len() - tenth..]) - mean(&totals[..tenth]);
+    let drift = mean(&totals[2 * third..]) - mean(&totals[third..2 * third]);
     (dev, peak, sim.energies().dissipated, drift)
 }
 
 /// Undamped velocity Verlet on the report's block drop (analytic walls,
 /// 30 000 steps, every step checked): `total` stays within 5e-4 of the peak
-/// kinetic energy and does not drift.
+/// kinetic energy and does not drift (explicit Euler, for comparison, gains
+/// 128 % of it over the same run: docs/verification.md).
 #[test]
 fn undamped_block_drop_energy_bounded() {
     let AnyScenario::D2(s) = scenario("block_drop_analytic.toml") else {

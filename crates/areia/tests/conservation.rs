@@ -73,7 +73,7 @@ seed = 7
     let mut collisions = 0;
     for _ in 0..2000 {
         sim.step().unwrap();
-        collisions += sim.pairs().len();
+        collisions += sim.peek_sample().contacts;
     }
     let (p1, _) = momentum(&sim);
     let err = (p1 - p0).length() / scale;

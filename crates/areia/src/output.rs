@@ -487,28 +487,27 @@ pub fn pvd_bytes(entries: &[(f64, String)]) -> Vec<u8> {
 /// vz fx fy fz`), which OVITO reads; optionally gzipped. 2D runs get
 /// z = 0 and a thin periodic z extent of one largest diameter.
 pub struct DumpWriter {
-    w: Box<dyn Write + Send>,
-    gz: Option<flate2::write::GzEncoder<BufWriter<File>>>,
+    w: DumpSink,
+}
+
+enum DumpSink {
+    Text(BufWriter<File>),
+    Gzip(flate2::write::GzEncoder<BufWriter<File>>),
 }
 
 impl DumpWriter {
     /// Creates `path` (gzipped if `gzip`).
     pub fn create(path: &Path, gzip: bool) -> io::Result<Self> {
         let f = BufWriter::new(File::create(path)?);
-        Ok(if gzip {
-            Self {
-                w: Box::new(io::sink()),
-                gz: Some(flate2::write::GzEncoder::new(
-                    f,
-                    flate2::Compression::fast(),
-                )),
-            }
+        let w = if gzip {
+            DumpSink::Gzip(flate2::write::GzEncoder::new(
+                f,
+                flate2::Compression::fast(),
+            ))
         } else {
-            Self {
-                w: Box::new(f),
-                gz: None,
-            }
-        })
+            DumpSink::Text(f)
+        };
+        Ok(Self { w })
     }
 
     /// Appends one frame and flushes it.
@@ -553,24 +552,25 @@ impl DumpWriter {
                 p.radius[i]
             );
         }
-        match &mut self.gz {
-            Some(g) => {
+        // a gzip flush ends a deflate block: what was written stays readable
+        match &mut self.w {
+            DumpSink::Gzip(g) => {
                 g.write_all(s.as_bytes())?;
                 g.flush()
             }
-            None => {
-                self.w.write_all(s.as_bytes())?;
-                self.w.flush()
+            DumpSink::Text(t) => {
+                t.write_all(s.as_bytes())?;
+                t.flush()
             }
         }
     }
 
     /// Finishes the file (writes the gzip trailer).
-    pub fn finish(mut self) -> io::Result<()> {
-        if let Some(g) = self.gz.take() {
-            g.finish()?.flush()?;
+    pub fn finish(self) -> io::Result<()> {
+        match self.w {
+            DumpSink::Gzip(g) => g.finish()?.flush(),
+            DumpSink::Text(mut t) => t.flush(),
         }
-        self.w.flush()
     }
 }
 

@@ -783,6 +783,40 @@ pub fn plots(rows: &[crate::sim::Sample], base: &Path) -> Result<(), String> {
     draw_plots(plotters::prelude::SVGBackend::new(&svgp, (900, 1000)), rows)
 }
 
+type Chart<'a, B> = plotters::chart::ChartContext<
+    'a,
+    B,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// One plot panel against time, with its mesh and axis labels.
+fn panel<'a, B: plotters::prelude::DrawingBackend>(
+    area: &'a plotters::drawing::DrawingArea<B, plotters::coord::Shift>,
+    caption: &str,
+    y_desc: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, B>, String> {
+    use plotters::prelude::*;
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| e.to_string())?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(c)
+}
+
 fn draw_plots<B: plotters::prelude::DrawingBackend>(
     backend: B,
     rows: &[crate::sim::Sample],
@@ -846,19 +880,13 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         }
     };
     let (lo, hi) = range(&mut series.iter().flat_map(|s| s.2.iter().copied()));
-    let mut c = ChartBuilder::on(&panels[0])
-        .caption("energy change since t = 0 (J)", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, lo..hi)
-        .map_err(e)?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("J")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
+    let mut c = panel(
+        &panels[0],
+        "energy change since t = 0 (J)",
+        "J",
+        t0..t1,
+        lo..hi,
+    )?;
     for (name, col, v) in &series {
         let col = *col;
         c.draw_series(LineSeries::new(
@@ -877,22 +905,13 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         .map_err(e)?;
     let ov: Vec<f64> = rows.iter().map(|r| 100.0 * r.max_overlap_rel).collect();
     let (lo, hi) = range(&mut ov.iter().copied());
-    let mut c = ChartBuilder::on(&panels[1])
-        .caption(
-            "maximum overlap (% of the smaller radius)",
-            ("sans-serif", 20),
-        )
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, lo.min(0.0)..hi)
-        .map_err(e)?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("%")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
+    let mut c = panel(
+        &panels[1],
+        "maximum overlap (% of the smaller radius)",
+        "%",
+        t0..t1,
+        lo.min(0.0)..hi,
+    )?;
     c.draw_series(LineSeries::new(
         t.iter().copied().zip(ov),
         RGBColor(214, 39, 40).stroke_width(2),
@@ -901,19 +920,13 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
     let cs: Vec<f64> = rows.iter().map(|r| r.contacts as f64).collect();
     let es: Vec<f64> = rows.iter().map(|r| r.escaped as f64).collect();
     let (_, hi) = range(&mut cs.iter().chain(&es).copied());
-    let mut c = ChartBuilder::on(&panels[2])
-        .caption("contacts and escaped particles", ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(80)
-        .build_cartesian_2d(t0..t1, 0.0..hi.max(1.0))
-        .map_err(e)?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("count")
-        .label_style(("sans-serif", 14))
-        .draw()
-        .map_err(e)?;
+    let mut c = panel(
+        &panels[2],
+        "contacts and escaped particles",
+        "count",
+        t0..t1,
+        0.0..hi.max(1.0),
+    )?;
     let blue = RGBColor(31, 119, 180);
     let red = RGBColor(214, 39, 40);
     c.draw_series(LineSeries::new(

@@ -1132,9 +1132,6 @@ fn source<D: Dim>(cx: &Cx, s: &S<RawSource>, field: &str) -> R<Vec<ParticleInit<
     if let (Some(m), Some(_)) = (&r.mass, &r.density) {
         return Err(cx.err(m.span(), &f("mass"), "give mass or density, not both"));
     }
-    if r.mass.is_none() && r.density.is_some() {
-        // validated in mass_from_density
-    }
     if let Some(m) = &r.mass_model
         && r.density.is_none()
     {

@@ -249,6 +249,20 @@ impl<D: Dim> CellGrid<D> {
         Some(self.flat(q))
     }
 
+    /// The particle slots sorted by cell (flat index, then slot): applied
+    /// with [`Particles::permute`], it puts particles that are close in
+    /// space close in memory.
+    pub fn spatial_order(&self, p: &Particles<D>) -> Vec<u32> {
+        let mut keyed: Vec<(usize, u32)> = p
+            .pos
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (self.flat(self.cell_coords(*x)), i as u32))
+            .collect();
+        keyed.sort_unstable();
+        keyed.into_iter().map(|(_, i)| i).collect()
+    }
+
     /// Rebuilds the cell lists and writes every pair closer than
     /// `R_i + R_j + skin` to `out`; the cells must be at least
     /// `2 R_max + skin` wide. All particles must be inside the box (the

@@ -162,6 +162,23 @@ impl<D: Dim> Particles<D> {
         self.radius.iter().copied().fold(0.0, f64::max)
     }
 
+    /// Reorders the particles: slot `i` receives the particle of slot
+    /// `order[i]`. `order` must be a permutation of `0..len`.
+    pub fn permute(&mut self, order: &[u32]) {
+        assert_eq!(order.len(), self.len());
+        self.generation += 1;
+        permute_vec(&mut self.pos, order);
+        permute_vec(&mut self.vel, order);
+        permute_vec(&mut self.force, order);
+        permute_vec(&mut self.radius, order);
+        permute_vec(&mut self.mass, order);
+        permute_vec(&mut self.inv_mass, order);
+        permute_vec(&mut self.charge, order);
+        permute_vec(&mut self.frozen, order);
+        permute_vec(&mut self.id, order);
+        permute_vec(&mut self.kind, order);
+    }
+
     /// Keeps the particles for which `keep[i]` is true, preserving order.
     /// `keep.len()` must equal [`Self::len`].
     pub fn retain(&mut self, keep: &[bool]) {
@@ -179,6 +196,16 @@ impl<D: Dim> Particles<D> {
         retain_vec(&mut self.kind, keep);
         self.mobile = self.frozen.iter().filter(|f| !**f).count();
     }
+}
+
+/// Reorders `v` so that `v[i]` becomes the old `v[order[i]]` (an empty `v`
+/// stays empty).
+pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    if v.is_empty() {
+        return;
+    }
+    let old = std::mem::take(v);
+    v.extend(order.iter().map(|&k| old[k as usize]));
 }
 
 /// Keeps `v[i]` where `keep[i]`, in order.
@@ -210,6 +237,11 @@ mod tests {
         assert_eq!(p.pos[1], DVec2::splat(2.0));
         assert_eq!(p.inv_mass, vec![0.5, 0.5, 0.5, 0.0]);
         assert_eq!(p.mobile_count(), 3);
+        let mut q = p.clone();
+        q.permute(&[3, 0, 2, 1]);
+        assert_eq!(q.id, vec![5, 0, 4, 2]);
+        assert_eq!(q.radius, vec![9.0, 1.0, 5.0, 3.0]);
+        assert_eq!(q.inv_mass, vec![0.0, 0.5, 0.5, 0.5]);
         p.set_frozen(0, true);
         assert_eq!((p.mobile_count(), p.inv_mass[0]), (2, 0.0));
         p.set_frozen(0, false);

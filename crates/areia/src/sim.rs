@@ -10,7 +10,7 @@ use crate::integrate::{self, Integrator};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CellGrid, GridError, Pair, Search};
 use crate::pairlist::PairList;
-use crate::particles::{Particles, retain_vec};
+use crate::particles::{Particles, permute_vec, retain_vec};
 use crate::wall::Plane;
 use rayon::prelude::*;
 
@@ -736,6 +736,20 @@ impl<D: Dim> Simulation<D> {
                 .stale(&self.particles.pos, self.particles.generation(), skin)
         };
         if stale {
+            // with a skin, rebuilds are rare: reorder the particles by cell
+            // first, so that neighbours in space are neighbours in memory
+            if let Search::CellGrid(grid) = &self.search
+                && skin > 0.0
+            {
+                let order = grid.spatial_order(&self.particles);
+                if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
+                    self.particles.permute(&order);
+                    permute_vec(&mut self.f_damp, &order);
+                    permute_vec(&mut self.disp, &order);
+                    permute_vec(&mut self.x_prev, &order);
+                    permute_vec(&mut self.v_prev, &order);
+                }
+            }
             self.list
                 .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
         }

@@ -63,8 +63,14 @@ fn same<D: Dim>(
         cell_size: Some(cell),
     };
     let sb = Simulation::new(prm, p).unwrap();
+    // with a skin the grid run sorts the particles by cell: match them by id
+    let mut slot_b = vec![0; sb.particles.len()];
+    for (k, &id) in sb.particles.id.iter().enumerate() {
+        slot_b[id as usize] = k;
+    }
     for i in 0..sa.particles.len() {
-        let (fa, fb) = (sa.particles.force[i], sb.particles.force[i]);
+        let id = sa.particles.id[i] as usize;
+        let (fa, fb) = (sa.particles.force[i], sb.particles.force[slot_b[id]]);
         prop_assert!(
             (fa - fb).length() <= 1e-12 * (1.0 + fa.length()),
             "force {} differs: {:?} vs {:?}",

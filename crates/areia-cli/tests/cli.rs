@@ -251,8 +251,8 @@ fn existing_results_need_force() {
 fn interrupt_and_resume_match_an_uninterrupted_run() {
     let d = tmp("sigint");
     let text = SMALL
-        .replace("steps = 2000", "steps = 200000")
-        .replace("every = 100", "every = 1000");
+        .replace("steps = 2000", "steps = 1000000")
+        .replace("every = 100", "every = 5000");
     let sc = d.join("long.toml");
     std::fs::write(&sc, &text).unwrap();
     let (full, cut) = (d.join("full"), d.join("cut"));
@@ -307,7 +307,7 @@ fn interrupt_and_resume_match_an_uninterrupted_run() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("steps              200000"));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("steps              1000000"));
     assert_eq!(
         std::fs::read(full.join("diagnostics.csv")).unwrap(),
         std::fs::read(&diag).unwrap()

@@ -602,17 +602,8 @@ impl<D: Dim> Simulation<D> {
         } else {
             0
         };
-        self.compute_forces();
-        let p = &mut self.particles;
-        if verlet && parallel(p.len()) {
-            let fm = p.force.par_chunks(BLOCK).zip(p.inv_mass.par_chunks(BLOCK));
-            p.vel
-                .par_chunks_mut(BLOCK)
-                .zip(fm)
-                .for_each(|(v, (f, m))| integrate::verlet_second_half(v, f, m, dt));
-        } else if verlet {
-            integrate::verlet_second_half(&mut p.vel, &p.force, &p.inv_mass, dt);
-        }
+        // velocity Verlet's closing half-kick happens inside the force pass
+        self.compute_forces_and_kick(verlet.then_some(0.5 * dt));
         let w = self.worst_step;
         self.interval_overlap = self.interval_overlap.max(w.overlap);
         self.interval_rel = self.interval_rel.max(w.rel);
@@ -727,6 +718,13 @@ impl<D: Dim> Simulation<D> {
     /// matches the discrete change of kinetic energy up to a bounded term
     /// (no drift), so the ledger closes to O(Δt²).
     fn compute_forces(&mut self) {
+        self.compute_forces_and_kick(None);
+    }
+
+    /// [`Self::compute_forces`], then, with `kick = Some(h)`, the closing
+    /// half-kick of velocity Verlet `v += F/m h` of each particle in the same
+    /// pass (h = Δt/2).
+    fn compute_forces_and_kick(&mut self, kick: Option<f64>) {
         let skin = self.params.skin;
         let stale = if parallel(self.particles.len()) {
             self.list
@@ -775,9 +773,11 @@ impl<D: Dim> Simulation<D> {
             id,
             ..
         } = &mut self.particles;
-        let (pos, vel, radius, mass, inv_mass, charge, frozen, id) = (
-            &*pos, &*vel, &*radius, &*mass, &*inv_mass, &*charge, &*frozen, &*id,
+        let vel_mut = vel;
+        let (pos, radius, mass, inv_mass, charge, frozen, id) = (
+            &*pos, &*radius, &*mass, &*inv_mass, &*charge, &*frozen, &*id,
         );
+        let vel = &*vel_mut;
         let (pl, wl) = (&self.params.particle_law, &self.params.wall_law);
         let list = &self.list;
         let pairs = list.pairs();
@@ -848,24 +848,30 @@ impl<D: Dim> Simulation<D> {
         let custom = &self.custom;
         let disp = &self.disp;
         let time = self.time;
-        let particle_block = |(b, (fs, fds)): Chunk2<'_, D::Vector>| {
+        let particle_block = |(b, ((fs, fds), vs)): Chunk3<'_, D::Vector>| {
             let mut t = Tally::default();
-            for (o, (f, fd)) in fs.iter_mut().zip(fds.iter_mut()).enumerate() {
+            for (o, ((f, fd), v)) in fs
+                .iter_mut()
+                .zip(fds.iter_mut())
+                .zip(vs.iter_mut())
+                .enumerate()
+            {
                 let i = b * BLOCK + o;
                 if frozen[i] {
                     *f = D::Vector::ZERO;
                     *fd = D::Vector::ZERO;
                     continue;
                 }
+                let vi = *v;
                 // this step's displacement
-                let dx = if vv { vel[i] * dt } else { disp[i] };
+                let dx = if vv { vi * dt } else { disp[i] };
                 t.work_old += fd.dot(dx);
                 let mut total = fields.gravity * mass[i] + fields.electric * charge[i];
                 if !custom.is_empty() {
                     let input = BodyInput {
                         id: id[i],
                         pos: pos[i],
-                        vel: vel[i],
+                        vel: vi,
                         mass: mass[i],
                         charge: charge[i],
                         time,
@@ -885,7 +891,7 @@ impl<D: Dim> Simulation<D> {
                 }
                 for &w in list.walls(i) {
                     let w = w as usize;
-                    let Some(g) = walls[w].geometry(pos[i], radius[i], vel[i], mass[i]) else {
+                    let Some(g) = walls[w].geometry(pos[i], radius[i], vi, mass[i]) else {
                         continue;
                     };
                     let fw = wl.eval_geometry(&g);
@@ -904,18 +910,23 @@ impl<D: Dim> Simulation<D> {
                 *f = total;
                 *fd = damp;
                 t.work_new += damp.dot(dx);
+                if let Some(h) = kick {
+                    *v = vi + total * (h * inv_mass[i]);
+                }
             }
             t
         };
         let particle_tallies: Vec<Tally> = if parallel(n) {
-            let f = force.par_chunks_mut(BLOCK);
-            f.zip(self.f_damp.par_chunks_mut(BLOCK))
+            let f = force
+                .par_chunks_mut(BLOCK)
+                .zip(self.f_damp.par_chunks_mut(BLOCK));
+            f.zip(vel_mut.par_chunks_mut(BLOCK))
                 .enumerate()
                 .map(particle_block)
                 .collect()
         } else {
-            let f = force.chunks_mut(BLOCK);
-            f.zip(self.f_damp.chunks_mut(BLOCK))
+            let f = force.chunks_mut(BLOCK).zip(self.f_damp.chunks_mut(BLOCK));
+            f.zip(vel_mut.chunks_mut(BLOCK))
                 .enumerate()
                 .map(particle_block)
                 .collect()
@@ -956,6 +967,9 @@ pub const BLOCK: usize = 2048;
 
 /// Block number and two mutable output slices of one block.
 type Chunk2<'a, V> = (usize, (&'a mut [V], &'a mut [V]));
+
+/// Block number and three mutable slices of one block.
+type Chunk3<'a, V> = (usize, ((&'a mut [V], &'a mut [V]), &'a mut [V]));
 
 /// Sums over one block of the force passes.
 #[derive(Clone, Copy, Debug, Default)]

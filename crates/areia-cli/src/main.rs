@@ -78,7 +78,7 @@ enum Command {
         /// Video: mp4 (GIF if ffmpeg is missing), gif, or none.
         #[arg(long, default_value = "mp4")]
         video: String,
-        /// Colour by: speed, force, type, id (default: the run's).
+        /// Colour by: speed, force, type, id, overlap (default: the run's).
         #[arg(long)]
         color_by: Option<String>,
         /// Image width in pixels (default: the run's).

@@ -30,6 +30,8 @@ pub enum ColorBy {
     Type,
     /// Particle id, continuous colour map (shows mixing).
     Id,
+    /// The particle's largest overlap with another particle or a wall (m).
+    Overlap,
 }
 
 impl ColorBy {
@@ -40,6 +42,7 @@ impl ColorBy {
             "force" => ColorBy::Force,
             "type" => ColorBy::Type,
             "id" => ColorBy::Id,
+            "overlap" => ColorBy::Overlap,
             _ => return None,
         })
     }
@@ -50,6 +53,7 @@ impl ColorBy {
             ColorBy::Force => "force (N)",
             ColorBy::Type => "type",
             ColorBy::Id => "id",
+            ColorBy::Overlap => "overlap (m)",
         }
     }
 }
@@ -241,11 +245,17 @@ pub fn scene<D: Dim>(
     let height = ((plot_h + top + margin).ceil() as u32 + 1) & !1;
     let to_px = |a: f64, b: f64| [margin + (a - a0) * scale, top + (b1 - b) * scale];
     // colour values
+    let overlap = if style.color_by == ColorBy::Overlap {
+        max_overlaps(p, box_min, box_max, walls)
+    } else {
+        Vec::new()
+    };
     let value = |i: usize| match style.color_by {
         ColorBy::Speed => p.vel[i].length(),
         ColorBy::Force => p.force[i].length(),
         ColorBy::Type => p.kind[i] as f64,
         ColorBy::Id => p.id[i] as f64,
+        ColorBy::Overlap => overlap[i],
     };
     let (mut vmin, mut vmax) = (f64::MAX, f64::MIN);
     for i in 0..p.len() {
@@ -333,6 +343,40 @@ pub fn scene<D: Dim>(
             .then(|| (style.color_by.label().to_string(), vmin, vmax)),
         area: [plo[0], plo[1], phi[0], phi[1]],
     }
+}
+
+/// Each particle's largest overlap (m) with another particle or an analytic
+/// wall, from the positions alone (cell-grid search).
+fn max_overlaps<D: Dim>(
+    p: &Particles<D>,
+    box_min: D::Vector,
+    box_max: D::Vector,
+    walls: &[Plane<D::Vector>],
+) -> Vec<f64> {
+    let mut out = vec![0.0f64; p.len()];
+    let cell = (2.0 * p.max_radius()).max(f64::MIN_POSITIVE);
+    let grid = crate::neighbor::CellGrid::<D>::new(box_min, box_max, cell).or_else(|_| {
+        crate::neighbor::CellGrid::<D>::new(box_min, box_max, (box_max - box_min).length())
+    });
+    let mut pairs = Vec::new();
+    match grid {
+        Ok(mut g) => g.pairs(p, 0.0, &mut pairs),
+        Err(_) => crate::neighbor::brute_force(p, 0.0, &mut pairs),
+    }
+    for &[i, j] in &pairs {
+        let (i, j) = (i as usize, j as usize);
+        let ov = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).length();
+        out[i] = out[i].max(ov);
+        out[j] = out[j].max(ov);
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        if !p.frozen[i] {
+            for w in walls {
+                *o = o.max(p.radius[i] - w.distance(p.pos[i]));
+            }
+        }
+    }
+    out
 }
 
 fn font() -> FontRef<'static> {

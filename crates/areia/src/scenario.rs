@@ -823,7 +823,11 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
             files.fps = cx.count(r, "output.video_fps")? as u32;
         }
         if let Some(c) = &o.color_by {
-            let name = cx.choice(c, "output.color_by", &["speed", "force", "type", "id"])?;
+            let name = cx.choice(
+                c,
+                "output.color_by",
+                &["speed", "force", "type", "id", "overlap"],
+            )?;
             files.style.color_by = crate::render::ColorBy::parse(name).expect("listed");
         }
         if let Some(w) = &o.image_width {

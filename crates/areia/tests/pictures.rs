@@ -243,3 +243,34 @@ fn gif_video() {
     }
     assert_eq!(n, 5);
 }
+
+/// Colour by overlap: the two overlapping discs get the top of the colour
+/// map, the free one the bottom; the bar spans 0 to their overlap.
+#[test]
+fn overlap_colouring() {
+    let mut p = Particles::<D2>::new();
+    p.push(ParticleInit::new(glam::DVec2::new(0.3, 0.5), 0.05, 1.0));
+    p.push(ParticleInit::new(glam::DVec2::new(0.39, 0.5), 0.05, 1.0));
+    p.push(ParticleInit::new(glam::DVec2::new(0.8, 0.5), 0.05, 1.0));
+    let style = FrameStyle {
+        width: 400,
+        color_by: areia::render::ColorBy::Overlap,
+        view: [0.0, 1.0, 0.0],
+    };
+    let sc = scene(
+        &p,
+        glam::DVec2::ZERO,
+        glam::DVec2::splat(1.0),
+        &[],
+        0.0,
+        &style,
+    );
+    let (label, lo, hi) = sc.bar.clone().unwrap();
+    assert_eq!(label, "overlap (m)");
+    assert!(lo.abs() < 1e-15 && (hi - 0.01).abs() < 1e-12, "{lo} {hi}");
+    let top = colormap(1.0);
+    let bottom = colormap(0.0);
+    let mut by_x: Vec<_> = sc.discs.iter().map(|d| (d.x, d.rgb)).collect();
+    by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert_eq!([by_x[0].1, by_x[1].1, by_x[2].1], [top, top, bottom]);
+}

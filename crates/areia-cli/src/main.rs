@@ -97,6 +97,7 @@ static STOP: AtomicBool = AtomicBool::new(false);
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // without a handler (none can be installed) Ctrl-C just ends the process
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
     match cli.command {
         None => {

@@ -8,7 +8,7 @@
 
 use std::time::Duration;
 
-use areia::integrate::{verlet_first_half, verlet_second_half};
+use areia::integrate::{verlet_kick_drift, verlet_second_half};
 use areia::neighbor::CellGrid;
 use areia::prelude::*;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -87,17 +87,9 @@ fn bench_dim<D: Dim>(c: &mut Criterion, sizes: &[usize]) {
     for &n in sizes {
         let sim = block::<D>(n);
         let mut p = sim.particles.clone();
-        let mut disp = vec![D::Vector::ZERO; n];
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
-                verlet_first_half(
-                    &mut p.pos,
-                    &mut p.vel,
-                    &mut disp,
-                    &p.force,
-                    &p.inv_mass,
-                    1e-12,
-                );
+                verlet_kick_drift(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, 1e-12);
                 verlet_second_half(&mut p.vel, &p.force, &p.inv_mass, 1e-12);
             })
         });

@@ -59,12 +59,10 @@ pub fn verlet_first_half<V: Vector>(
     inv_m: &[f64],
     dt: f64,
 ) -> bool {
-    let mut finite = true;
-    for i in 0..x.len() {
-        v[i] += f[i] * (0.5 * dt * inv_m[i]);
-        disp[i] = v[i] * dt;
-        x[i] += disp[i];
-        finite &= x[i].is_finite();
+    // the same arithmetic as without the record: x += v Δt, then Δx = v Δt
+    let finite = verlet_kick_drift(x, v, f, inv_m, dt);
+    for (d, v) in disp.iter_mut().zip(v.iter()) {
+        *d = *v * dt;
     }
     finite
 }

@@ -104,15 +104,16 @@ impl<V: Vector> PairList<V> {
     /// particles changed (`generation`), or a particle moved more than
     /// `skin / 2` since the build.
     pub fn stale(&self, pos: &[V], generation: u64, skin: f64) -> bool {
-        if self.generation != Some(generation) || self.ref_pos.len() != pos.len() {
+        if self.changed(pos, generation) {
             return true;
         }
-        let limit = 0.25 * skin * skin;
-        let mut worst: f64 = 0.0;
-        for (x, r) in pos.iter().zip(&self.ref_pos) {
-            worst = worst.max((*x - *r).length_squared());
-        }
-        worst > limit || (skin == 0.0 && worst > 0.0)
+        let worst = max_sq_displacement(pos, &self.ref_pos);
+        moved_too_far(worst, skin)
+    }
+
+    /// The particles were added, removed or reordered since the build.
+    fn changed(&self, pos: &[V], generation: u64) -> bool {
+        self.generation != Some(generation) || self.ref_pos.len() != pos.len()
     }
 
     /// CSR index by first particle and reverse index by second particle.
@@ -165,20 +166,15 @@ impl<V: Vector> PairList<V> {
     /// [`Self::stale`] on the thread pool.
     pub fn stale_par(&self, pos: &[V], generation: u64, skin: f64) -> bool {
         use rayon::prelude::*;
-        if self.generation != Some(generation) || self.ref_pos.len() != pos.len() {
+        if self.changed(pos, generation) {
             return true;
         }
         let worst = pos
             .par_chunks(4096)
             .zip(self.ref_pos.par_chunks(4096))
-            .map(|(x, r)| {
-                x.iter()
-                    .zip(r)
-                    .map(|(x, r)| (*x - *r).length_squared())
-                    .fold(0.0, f64::max)
-            })
+            .map(|(x, r)| max_sq_displacement(x, r))
             .reduce(|| 0.0, f64::max);
-        worst > 0.25 * skin * skin || (skin == 0.0 && worst > 0.0)
+        moved_too_far(worst, skin)
     }
 
     /// Rebuilds from the particles' current positions with `search`; the
@@ -203,6 +199,20 @@ impl<V: Vector> PairList<V> {
         self.generation = Some(p.generation());
         self.builds += 1;
     }
+}
+
+/// Largest squared distance between `pos[i]` and `reference[i]`.
+fn max_sq_displacement<V: Vector>(pos: &[V], reference: &[V]) -> f64 {
+    pos.iter()
+        .zip(reference)
+        .map(|(x, r)| (*x - *r).length_squared())
+        .fold(0.0, f64::max)
+}
+
+/// The rebuild rule: some particle moved more than half the skin (any
+/// motion at all when the skin is 0).
+fn moved_too_far(max_sq: f64, skin: f64) -> bool {
+    max_sq > 0.25 * skin * skin || (skin == 0.0 && max_sq > 0.0)
 }
 
 #[cfg(test)]

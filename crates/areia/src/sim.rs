@@ -364,7 +364,7 @@ impl<D: Dim> Simulation<D> {
             params.skin,
         );
         let np = list.pairs().len();
-        let mut sim = Self {
+        let sim = Self {
             particles: s.particles,
             params,
             search,
@@ -389,7 +389,6 @@ impl<D: Dim> Simulation<D> {
             keep: Vec::new(),
             suggested_dt: s.suggested_dt,
         };
-        sim.keep.clear();
         Ok(sim)
     }
 

@@ -40,7 +40,7 @@ def scenario(n, steps):
 
 def run_areia(path, threads, work):
     exe = os.path.join(ROOT, "target", "release", "areia")
-    out = subprocess.run([exe, "run", path, "--out", os.path.join(work, "areia-out"), "-q", "--threads", str(threads)],
+    out = subprocess.run([exe, "run", path, "--out", os.path.join(work, "areia-out"), "-q", "--force", "--threads", str(threads)],
                          capture_output=True, text=True, check=True).stdout
     t = float(re.search(r"wall time\s+([0-9.eE+-]+) s", out).group(1))
     steps = int(re.search(r"steps\s+(\d+)", out).group(1))

@@ -2,9 +2,8 @@
 //! across steps and rebuilt only when some particle has moved more than
 //! half the skin since the last build (or particles were added, removed or
 //! reordered). Stored as a half list sorted by `(i, j)`, with a CSR index by
-//! first particle and a reverse index by second particle, so that each
-//! particle can gather the forces of its pairs in a fixed order (the same
-//! for any number of threads).
+//! first particle; `span` bounds `j − i`, so that the pairs reaching into a
+//! range of particles from earlier ones are found without a reverse index.
 //!
 //! With `skin = 0` the list is rebuilt at every step that moves a particle
 //! and holds exactly the touching pairs: the report's scheme.
@@ -21,8 +20,7 @@ use crate::wall::Plane;
 pub struct PairList<V> {
     pairs: Vec<Pair>,
     first: Vec<u32>,
-    rev_start: Vec<u32>,
-    rev: Vec<u32>,
+    span: usize,
     ref_pos: Vec<V>,
     wall_start: Vec<u32>,
     wall_idx: Vec<u16>,
@@ -36,8 +34,7 @@ impl<V: Vector> PairList<V> {
         Self {
             pairs: Vec::new(),
             first: Vec::new(),
-            rev_start: Vec::new(),
-            rev: Vec::new(),
+            span: 0,
             ref_pos: Vec::new(),
             wall_start: Vec::new(),
             wall_idx: Vec::new(),
@@ -57,10 +54,11 @@ impl<V: Vector> PairList<V> {
         self.first[i] as usize..self.first[i + 1] as usize
     }
 
-    /// Indices `k` of the pairs whose second particle is `j`, increasing.
+    /// The largest `j − i` of the listed pairs (0 when there are none):
+    /// every pair with second particle `j` has its first in `j − span..j`.
     #[inline]
-    pub fn second(&self, j: usize) -> &[u32] {
-        &self.rev[self.rev_start[j] as usize..self.rev_start[j + 1] as usize]
+    pub fn span(&self) -> usize {
+        self.span
     }
 
     /// The analytic walls (indices) that mobile particle `i` may touch.
@@ -112,31 +110,21 @@ impl<V: Vector> PairList<V> {
     }
 
     /// The particles were added, removed or reordered since the build.
-    fn changed(&self, pos: &[V], generation: u64) -> bool {
+    pub(crate) fn changed(&self, pos: &[V], generation: u64) -> bool {
         self.generation != Some(generation) || self.ref_pos.len() != pos.len()
     }
 
-    /// CSR index by first particle and reverse index by second particle.
+    /// CSR index by first particle, and the span.
     fn index(&mut self, n: usize) {
         self.first.clear();
         self.first.resize(n + 1, 0);
-        self.rev_start.clear();
-        self.rev_start.resize(n + 1, 0);
+        self.span = 0;
         for &[i, j] in &self.pairs {
             self.first[i as usize + 1] += 1;
-            self.rev_start[j as usize + 1] += 1;
+            self.span = self.span.max((j - i) as usize);
         }
         for i in 0..n {
             self.first[i + 1] += self.first[i];
-            self.rev_start[i + 1] += self.rev_start[i];
-        }
-        self.rev.clear();
-        self.rev.resize(self.pairs.len(), 0);
-        let mut cursor = self.rev_start.clone();
-        for (k, &[_, j]) in self.pairs.iter().enumerate() {
-            let c = &mut cursor[j as usize];
-            self.rev[*c as usize] = k as u32;
-            *c += 1;
         }
     }
 
@@ -211,7 +199,7 @@ fn max_sq_displacement<V: Vector>(pos: &[V], reference: &[V]) -> f64 {
 
 /// The rebuild rule: some particle moved more than half the skin (any
 /// motion at all when the skin is 0).
-fn moved_too_far(max_sq: f64, skin: f64) -> bool {
+pub(crate) fn moved_too_far(max_sq: f64, skin: f64) -> bool {
     max_sq > 0.25 * skin * skin || (skin == 0.0 && max_sq > 0.0)
 }
 
@@ -223,7 +211,7 @@ mod tests {
     use glam::DVec2;
 
     #[test]
-    fn indices_cover_every_pair_once_each_way() {
+    fn index_covers_every_pair_once_and_span_bounds_them() {
         let mut p = Particles::<D2>::new();
         for k in 0..30 {
             let x = DVec2::new((k % 6) as f64 * 0.02 + 0.1, (k / 6) as f64 * 0.02 + 0.1);
@@ -232,19 +220,17 @@ mod tests {
         let mut l = PairList::new();
         l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
         assert!(!l.pairs().is_empty());
-        let mut seen_first = vec![0; l.pairs().len()];
-        let mut seen_second = vec![0; l.pairs().len()];
+        let mut seen = vec![0; l.pairs().len()];
         for i in 0..p.len() {
             for k in l.first(i) {
                 assert_eq!(l.pairs()[k][0] as usize, i);
-                seen_first[k] += 1;
-            }
-            for &k in l.second(i) {
-                assert_eq!(l.pairs()[k as usize][1] as usize, i);
-                seen_second[k as usize] += 1;
+                seen[k] += 1;
             }
         }
-        assert!(seen_first.iter().chain(&seen_second).all(|&c| c == 1));
+        assert!(seen.iter().all(|&c| c == 1));
+        let span = l.pairs().iter().map(|&[i, j]| j - i).max().unwrap();
+        assert_eq!(l.span(), span as usize);
+        assert!(span >= 6, "a lattice row apart");
         assert!(!l.stale(&p.pos, p.generation(), 0.001));
         let mut moved = p.pos.clone();
         moved[3].x += 0.0006;

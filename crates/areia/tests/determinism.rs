@@ -1,5 +1,5 @@
 //! Results do not depend on the thread count: the same run on a pool of
-//! one thread and of two threads gives bitwise identical diagnostics and
+//! one thread and of two or three threads gives bitwise identical diagnostics and
 //! final state. The system is large enough (N = 70 000, ~140 000 pairs) for
 //! every force and integration pass to take its parallel path.
 
@@ -48,13 +48,19 @@ fn run_on(threads: usize) -> (Vec<Sample>, Particles<D2>, u64) {
 }
 
 #[test]
-fn one_and_two_threads_are_bitwise_identical() {
+fn one_two_and_three_threads_are_bitwise_identical() {
     assert!(
         setup().particles.len() >= areia::sim::PARALLEL_MIN,
         "large enough for the parallel paths"
     );
     let (a, pa, ba) = run_on(1);
-    let (b, pb, bb) = run_on(2);
+    for threads in [2, 3] {
+        let (b, pb, bb) = run_on(threads);
+        compare(&a, &pa, ba, &b, &pb, bb);
+    }
+}
+
+fn compare(a: &[Sample], pa: &Particles<D2>, ba: u64, b: &[Sample], pb: &Particles<D2>, bb: u64) {
     assert!(
         a.last().unwrap().contacts > 10_000,
         "the block is in contact"
@@ -62,7 +68,7 @@ fn one_and_two_threads_are_bitwise_identical() {
     assert!(ba > 1, "the pair list was rebuilt during the run");
     assert_eq!(ba, bb);
     assert_eq!(a.len(), b.len());
-    for (x, y) in a.iter().zip(&b) {
+    for (x, y) in a.iter().zip(b) {
         // PartialEq on f64 fields: bitwise equal for these finite values
         assert_eq!(x, y, "diagnostics differ at step {}", x.step);
         assert_eq!(x.energies.total().to_bits(), y.energies.total().to_bits());

@@ -5,14 +5,17 @@
 //! contacts, wall contacts) → integrator second half → overlap check.
 
 use crate::body::{BodyForce, BodyInput, Fields};
-use crate::contact::{NormalLaw, pair_geometry};
+use crate::contact::NormalLaw;
 use crate::integrate::{self, Integrator};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CellGrid, GridError, Pair, Search};
-use crate::pairlist::PairList;
+use crate::pairlist::{PairList, moved_too_far};
 use crate::particles::{Particles, permute_vec, retain_vec};
 use crate::wall::Plane;
+use passes::TALLY_BLOCK;
 use rayon::prelude::*;
+
+mod passes;
 
 /// Which contact search to use.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -262,10 +265,6 @@ pub struct Simulation<D: Dim> {
     params: SimParams<D>,
     search: Search<D>,
     list: PairList<D::Vector>,
-    /// contact force on the first particle of each listed pair
-    pair_force: Vec<D::Vector>,
-    /// its dashpot part
-    pair_damp: Vec<D::Vector>,
     custom: Vec<Box<dyn BodyForce<D>>>,
     x_prev: Vec<D::Vector>,
     v_prev: Vec<D::Vector>,
@@ -285,6 +284,12 @@ pub struct Simulation<D: Dim> {
     escapes: Vec<Escape<D::Vector>>,
     keep: Vec<bool>,
     suggested_dt: f64,
+    /// scratch: end-of-step velocities of the parallel scatter pass
+    vel_next: Vec<D::Vector>,
+    /// scratch: per tally block sums of the scatter pass
+    tallies: Vec<Tally>,
+    /// scratch: per tally block work of the old dashpot forces
+    work_blocks: Vec<f64>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -298,8 +303,6 @@ impl<D: Dim> Simulation<D> {
             params,
             search,
             list: PairList::new(),
-            pair_force: Vec::new(),
-            pair_damp: Vec::new(),
             custom: Vec::new(),
             x_prev: Vec::new(),
             v_prev: Vec::new(),
@@ -317,6 +320,9 @@ impl<D: Dim> Simulation<D> {
             escapes: Vec::new(),
             keep: Vec::new(),
             suggested_dt: f64::INFINITY,
+            vel_next: Vec::new(),
+            tallies: Vec::new(),
+            work_blocks: Vec::new(),
         };
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
@@ -363,14 +369,11 @@ impl<D: Dim> Simulation<D> {
             &params.walls,
             params.skin,
         );
-        let np = list.pairs().len();
         let sim = Self {
             particles: s.particles,
             params,
             search,
             list,
-            pair_force: vec![D::Vector::ZERO; np],
-            pair_damp: vec![D::Vector::ZERO; np],
             custom: Vec::new(),
             x_prev: s.x_prev,
             v_prev: s.v_prev,
@@ -388,6 +391,9 @@ impl<D: Dim> Simulation<D> {
             escapes: s.escapes,
             keep: Vec::new(),
             suggested_dt: s.suggested_dt,
+            vel_next: Vec::new(),
+            tallies: Vec::new(),
+            work_blocks: Vec::new(),
         };
         Ok(sim)
     }
@@ -542,30 +548,27 @@ impl<D: Dim> Simulation<D> {
     /// Advances by one time step.
     pub fn step(&mut self) -> Result<StepReport, StepError> {
         let dt = self.params.dt;
-        let p = &mut self.particles;
         let integrator = self.params.integrator;
-        // velocity Verlet's displacement is v_half Δt, known at the force
-        // evaluation: it needs no array
+        // velocity Verlet moves the particles inside the advance pass, and
+        // its displacement is v_half Δt, known there: it needs no array
         let vv = integrator == Integrator::VelocityVerlet;
-        self.disp
-            .resize(if vv { 0 } else { p.len() }, D::Vector::ZERO);
+        let n = self.particles.len();
+        // particles added through the API since the last step start without
+        // a dashpot force; the ledger skips this step's work then
+        let fresh = self.f_damp.len() != n;
+        self.f_damp.resize(n, D::Vector::ZERO);
+        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
+        let p = &mut self.particles;
         let disp = &mut self.disp;
         if integrator == Integrator::CentralDifference && !self.started {
             // start-up: one velocity-Verlet step, remembering the state
             self.x_prev.clone_from(&p.pos);
             self.v_prev.clone_from(&p.vel);
         }
-        let verlet = integrator == Integrator::VelocityVerlet
-            || (integrator == Integrator::CentralDifference && !self.started);
+        let verlet = vv || (integrator == Integrator::CentralDifference && !self.started);
         self.started = true;
-        let finite = if vv && parallel(p.len()) {
-            let xv = p.pos.par_chunks_mut(BLOCK).zip(p.vel.par_chunks_mut(BLOCK));
-            let fm = p.force.par_chunks(BLOCK).zip(p.inv_mass.par_chunks(BLOCK));
-            xv.zip(fm)
-                .map(|((x, v), (f, m))| integrate::verlet_kick_drift(x, v, f, m, dt))
-                .reduce(|| true, |a, b| a && b)
-        } else if vv {
-            integrate::verlet_kick_drift(&mut p.pos, &mut p.vel, &p.force, &p.inv_mass, dt)
+        let mut finite = if vv {
+            true
         } else if verlet {
             integrate::verlet_first_half(&mut p.pos, &mut p.vel, disp, &p.force, &p.inv_mass, dt)
         } else if integrator == Integrator::Euler {
@@ -584,6 +587,8 @@ impl<D: Dim> Simulation<D> {
         };
         self.step += 1;
         self.time = self.step as f64 * dt;
+        let (advanced, work_old) = self.advance(vv);
+        finite &= advanced.finite;
         if !finite {
             let p = &self.particles;
             let i = (0..p.len())
@@ -596,13 +601,26 @@ impl<D: Dim> Simulation<D> {
                 suggested_dt: self.suggested_dt,
             });
         }
-        let escaped = if self.any_escaped() {
+        let generation = self.particles.generation();
+        let mut stale = self.list.changed(&self.particles.pos, generation)
+            || moved_too_far(advanced.max_sq, self.params.skin);
+        // the advance pass tests only each particle's candidate walls: a
+        // particle can cross another one only by moving farther than the
+        // skin allows, which makes the list stale, and then all are tested
+        let escaped = if advanced.escaped || stale {
             self.remove_escaped()
         } else {
             0
         };
-        // velocity Verlet's closing half-kick happens inside the force pass
-        self.compute_forces_and_kick(verlet.then_some(0.5 * dt));
+        stale |= escaped > 0;
+        if stale {
+            self.rebuild_list();
+        }
+        // velocity Verlet's closing half-kick happens inside the scatter pass
+        let work_new = self.scatter(verlet.then_some(0.5 * dt));
+        if !fresh {
+            self.dissipated -= 0.5 * (work_old + work_new);
+        }
         let w = self.worst_step;
         self.interval_overlap = self.interval_overlap.max(w.overlap);
         self.interval_rel = self.interval_rel.max(w.rel);
@@ -634,7 +652,6 @@ impl<D: Dim> Simulation<D> {
         Ok(())
     }
 
-    /// Removes mobile particles outside the box or behind an analytic wall.
     /// How a mobile particle at `x` has escaped, if it has: its centre is
     /// outside the box, or behind an analytic wall.
     #[inline]
@@ -650,24 +667,7 @@ impl<D: Dim> Simulation<D> {
             .map(EscapeRoute::Wall)
     }
 
-    /// True if some mobile particle has escaped (a cheap scan).
-    fn any_escaped(&self) -> bool {
-        let p = &self.particles;
-        let block = |(xs, fs): (&[D::Vector], &[bool])| {
-            xs.iter()
-                .zip(fs)
-                .any(|(x, f)| !f && self.escape_route(*x).is_some())
-        };
-        if parallel(p.len()) {
-            p.pos
-                .par_chunks(BLOCK)
-                .zip(p.frozen.par_chunks(BLOCK))
-                .any(block)
-        } else {
-            p.pos.chunks(BLOCK).zip(p.frozen.chunks(BLOCK)).any(block)
-        }
-    }
-
+    /// Removes mobile particles outside the box or behind an analytic wall.
     fn remove_escaped(&mut self) -> usize {
         let p = &self.particles;
         self.keep.clear();
@@ -703,68 +703,40 @@ impl<D: Dim> Simulation<D> {
         removed
     }
 
-    /// Pair list update, then body, pair and wall forces; updates the elastic
-    /// energy, the dissipated energy and the per-step overlap maxima.
-    ///
-    /// Two passes, each over fixed blocks of [`BLOCK`] items so that the
-    /// result does not depend on the number of threads: (1) every listed
-    /// pair's force, stored per pair; (2) every particle gathers its body
-    /// force, its pairs' forces (in list order) and its wall forces.
-    ///
-    /// The dissipated energy is the work of the dashpot forces along the
-    /// step's displacements, by the trapezoidal rule:
-    /// `ΔW = −½ Σ_i (F_d,i(t) + F_d,i(t+Δt))·Δx_i`. With velocity Verlet this
-    /// matches the discrete change of kinetic energy up to a bounded term
-    /// (no drift), so the ledger closes to O(Δt²).
-    fn compute_forces(&mut self) {
-        self.compute_forces_and_kick(None);
+    /// Reorders the particles by cell (with a skin: rebuilds are rare, and
+    /// neighbours in space become neighbours in memory), then rebuilds the
+    /// pair list.
+    fn rebuild_list(&mut self) {
+        let skin = self.params.skin;
+        if let Search::CellGrid(grid) = &self.search
+            && skin > 0.0
+        {
+            let order = grid.spatial_order(&self.particles);
+            if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
+                self.particles.permute(&order);
+                permute_vec(&mut self.f_damp, &order);
+                permute_vec(&mut self.disp, &order);
+                permute_vec(&mut self.x_prev, &order);
+                permute_vec(&mut self.v_prev, &order);
+            }
+        }
+        self.list
+            .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
     }
 
-    /// [`Self::compute_forces`], then, with `kick = Some(h)`, the closing
-    /// half-kick of velocity Verlet `v += F/m h` of each particle in the same
-    /// pass (h = Δt/2).
-    fn compute_forces_and_kick(&mut self, kick: Option<f64>) {
-        let skin = self.params.skin;
-        let stale = if parallel(self.particles.len()) {
-            self.list
-                .stale_par(&self.particles.pos, self.particles.generation(), skin)
-        } else {
-            self.list
-                .stale(&self.particles.pos, self.particles.generation(), skin)
-        };
-        if stale {
-            // with a skin, rebuilds are rare: reorder the particles by cell
-            // first, so that neighbours in space are neighbours in memory
-            if let Search::CellGrid(grid) = &self.search
-                && skin > 0.0
-            {
-                let order = grid.spatial_order(&self.particles);
-                if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
-                    self.particles.permute(&order);
-                    permute_vec(&mut self.f_damp, &order);
-                    permute_vec(&mut self.disp, &order);
-                    permute_vec(&mut self.x_prev, &order);
-                    permute_vec(&mut self.v_prev, &order);
-                }
-            }
-            self.list
-                .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
-        }
+    /// The advance pass ([`passes`]) over every particle: returns its
+    /// order-independent results and the work of the old dashpot forces
+    /// along the step's displacements (summed in tally-block order).
+    fn advance(&mut self, vv: bool) -> (passes::Advanced, f64) {
         let n = self.particles.len();
-        let first_eval = self.step == 0 || self.f_damp.len() != n;
-        let vv = self.params.integrator == Integrator::VelocityVerlet;
-        let dt = self.params.dt;
-        self.f_damp.resize(n, D::Vector::ZERO);
-        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
-        let np = self.list.pairs().len();
-        self.pair_force.resize(np, D::Vector::ZERO);
-        self.pair_damp.resize(np, D::Vector::ZERO);
-
+        self.work_blocks.resize(n.div_ceil(TALLY_BLOCK), 0.0);
+        let unchanged = !self
+            .list
+            .changed(&self.particles.pos, self.particles.generation());
         let Particles {
             pos,
             vel,
             force,
-            radius,
             mass,
             inv_mass,
             charge,
@@ -772,211 +744,175 @@ impl<D: Dim> Simulation<D> {
             id,
             ..
         } = &mut self.particles;
-        let vel_mut = vel;
-        let (pos, radius, mass, inv_mass, charge, frozen, id) = (
-            &*pos, &*radius, &*mass, &*inv_mass, &*charge, &*frozen, &*id,
-        );
-        let vel = &*vel_mut;
-        let (pl, wl) = (&self.params.particle_law, &self.params.wall_law);
-        let list = &self.list;
-        let pairs = list.pairs();
-
-        // pass 1: pair forces
-        let pair_block = |(b, (pf, pd)): Chunk2<'_, D::Vector>| {
-            let mut t = Tally::default();
-            for (o, (pf, pd)) in pf.iter_mut().zip(pd.iter_mut()).enumerate() {
-                let [a, c] = pairs[b * BLOCK + o];
-                let (i, j) = (a as usize, c as usize);
-                let Some(g) = pair_geometry(
-                    pos[i],
-                    pos[j],
-                    radius[i],
-                    radius[j],
-                    vel[i],
-                    vel[j],
-                    inv_mass[i],
-                    inv_mass[j],
-                ) else {
-                    *pf = D::Vector::ZERO;
-                    *pd = D::Vector::ZERO;
-                    continue;
-                };
-                let law = if frozen[i] || frozen[j] { wl } else { pl };
-                let f = law.eval_geometry(&g);
-                *pf = g.normal * f.f_n;
-                *pd = g.normal * f.f_damp;
-                t.elastic += f.elastic_energy;
-                t.contacts += 1;
-                t.worst.overlap = t.worst.overlap.max(g.overlap);
-                // against a frozen (wall) particle the overlap is measured
-                // relative to the mobile particle, as against an analytic wall
-                let (slot, other, r_ref) = if frozen[i] {
-                    (j, i, radius[j])
-                } else if frozen[j] {
-                    (i, j, radius[i])
-                } else {
-                    (i, j, radius[i].min(radius[j]))
-                };
-                let rel = g.overlap / r_ref;
-                if rel > t.worst.rel {
-                    t.worst.rel = rel;
-                    t.worst.slot = slot;
-                    t.worst.partner = Partner::Particle(other);
-                }
-            }
-            t
+        let a = passes::Advance::<D> {
+            body: passes::Body {
+                fields: self.params.fields,
+                custom: &self.custom,
+                mass,
+                charge,
+                id,
+                time: self.time,
+            },
+            inv_mass,
+            frozen,
+            list: unchanged.then_some(&self.list),
+            walls: &self.params.walls,
+            box_min: self.params.box_min,
+            box_max: self.params.box_max,
+            dt: self.params.dt,
+            vv,
+            disp: &self.disp,
         };
-        let pair_tallies: Vec<Tally> = if parallel(np) {
-            let pf = self.pair_force.par_chunks_mut(BLOCK);
-            pf.zip(self.pair_damp.par_chunks_mut(BLOCK))
+        let done = if parallel(n) {
+            let len = passes::range_len(n, rayon::current_num_threads());
+            let xv = pos.par_chunks_mut(len).zip(vel.par_chunks_mut(len));
+            let ff = force
+                .par_chunks_mut(len)
+                .zip(self.f_damp.par_chunks_mut(len));
+            xv.zip(ff)
+                .zip(self.work_blocks.par_chunks_mut(len / TALLY_BLOCK))
                 .enumerate()
-                .map(pair_block)
-                .collect()
+                .map(|(r, (((x, v), (f, fd)), w))| a.range(r * len, x, v, f, fd, w))
+                .reduce(passes::Advanced::default, passes::Advanced::merge)
         } else {
-            let pf = self.pair_force.chunks_mut(BLOCK);
-            pf.zip(self.pair_damp.chunks_mut(BLOCK))
-                .enumerate()
-                .map(pair_block)
-                .collect()
+            a.range(0, pos, vel, force, &mut self.f_damp, &mut self.work_blocks)
         };
+        (done, self.work_blocks.iter().sum())
+    }
 
-        // pass 2: per-particle gather, body forces, walls, ledger work
-        let (pair_force, pair_damp) = (&self.pair_force, &self.pair_damp);
-        let fields = self.params.fields;
-        let walls = &self.params.walls;
-        let custom = &self.custom;
-        let disp = &self.disp;
-        let time = self.time;
-        let particle_block = |(b, ((fs, fds), vs)): Chunk3<'_, D::Vector>| {
-            let mut t = Tally::default();
-            for (o, ((f, fd), v)) in fs
-                .iter_mut()
-                .zip(fds.iter_mut())
-                .zip(vs.iter_mut())
-                .enumerate()
-            {
-                let i = b * BLOCK + o;
-                if frozen[i] {
-                    *f = D::Vector::ZERO;
-                    *fd = D::Vector::ZERO;
-                    continue;
-                }
-                let vi = *v;
-                // this step's displacement
-                let dx = if vv { vi * dt } else { disp[i] };
-                t.work_old += fd.dot(dx);
-                let mut total = fields.gravity * mass[i] + fields.electric * charge[i];
-                if !custom.is_empty() {
-                    let input = BodyInput {
-                        id: id[i],
-                        pos: pos[i],
-                        vel: vi,
-                        mass: mass[i],
-                        charge: charge[i],
-                        time,
-                    };
-                    for c in custom {
-                        total += c.force(&input);
-                    }
-                }
-                let mut damp = D::Vector::ZERO;
-                for k in list.first(i) {
-                    total += pair_force[k];
-                    damp += pair_damp[k];
-                }
-                for &k in list.second(i) {
-                    total -= pair_force[k as usize];
-                    damp -= pair_damp[k as usize];
-                }
-                for &w in list.walls(i) {
-                    let w = w as usize;
-                    let Some(g) = walls[w].geometry(pos[i], radius[i], vi, mass[i]) else {
-                        continue;
-                    };
-                    let fw = wl.eval_geometry(&g);
-                    total += g.normal * fw.f_n;
-                    damp += g.normal * fw.f_damp;
-                    t.elastic += fw.elastic_energy;
-                    t.contacts += 1;
-                    t.worst.overlap = t.worst.overlap.max(g.overlap);
-                    let rel = g.overlap / radius[i];
-                    if rel > t.worst.rel {
-                        t.worst.rel = rel;
-                        t.worst.slot = i;
-                        t.worst.partner = Partner::Wall(w);
-                    }
-                }
-                *f = total;
-                *fd = damp;
-                t.work_new += damp.dot(dx);
-                if let Some(h) = kick {
-                    *v = vi + total * (h * inv_mass[i]);
-                }
-            }
-            t
-        };
-        let particle_tallies: Vec<Tally> = if parallel(n) {
-            let f = force
-                .par_chunks_mut(BLOCK)
-                .zip(self.f_damp.par_chunks_mut(BLOCK));
-            f.zip(vel_mut.par_chunks_mut(BLOCK))
-                .enumerate()
-                .map(particle_block)
-                .collect()
+    /// Forces and energies of the current state without a step: brings the
+    /// pair list up to date, sets every force to its body force, then runs
+    /// the scatter pass (no kick, no ledger work).
+    fn compute_forces(&mut self) {
+        let skin = self.params.skin;
+        let p = &self.particles;
+        let stale = if parallel(p.len()) {
+            self.list.stale_par(&p.pos, p.generation(), skin)
         } else {
-            let f = force.chunks_mut(BLOCK).zip(self.f_damp.chunks_mut(BLOCK));
-            f.zip(vel_mut.chunks_mut(BLOCK))
-                .enumerate()
-                .map(particle_block)
-                .collect()
+            self.list.stale(&p.pos, p.generation(), skin)
         };
-
-        let mut t = Tally::default();
-        for b in pair_tallies.iter().chain(&particle_tallies) {
-            t.merge(b);
+        if stale {
+            self.rebuild_list();
         }
-        if !first_eval {
-            self.dissipated -= 0.5 * (t.work_old + t.work_new);
+        let n = self.particles.len();
+        self.f_damp.clear();
+        self.f_damp.resize(n, D::Vector::ZERO);
+        let vv = self.params.integrator == Integrator::VelocityVerlet;
+        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
+        let p = &mut self.particles;
+        let body = passes::Body {
+            fields: self.params.fields,
+            custom: &self.custom,
+            mass: &p.mass,
+            charge: &p.charge,
+            id: &p.id,
+            time: self.time,
+        };
+        for i in 0..n {
+            p.force[i] = if p.frozen[i] {
+                D::Vector::ZERO
+            } else {
+                body.force(i, p.pos[i], p.vel[i])
+            };
+        }
+        self.scatter(None);
+        if self.step == 0 {
+            self.interval_overlap = self.worst_step.overlap;
+            self.interval_rel = self.worst_step.rel;
+        }
+    }
+
+    /// The scatter pass ([`passes`]): pair and wall forces added to the body
+    /// forces already in `force`, then, with `kick = Some(h)`, velocity
+    /// Verlet's closing half-kick `v += F/m h`. Sets the elastic energy, the
+    /// contact count and the step's worst overlap; returns the work of the
+    /// new dashpot forces along the step's displacements.
+    ///
+    /// The dissipated energy is the work of the dashpot forces along the
+    /// step's displacements, by the trapezoidal rule:
+    /// `ΔW = −½ Σ_i (F_d,i(t) + F_d,i(t+Δt))·Δx_i`. With velocity Verlet this
+    /// matches the discrete change of kinetic energy up to a bounded term
+    /// (no drift), so the ledger closes to O(Δt²).
+    fn scatter(&mut self, kick: Option<f64>) -> f64 {
+        let n = self.particles.len();
+        self.tallies
+            .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
+        let Particles {
+            pos,
+            vel,
+            force,
+            radius,
+            mass,
+            inv_mass,
+            frozen,
+            ..
+        } = &mut self.particles;
+        let s = passes::Scatter {
+            pos,
+            radius,
+            mass,
+            inv_mass,
+            frozen,
+            list: &self.list,
+            particle_law: &self.params.particle_law,
+            wall_law: &self.params.wall_law,
+            walls: &self.params.walls,
+            kick,
+            vv: self.params.integrator == Integrator::VelocityVerlet,
+            dt: self.params.dt,
+            disp: &self.disp,
+        };
+        if parallel(n) {
+            let len = passes::range_len(n, rayon::current_num_threads());
+            self.vel_next.resize(n, D::Vector::ZERO);
+            let read = &*vel;
+            let ff = force
+                .par_chunks_mut(len)
+                .zip(self.f_damp.par_chunks_mut(len));
+            ff.zip(self.vel_next.par_chunks_mut(len))
+                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
+                .enumerate()
+                .for_each(|(r, (((f, fd), out), t))| {
+                    let lo = r * len;
+                    let hi = lo + f.len();
+                    s.range(lo, hi, f, fd, &mut passes::Split { read, out, lo }, t);
+                });
+            std::mem::swap(vel, &mut self.vel_next);
+        } else {
+            let mut v = passes::InPlace(&mut vel[..]);
+            s.range(0, n, force, &mut self.f_damp, &mut v, &mut self.tallies);
+        }
+        let mut t = Tally::default();
+        for b in &self.tallies {
+            t.merge(b);
         }
         self.elastic = t.elastic;
         self.contacts = t.contacts;
         self.worst_step = t.worst;
-        if self.step == 0 {
-            self.interval_overlap = t.worst.overlap;
-            self.interval_rel = t.worst.rel;
-        }
+        t.work_new
     }
 }
 
-/// Below this many items a pass runs on the calling thread: handing a
+/// Below this many particles a pass runs on the calling thread: handing a
 /// small pass to the thread pool costs more than it saves.
 pub const PARALLEL_MIN: usize = 32 * BLOCK;
 
-/// Whether a pass over `n` items uses the thread pool (the result is the
-/// same either way).
+/// Whether a pass over `n` particles uses the thread pool (the result is
+/// the same either way).
 #[inline]
 fn parallel(n: usize) -> bool {
     n >= PARALLEL_MIN && rayon::current_num_threads() > 1
 }
 
-/// Items (pairs or particles) per block of the force passes. The blocks,
-/// not the threads, fix the order of every floating-point sum, so results
-/// are identical for any thread count.
+/// A unit of [`PARALLEL_MIN`] (particles).
 pub const BLOCK: usize = 2048;
 
-/// Block number and two mutable output slices of one block.
-type Chunk2<'a, V> = (usize, (&'a mut [V], &'a mut [V]));
-
-/// Block number and three mutable slices of one block.
-type Chunk3<'a, V> = (usize, ((&'a mut [V], &'a mut [V]), &'a mut [V]));
-
-/// Sums over one block of the force passes.
+/// Sums over one tally block of the scatter pass.
 #[derive(Clone, Copy, Debug, Default)]
 struct Tally {
     elastic: f64,
     contacts: usize,
     worst: Worst,
-    work_old: f64,
     work_new: f64,
 }
 
@@ -985,7 +921,6 @@ impl Tally {
     fn merge(&mut self, o: &Tally) {
         self.elastic += o.elastic;
         self.contacts += o.contacts;
-        self.work_old += o.work_old;
         self.work_new += o.work_new;
         self.worst.overlap = self.worst.overlap.max(o.worst.overlap);
         if o.worst.rel > self.worst.rel {
@@ -995,7 +930,6 @@ impl Tally {
         }
     }
 }
-
 /// Shortest contact duration expected (s): the head-on collision
 /// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
 /// lightest mobile particle with a wall, at a speed scale

@@ -1,0 +1,497 @@
+//! The two passes of a step over the particle arrays (ARCHITECTURE.md,
+//! "One step").
+//!
+//! * **Advance** (per particle): velocity Verlet's opening half-kick and
+//!   drift, the finiteness test, the escape test, the list's displacement
+//!   test, the dashpot work of the old forces along the step's displacement,
+//!   and the reset of the force to the body force.
+//! * **Scatter** (per particle `i`, over its half-list pairs `(i, j)`,
+//!   `j > i`): each pair's force is computed once and added to `i` and
+//!   subtracted from `j` (Newton's third law); then `i`'s analytic walls,
+//!   its share of the dashpot work and velocity Verlet's closing half-kick.
+//!   When `i` is reached every pair that touches it has been added, so it
+//!   can be finished in the same visit.
+//!
+//! **Threads.** The particles are cut into contiguous ranges of whole
+//! [`TALLY_BLOCK`]s, one per thread. A range writes only its own forces: a
+//! pair whose second particle lies in a later range is left to that range,
+//! which computes it again ("incoming" pairs) before its own pairs. The
+//! force on each particle is then the same sequence of additions for any
+//! cut: body force, the pairs `(a, j)` in list order (incoming first, since
+//! their `a` is smaller), its own pairs, its walls. Sums over particles
+//! (energies, work, contacts) are taken per tally block and added in block
+//! order. So the result is bitwise independent of the number of threads.
+//! Velocities read by the pairs are the half-step ones: on one thread the
+//! closing kick of `i` happens after every pair that reads `v_i`, so it is
+//! done in place ([`InPlace`]); with several ranges a neighbour range may
+//! still read `v_i`, so the kicked velocities go to a second array
+//! ([`Split`]) swapped in after the pass.
+
+use super::{Partner, Tally};
+use crate::body::{BodyForce, BodyInput, Fields};
+use crate::contact::{NormalLaw, pair_geometry};
+use crate::math::{Dim, Vector};
+use crate::pairlist::PairList;
+use crate::wall::Plane;
+
+/// Particles per tally block. Every floating-point sum over particles is
+/// taken per block and the blocks are added in order, so the block, not
+/// the thread, fixes the rounding.
+pub const TALLY_BLOCK: usize = 256;
+
+/// Length of each thread's range of particles (a whole number of tally
+/// blocks) when `n` particles are shared by `threads` threads.
+pub(super) fn range_len(n: usize, threads: usize) -> usize {
+    let blocks = n.div_ceil(TALLY_BLOCK).max(1);
+    blocks.div_ceil(threads.max(1)) * TALLY_BLOCK
+}
+
+/// Read and write access to the velocities during the scatter pass.
+pub(super) trait VelAccess<V> {
+    /// The half-step velocity of particle `j`.
+    fn get(&self, j: usize) -> V;
+    /// Sets the end-of-step velocity of particle `i` (of this range).
+    fn put(&mut self, i: usize, v: V);
+    /// Particle `i` keeps the velocity `v` (no kick).
+    fn keep(&mut self, i: usize, v: V);
+}
+
+/// One range holding every particle: velocities updated in place.
+pub(super) struct InPlace<'a, V>(pub &'a mut [V]);
+
+impl<V: Vector> VelAccess<V> for InPlace<'_, V> {
+    #[inline(always)]
+    fn get(&self, j: usize) -> V {
+        self.0[j]
+    }
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: V) {
+        self.0[i] = v;
+    }
+    #[inline(always)]
+    fn keep(&mut self, _: usize, _: V) {}
+}
+
+/// One of several ranges: reads all half-step velocities, writes its own
+/// end-of-step velocities to a separate array.
+pub(super) struct Split<'a, V> {
+    /// Half-step velocities of every particle.
+    pub read: &'a [V],
+    /// End-of-step velocities of this range.
+    pub out: &'a mut [V],
+    /// First particle of the range.
+    pub lo: usize,
+}
+
+impl<V: Vector> VelAccess<V> for Split<'_, V> {
+    #[inline(always)]
+    fn get(&self, j: usize) -> V {
+        self.read[j]
+    }
+    #[inline(always)]
+    fn put(&mut self, i: usize, v: V) {
+        self.out[i - self.lo] = v;
+    }
+    #[inline(always)]
+    fn keep(&mut self, i: usize, v: V) {
+        self.out[i - self.lo] = v;
+    }
+}
+
+/// What the scatter pass reads.
+pub(super) struct Scatter<'a, V> {
+    pub pos: &'a [V],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub frozen: &'a [bool],
+    pub list: &'a PairList<V>,
+    pub particle_law: &'a NormalLaw,
+    pub wall_law: &'a NormalLaw,
+    pub walls: &'a [Plane<V>],
+    /// `Some(h)`: velocity Verlet's closing half-kick `v += F/m h`.
+    pub kick: Option<f64>,
+    /// The step's displacement is `v Δt` (velocity Verlet) rather than `disp`.
+    pub vv: bool,
+    pub dt: f64,
+    pub disp: &'a [V],
+}
+
+/// The force of one pair on its first particle, with its dashpot part.
+struct PairForce<V> {
+    force: V,
+    damp: V,
+    elastic: f64,
+    overlap: f64,
+}
+
+impl<V: Vector> Scatter<'_, V> {
+    #[inline(always)]
+    fn pair(&self, i: usize, j: usize, xi: V, vi: V, vj: V) -> Option<PairForce<V>> {
+        let g = pair_geometry(
+            xi,
+            self.pos[j],
+            self.radius[i],
+            self.radius[j],
+            vi,
+            vj,
+            self.inv_mass[i],
+            self.inv_mass[j],
+        )?;
+        let law = if self.frozen[i] || self.frozen[j] {
+            self.wall_law
+        } else {
+            self.particle_law
+        };
+        let f = law.eval_geometry(&g);
+        Some(PairForce {
+            force: g.normal * f.f_n,
+            damp: g.normal * f.f_damp,
+            elastic: f.elastic_energy,
+            overlap: g.overlap,
+        })
+    }
+
+    /// The scatter pass over particles `lo..hi`: `f`, `fd` are the total and
+    /// dashpot forces of that range (holding the body forces on entry),
+    /// `tallies` one entry per tally block of the range.
+    pub(super) fn range<A: VelAccess<V>>(
+        &self,
+        lo: usize,
+        hi: usize,
+        f: &mut [V],
+        fd: &mut [V],
+        vel: &mut A,
+        tallies: &mut [Tally],
+    ) {
+        let pairs = self.list.pairs();
+        if lo > 0 {
+            // pairs of earlier ranges that end in this one, in list order
+            for a in lo.saturating_sub(self.list.span())..lo {
+                let (xa, va) = (self.pos[a], vel.get(a));
+                for k in self.list.first(a) {
+                    let j = pairs[k][1] as usize;
+                    if j < lo || j >= hi {
+                        continue;
+                    }
+                    if let Some(p) = self.pair(a, j, xa, va, vel.get(j)) {
+                        f[j - lo] -= p.force;
+                        fd[j - lo] -= p.damp;
+                    }
+                }
+            }
+        }
+        for (b, t) in tallies.iter_mut().enumerate() {
+            *t = Tally::default();
+            let start = lo + b * TALLY_BLOCK;
+            for i in start..(start + TALLY_BLOCK).min(hi) {
+                let li = i - lo;
+                let (xi, vi) = (self.pos[i], vel.get(i));
+                let (mut fi, mut fdi) = (f[li], fd[li]);
+                for k in self.list.first(i) {
+                    let j = pairs[k][1] as usize;
+                    let Some(p) = self.pair(i, j, xi, vi, vel.get(j)) else {
+                        continue;
+                    };
+                    fi += p.force;
+                    fdi += p.damp;
+                    if j < hi {
+                        f[j - lo] -= p.force;
+                        fd[j - lo] -= p.damp;
+                    }
+                    t.elastic += p.elastic;
+                    t.contacts += 1;
+                    t.worst.overlap = t.worst.overlap.max(p.overlap);
+                    // against a frozen (wall) particle the overlap is measured
+                    // relative to the mobile particle, as against an analytic wall
+                    let (slot, other, r_ref) = if self.frozen[i] {
+                        (j, i, self.radius[j])
+                    } else if self.frozen[j] {
+                        (i, j, self.radius[i])
+                    } else {
+                        (i, j, self.radius[i].min(self.radius[j]))
+                    };
+                    let rel = p.overlap / r_ref;
+                    if rel > t.worst.rel {
+                        t.worst.rel = rel;
+                        t.worst.slot = slot;
+                        t.worst.partner = Partner::Particle(other);
+                    }
+                }
+                if self.frozen[i] {
+                    f[li] = V::ZERO;
+                    fd[li] = V::ZERO;
+                    vel.keep(i, vi);
+                    continue;
+                }
+                for &w in self.list.walls(i) {
+                    let w = w as usize;
+                    let Some(g) = self.walls[w].geometry(xi, self.radius[i], vi, self.mass[i])
+                    else {
+                        continue;
+                    };
+                    let fw = self.wall_law.eval_geometry(&g);
+                    fi += g.normal * fw.f_n;
+                    fdi += g.normal * fw.f_damp;
+                    t.elastic += fw.elastic_energy;
+                    t.contacts += 1;
+                    t.worst.overlap = t.worst.overlap.max(g.overlap);
+                    let rel = g.overlap / self.radius[i];
+                    if rel > t.worst.rel {
+                        t.worst.rel = rel;
+                        t.worst.slot = i;
+                        t.worst.partner = Partner::Wall(w);
+                    }
+                }
+                f[li] = fi;
+                fd[li] = fdi;
+                let dx = if self.vv { vi * self.dt } else { self.disp[i] };
+                t.work_new += fdi.dot(dx);
+                match self.kick {
+                    Some(h) => vel.put(i, vi + fi * (h * self.inv_mass[i])),
+                    None => vel.keep(i, vi),
+                }
+            }
+        }
+    }
+}
+
+/// The body forces: uniform fields and user forces.
+pub(super) struct Body<'a, D: Dim> {
+    pub fields: Fields<D::Vector>,
+    pub custom: &'a [Box<dyn BodyForce<D>>],
+    pub mass: &'a [f64],
+    pub charge: &'a [f64],
+    pub id: &'a [u64],
+    /// Time of the state (s).
+    pub time: f64,
+}
+
+impl<D: Dim> Body<'_, D> {
+    /// The body force on particle `i` at `x`, `v` (N).
+    #[inline(always)]
+    pub(super) fn force(&self, i: usize, x: D::Vector, v: D::Vector) -> D::Vector {
+        let mut total = self.fields.gravity * self.mass[i] + self.fields.electric * self.charge[i];
+        if !self.custom.is_empty() {
+            let input = BodyInput {
+                id: self.id[i],
+                pos: x,
+                vel: v,
+                mass: self.mass[i],
+                charge: self.charge[i],
+                time: self.time,
+            };
+            for c in self.custom {
+                total += c.force(&input);
+            }
+        }
+        total
+    }
+}
+
+/// What the advance pass reads.
+pub(super) struct Advance<'a, D: Dim> {
+    pub body: Body<'a, D>,
+    pub inv_mass: &'a [f64],
+    pub frozen: &'a [bool],
+    /// The list's reference positions and wall candidates, `None` when the
+    /// list no longer matches the particles (then every wall is tested).
+    pub list: Option<&'a PairList<D::Vector>>,
+    pub walls: &'a [Plane<D::Vector>],
+    pub box_min: D::Vector,
+    pub box_max: D::Vector,
+    pub dt: f64,
+    /// Velocity Verlet: kick and drift here; otherwise the integrator has
+    /// moved the particles already and `disp` holds the displacements.
+    pub vv: bool,
+    pub disp: &'a [D::Vector],
+}
+
+/// Order-independent results of the advance pass over a range.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Advanced {
+    pub finite: bool,
+    pub escaped: bool,
+    /// Largest squared displacement since the list build.
+    pub max_sq: f64,
+}
+
+impl Default for Advanced {
+    fn default() -> Self {
+        Self {
+            finite: true,
+            escaped: false,
+            max_sq: 0.0,
+        }
+    }
+}
+
+impl Advanced {
+    pub(super) fn merge(self, o: Self) -> Self {
+        Self {
+            finite: self.finite && o.finite,
+            escaped: self.escaped || o.escaped,
+            max_sq: self.max_sq.max(o.max_sq),
+        }
+    }
+}
+
+impl<D: Dim> Advance<'_, D> {
+    /// The advance pass over particles `lo..` (the length of `x`);
+    /// `work_old` gets, per tally block, the work of the old dashpot forces
+    /// along the step's displacement.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn range(
+        &self,
+        lo: usize,
+        x: &mut [D::Vector],
+        v: &mut [D::Vector],
+        f: &mut [D::Vector],
+        fd: &mut [D::Vector],
+        work_old: &mut [f64],
+    ) -> Advanced {
+        let mut out = Advanced::default();
+        let (blo, bhi) = (self.box_min, self.box_max);
+        let h = 0.5 * self.dt;
+        for (b, w) in work_old.iter_mut().enumerate() {
+            let mut work = 0.0;
+            let start = b * TALLY_BLOCK;
+            for li in start..(start + TALLY_BLOCK).min(x.len()) {
+                let i = lo + li;
+                if self.frozen[i] {
+                    f[li] = D::Vector::ZERO;
+                    fd[li] = D::Vector::ZERO;
+                    continue;
+                }
+                let mut vi = v[li];
+                if self.vv {
+                    vi += f[li] * (h * self.inv_mass[i]);
+                    x[li] += vi * self.dt;
+                    v[li] = vi;
+                    out.finite &= x[li].is_finite();
+                }
+                let xi = x[li];
+                for k in 0..D::DIM {
+                    out.escaped |= !(xi.get(k) >= blo.get(k) && xi.get(k) <= bhi.get(k));
+                }
+                match self.list {
+                    Some(l) => {
+                        for &w in l.walls(i) {
+                            out.escaped |= self.walls[w as usize].distance(xi) < 0.0;
+                        }
+                        out.max_sq = out.max_sq.max((xi - l.ref_pos()[i]).length_squared());
+                    }
+                    None => {
+                        for w in self.walls {
+                            out.escaped |= w.distance(xi) < 0.0;
+                        }
+                    }
+                }
+                let dx = if self.vv { vi * self.dt } else { self.disp[i] };
+                work += fd[li].dot(dx);
+                f[li] = self.body.force(i, xi, vi);
+                fd[li] = D::Vector::ZERO;
+            }
+            *w = work;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The scatter pass cut into ranges at any tally-block boundaries gives
+    //! bitwise the result of one range: forces, dashpot forces, velocities
+    //! and every block's tally.
+    use super::*;
+    use crate::contact::Damping;
+    use crate::math::D2;
+    use crate::neighbor::Search;
+    use crate::particles::{ParticleInit, Particles};
+    use glam::DVec2;
+    use rand_xoshiro::rand_core::{Rng, SeedableRng};
+
+    fn bits(v: &[DVec2]) -> Vec<u64> {
+        v.iter()
+            .flat_map(|x| [x.x.to_bits(), x.y.to_bits()])
+            .collect()
+    }
+
+    #[test]
+    fn any_cut_into_ranges_gives_the_same_bits() {
+        // a dense random polydisperse packing, one particle in ten frozen,
+        // in a box with four walls; the brute-force list is in creation
+        // order, so pairs reach far back (large span)
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let mut u =
+            |a: f64, b: f64| a + (b - a) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut p = Particles::<D2>::new();
+        let n = 1500;
+        for k in 0..n {
+            let x = DVec2::new(u(0.0, 1.0), u(0.0, 1.0));
+            let r = u(0.008, 0.014);
+            let v = DVec2::new(u(-1.0, 1.0), u(-1.0, 1.0));
+            let q = ParticleInit::new(x, r, 1e-3 * (1.0 + r)).with_vel(v);
+            p.push(if k % 10 == 3 { q.frozen() } else { q });
+        }
+        let walls: Vec<Plane<DVec2>> = crate::wall::BoxSide::all::<D2>()
+            .iter()
+            .map(|s| s.plane(DVec2::ZERO, DVec2::ONE))
+            .collect();
+        let mut list = PairList::new();
+        list.rebuild(&p, &mut Search::BruteForce, &walls, 0.002);
+        assert!(list.span() > n / 2, "span {}", list.span());
+        let pl = NormalLaw::linear(1e4, Damping::MassScaled(300.0));
+        let wl = NormalLaw::linear(2e4, Damping::Ratio(0.3));
+        let disp = vec![];
+        let s = Scatter {
+            pos: &p.pos,
+            radius: &p.radius,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            frozen: &p.frozen,
+            list: &list,
+            particle_law: &pl,
+            wall_law: &wl,
+            walls: &walls,
+            kick: Some(5e-6),
+            vv: true,
+            dt: 1e-5,
+            disp: &disp,
+        };
+        let f0: Vec<DVec2> = (0..n).map(|i| DVec2::new(0.0, -9.81 * p.mass[i])).collect();
+        let blocks = n.div_ceil(TALLY_BLOCK);
+        let run = |cuts: &[usize]| {
+            let (mut f, mut fd) = (f0.clone(), vec![DVec2::ZERO; n]);
+            let mut t = vec![Tally::default(); blocks];
+            let mut v = p.vel.clone();
+            if cuts.is_empty() {
+                s.range(0, n, &mut f, &mut fd, &mut InPlace(&mut v), &mut t);
+            } else {
+                let mut bounds = vec![0];
+                bounds.extend(cuts.iter().map(|c| c * TALLY_BLOCK));
+                bounds.push(n);
+                for w in bounds.windows(2) {
+                    let (lo, hi) = (w[0], w[1]);
+                    let mut a = Split {
+                        read: &p.vel,
+                        out: &mut v[lo..hi],
+                        lo,
+                    };
+                    let tb = lo / TALLY_BLOCK..hi.div_ceil(TALLY_BLOCK);
+                    s.range(lo, hi, &mut f[lo..hi], &mut fd[lo..hi], &mut a, &mut t[tb]);
+                }
+            }
+            let sums: Vec<_> = t
+                .iter()
+                .map(|t| (t.elastic.to_bits(), t.contacts, t.work_new.to_bits()))
+                .collect();
+            (bits(&f), bits(&fd), bits(&v), sums)
+        };
+        let one = run(&[]);
+        assert!(one.3.iter().map(|s| s.1).sum::<usize>() > 500, "contacts");
+        for cuts in [&[3][..], &[1, 2], &[1, 3, 5], &[5]] {
+            assert!(run(cuts) == one, "cut at blocks {cuts:?}");
+        }
+    }
+}

@@ -140,3 +140,57 @@ fn central_difference_unstable_with_damping_2d() {
 fn central_difference_unstable_with_damping_3d() {
     parasitic::<D3>();
 }
+
+/// Exact energy dissipated by the dashpot up to `t`: the drop of
+/// ½ m ξ̇² + ½ k (ξ − ξ_eq)² (the gravity and spring potentials about the
+/// static overlap, up to a constant).
+fn exact_dissipated(zeta: f64, t: f64) -> f64 {
+    let xi_eq = M * G / K;
+    let e = |t: f64| {
+        0.5 * M * exact_rate(zeta, t).powi(2) + 0.5 * K * (exact_overlap(zeta, t) - xi_eq).powi(2)
+    };
+    e(0.0) - e(t)
+}
+
+/// The ledger's dissipated energy (the trapezoidal dashpot work, whose
+/// displacement is predicted at each force evaluation from the next step's
+/// integrator) against the exact dissipation, for every integrator: its
+/// error falls at least as fast as the scheme converges. (Velocity Verlet's
+/// error with damping is first order only from ~1000 steps per period: at
+/// 200 and 400 an O(Δt) and an O(Δt²) term nearly cancel, 1.27e-4 and
+/// 1.30e-4.)
+fn ledger_dissipation<D: Dim>() {
+    let period = 2.0 * std::f64::consts::PI / (K / M).sqrt();
+    let t = 2.0 * period;
+    for (scheme, zeta, n, order) in [
+        (Integrator::Euler, 0.05, 2000.0, 1.0),
+        (Integrator::CentralDifference, 0.05, 200.0, 2.0),
+        (Integrator::VelocityVerlet, 0.05, 1600.0, 1.0),
+    ] {
+        let err = |dt: f64| {
+            let mut sim = floor_sim::<D>(scheme, zeta, dt);
+            sim.run((t / dt).round() as u64).unwrap();
+            let exact = exact_dissipated(zeta, sim.time());
+            (sim.energies().dissipated - exact).abs() / exact
+        };
+        let (e1, e2) = (err(period / n), err(period / (2.0 * n)));
+        let p = (e1 / e2).log2();
+        println!(
+            "{}: {} dissipated energy relative error {e1:.2e} -> {e2:.2e} (order {p:.2})",
+            D::NAME,
+            scheme.name()
+        );
+        assert!(p > order - 0.15, "{} ledger order {p}", scheme.name());
+        assert!(e2 < 0.02, "{} ledger error {e2}", scheme.name());
+    }
+}
+
+#[test]
+fn ledger_dissipation_converges_2d() {
+    ledger_dissipation::<D2>();
+}
+
+#[test]
+fn ledger_dissipation_converges_3d() {
+    ledger_dissipation::<D3>();
+}

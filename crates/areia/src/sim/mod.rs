@@ -149,6 +149,9 @@ pub enum SetupError {
     /// The skin is negative or not finite.
     #[error("the Verlet skin must be >= 0 and finite, got {0}")]
     BadSkin(f64),
+    /// The box is not finite or has no volume.
+    #[error("the box must be finite with max > min along every axis")]
+    BadBox,
     /// Δt is not positive and finite.
     #[error("time step must be positive and finite, got {0}")]
     BadTimeStep(f64),
@@ -215,7 +218,8 @@ pub struct SimState<D: Dim> {
     x_prev: Vec<D::Vector>,
     v_prev: Vec<D::Vector>,
     disp: Vec<D::Vector>,
-    f_damp: Vec<D::Vector>,
+    work_next: f64,
+    work_generation: u64,
     started: bool,
     step: u64,
     time: f64,
@@ -268,10 +272,17 @@ pub struct Simulation<D: Dim> {
     custom: Vec<Box<dyn BodyForce<D>>>,
     x_prev: Vec<D::Vector>,
     v_prev: Vec<D::Vector>,
-    /// displacement of each particle over the last step
+    /// displacement of each particle over the last step (integrators
+    /// other than velocity Verlet)
     disp: Vec<D::Vector>,
-    /// non-elastic (dashpot) part of each particle's contact force
+    /// scratch of the scatter pass: dashpot part of each particle's contact
+    /// force, all zero between passes
     f_damp: Vec<D::Vector>,
+    /// work of the current dashpot forces along the next step's
+    /// displacement, predicted at the end of the scatter pass
+    work_next: f64,
+    /// particle generation at that prediction
+    work_generation: u64,
     started: bool,
     step: u64,
     time: f64,
@@ -288,8 +299,6 @@ pub struct Simulation<D: Dim> {
     vel_next: Vec<D::Vector>,
     /// scratch: per tally block sums of the scatter pass
     tallies: Vec<Tally>,
-    /// scratch: per tally block work of the old dashpot forces
-    work_blocks: Vec<f64>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -308,6 +317,8 @@ impl<D: Dim> Simulation<D> {
             v_prev: Vec::new(),
             disp: Vec::new(),
             f_damp: Vec::new(),
+            work_next: 0.0,
+            work_generation: 0,
             started: false,
             step: 0,
             time: 0.0,
@@ -322,7 +333,6 @@ impl<D: Dim> Simulation<D> {
             suggested_dt: f64::INFINITY,
             vel_next: Vec::new(),
             tallies: Vec::new(),
-            work_blocks: Vec::new(),
         };
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
@@ -340,7 +350,8 @@ impl<D: Dim> Simulation<D> {
             x_prev: self.x_prev.clone(),
             v_prev: self.v_prev.clone(),
             disp: self.disp.clone(),
-            f_damp: self.f_damp.clone(),
+            work_next: self.work_next,
+            work_generation: self.work_generation,
             started: self.started,
             step: self.step,
             time: self.time,
@@ -378,7 +389,9 @@ impl<D: Dim> Simulation<D> {
             x_prev: s.x_prev,
             v_prev: s.v_prev,
             disp: s.disp,
-            f_damp: s.f_damp,
+            f_damp: Vec::new(),
+            work_next: s.work_next,
+            work_generation: s.work_generation,
             started: s.started,
             step: s.step,
             time: s.time,
@@ -393,7 +406,6 @@ impl<D: Dim> Simulation<D> {
             suggested_dt: s.suggested_dt,
             vel_next: Vec::new(),
             tallies: Vec::new(),
-            work_blocks: Vec::new(),
         };
         Ok(sim)
     }
@@ -404,6 +416,10 @@ impl<D: Dim> Simulation<D> {
     ) -> Result<Search<D>, SetupError> {
         if !(params.dt > 0.0 && params.dt.is_finite()) {
             return Err(SetupError::BadTimeStep(params.dt));
+        }
+        let (lo, hi) = (params.box_min, params.box_max);
+        if !(lo.is_finite() && hi.is_finite() && (0..D::DIM).all(|k| lo.get(k) < hi.get(k))) {
+            return Err(SetupError::BadBox);
         }
         if !(params.skin >= 0.0 && params.skin.is_finite()) {
             return Err(SetupError::BadSkin(params.skin));
@@ -553,9 +569,10 @@ impl<D: Dim> Simulation<D> {
         // its displacement is v_half Δt, known there: it needs no array
         let vv = integrator == Integrator::VelocityVerlet;
         let n = self.particles.len();
-        // particles added through the API since the last step start without
-        // a dashpot force; the ledger skips this step's work then
-        let fresh = self.f_damp.len() != n;
+        // particles added or removed through the API since the last force
+        // evaluation: the predicted work does not apply, the ledger skips it
+        let fresh = self.work_generation != self.particles.generation();
+        let work_old = self.work_next;
         self.f_damp.resize(n, D::Vector::ZERO);
         self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
         let p = &mut self.particles;
@@ -587,8 +604,11 @@ impl<D: Dim> Simulation<D> {
         };
         self.step += 1;
         self.time = self.step as f64 * dt;
-        let (advanced, work_old) = self.advance(vv);
-        finite &= advanced.finite;
+        let advanced = self.advance(vv);
+        // the box is finite: a non-finite position is outside it
+        if advanced.escaped && vv {
+            finite = self.particles.pos.iter().all(|x| x.is_finite());
+        }
         if !finite {
             let p = &self.particles;
             let i = (0..p.len())
@@ -724,12 +744,9 @@ impl<D: Dim> Simulation<D> {
             .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
     }
 
-    /// The advance pass ([`passes`]) over every particle: returns its
-    /// order-independent results and the work of the old dashpot forces
-    /// along the step's displacements (summed in tally-block order).
-    fn advance(&mut self, vv: bool) -> (passes::Advanced, f64) {
+    /// The advance pass ([`passes`]) over every particle.
+    fn advance(&mut self, vv: bool) -> passes::Advanced {
         let n = self.particles.len();
-        self.work_blocks.resize(n.div_ceil(TALLY_BLOCK), 0.0);
         let unchanged = !self
             .list
             .changed(&self.particles.pos, self.particles.generation());
@@ -761,23 +778,17 @@ impl<D: Dim> Simulation<D> {
             box_max: self.params.box_max,
             dt: self.params.dt,
             vv,
-            disp: &self.disp,
         };
-        let done = if parallel(n) {
+        if parallel(n) {
             let len = passes::range_len(n, rayon::current_num_threads());
             let xv = pos.par_chunks_mut(len).zip(vel.par_chunks_mut(len));
-            let ff = force
-                .par_chunks_mut(len)
-                .zip(self.f_damp.par_chunks_mut(len));
-            xv.zip(ff)
-                .zip(self.work_blocks.par_chunks_mut(len / TALLY_BLOCK))
+            xv.zip(force.par_chunks_mut(len))
                 .enumerate()
-                .map(|(r, (((x, v), (f, fd)), w))| a.range(r * len, x, v, f, fd, w))
+                .map(|(r, ((x, v), f))| a.range(r * len, x, v, f))
                 .reduce(passes::Advanced::default, passes::Advanced::merge)
         } else {
-            a.range(0, pos, vel, force, &mut self.f_damp, &mut self.work_blocks)
-        };
-        (done, self.work_blocks.iter().sum())
+            a.range(0, pos, vel, force)
+        }
     }
 
     /// Forces and energies of the current state without a step: brings the
@@ -795,7 +806,6 @@ impl<D: Dim> Simulation<D> {
             self.rebuild_list();
         }
         let n = self.particles.len();
-        self.f_damp.clear();
         self.f_damp.resize(n, D::Vector::ZERO);
         let vv = self.params.integrator == Integrator::VelocityVerlet;
         self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
@@ -826,7 +836,11 @@ impl<D: Dim> Simulation<D> {
     /// forces already in `force`, then, with `kick = Some(h)`, velocity
     /// Verlet's closing half-kick `v += F/m h`. Sets the elastic energy, the
     /// contact count and the step's worst overlap; returns the work of the
-    /// new dashpot forces along the step's displacements.
+    /// new dashpot forces along the step's displacements and keeps their
+    /// work along the next step's displacements (predicted from the state:
+    /// `(v + F/m Δt/2) Δt` for velocity Verlet, `v Δt` for Euler,
+    /// `x_prev + 2 v Δt − x` for the central difference, the same
+    /// arithmetic as the step will do) for the next step's ledger.
     ///
     /// The dissipated energy is the work of the dashpot forces along the
     /// step's displacements, by the trapezoidal rule:
@@ -861,7 +875,16 @@ impl<D: Dim> Simulation<D> {
             vv: self.params.integrator == Integrator::VelocityVerlet,
             dt: self.params.dt,
             disp: &self.disp,
+            next: match self.params.integrator {
+                Integrator::Euler => passes::Next::Euler,
+                Integrator::CentralDifference if self.started => passes::Next::Central,
+                _ => passes::Next::Verlet,
+            },
+            x_prev: &self.x_prev,
         };
+        let damped = [&self.params.particle_law, &self.params.wall_law]
+            .iter()
+            .any(|l| l.is_damped() || l.repulsive_only);
         if parallel(n) {
             let len = passes::range_len(n, rayon::current_num_threads());
             self.vel_next.resize(n, D::Vector::ZERO);
@@ -875,12 +898,22 @@ impl<D: Dim> Simulation<D> {
                 .for_each(|(r, (((f, fd), out), t))| {
                     let lo = r * len;
                     let hi = lo + f.len();
-                    s.range(lo, hi, f, fd, &mut passes::Split { read, out, lo }, t);
+                    let mut v = passes::Split { read, out, lo };
+                    if damped {
+                        s.range::<_, true>(lo, hi, f, fd, &mut v, t);
+                    } else {
+                        s.range::<_, false>(lo, hi, f, fd, &mut v, t);
+                    }
                 });
             std::mem::swap(vel, &mut self.vel_next);
         } else {
             let mut v = passes::InPlace(&mut vel[..]);
-            s.range(0, n, force, &mut self.f_damp, &mut v, &mut self.tallies);
+            let (fd, t) = (&mut self.f_damp, &mut self.tallies);
+            if damped {
+                s.range::<_, true>(0, n, force, fd, &mut v, t);
+            } else {
+                s.range::<_, false>(0, n, force, fd, &mut v, t);
+            }
         }
         let mut t = Tally::default();
         for b in &self.tallies {
@@ -889,6 +922,8 @@ impl<D: Dim> Simulation<D> {
         self.elastic = t.elastic;
         self.contacts = t.contacts;
         self.worst_step = t.worst;
+        self.work_next = t.work_next;
+        self.work_generation = self.particles.generation();
         t.work_new
     }
 }
@@ -913,7 +948,10 @@ struct Tally {
     elastic: f64,
     contacts: usize,
     worst: Worst,
+    /// work of the dashpot forces along the step's displacement
     work_new: f64,
+    /// work of the dashpot forces along the next step's displacement
+    work_next: f64,
 }
 
 impl Tally {
@@ -922,6 +960,7 @@ impl Tally {
         self.elastic += o.elastic;
         self.contacts += o.contacts;
         self.work_new += o.work_new;
+        self.work_next += o.work_next;
         self.worst.overlap = self.worst.overlap.max(o.worst.overlap);
         if o.worst.rel > self.worst.rel {
             self.worst.rel = o.worst.rel;

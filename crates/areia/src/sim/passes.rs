@@ -98,6 +98,17 @@ impl<V: Vector> VelAccess<V> for Split<'_, V> {
     }
 }
 
+/// The integrator of the next step, for its predicted displacement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Next {
+    /// `Δx = (v + F/m Δt/2) Δt`.
+    Verlet,
+    /// `Δx = v Δt`.
+    Euler,
+    /// `Δx = x_prev + 2 v Δt − x`.
+    Central,
+}
+
 /// What the scatter pass reads.
 pub(super) struct Scatter<'a, V> {
     pub pos: &'a [V],
@@ -115,6 +126,10 @@ pub(super) struct Scatter<'a, V> {
     pub vv: bool,
     pub dt: f64,
     pub disp: &'a [V],
+    /// The next step's integrator.
+    pub next: Next,
+    /// Positions of the previous step (central difference).
+    pub x_prev: &'a [V],
 }
 
 /// The force of one pair on its first particle, with its dashpot part.
@@ -152,10 +167,12 @@ impl<V: Vector> Scatter<'_, V> {
         })
     }
 
-    /// The scatter pass over particles `lo..hi`: `f`, `fd` are the total and
-    /// dashpot forces of that range (holding the body forces on entry),
-    /// `tallies` one entry per tally block of the range.
-    pub(super) fn range<A: VelAccess<V>>(
+    /// The scatter pass over particles `lo..hi`: `f` holds the body forces
+    /// of that range on entry and the total forces on exit; `fd` is scratch
+    /// for the dashpot forces (zero on entry and on exit), used only when
+    /// `DAMPED` (a law has a dashpot or a clamp); `tallies` has one entry per
+    /// tally block of the range.
+    pub(super) fn range<A: VelAccess<V>, const DAMPED: bool>(
         &self,
         lo: usize,
         hi: usize,
@@ -176,7 +193,9 @@ impl<V: Vector> Scatter<'_, V> {
                     }
                     if let Some(p) = self.pair(a, j, xa, va, vel.get(j)) {
                         f[j - lo] -= p.force;
-                        fd[j - lo] -= p.damp;
+                        if DAMPED {
+                            fd[j - lo] -= p.damp;
+                        }
                     }
                 }
             }
@@ -187,17 +206,22 @@ impl<V: Vector> Scatter<'_, V> {
             for i in start..(start + TALLY_BLOCK).min(hi) {
                 let li = i - lo;
                 let (xi, vi) = (self.pos[i], vel.get(i));
-                let (mut fi, mut fdi) = (f[li], fd[li]);
+                let mut fi = f[li];
+                let mut fdi = if DAMPED { fd[li] } else { V::ZERO };
                 for k in self.list.first(i) {
                     let j = pairs[k][1] as usize;
                     let Some(p) = self.pair(i, j, xi, vi, vel.get(j)) else {
                         continue;
                     };
                     fi += p.force;
-                    fdi += p.damp;
+                    if DAMPED {
+                        fdi += p.damp;
+                    }
                     if j < hi {
                         f[j - lo] -= p.force;
-                        fd[j - lo] -= p.damp;
+                        if DAMPED {
+                            fd[j - lo] -= p.damp;
+                        }
                     }
                     t.elastic += p.elastic;
                     t.contacts += 1;
@@ -220,7 +244,9 @@ impl<V: Vector> Scatter<'_, V> {
                 }
                 if self.frozen[i] {
                     f[li] = V::ZERO;
-                    fd[li] = V::ZERO;
+                    if DAMPED {
+                        fd[li] = V::ZERO;
+                    }
                     vel.keep(i, vi);
                     continue;
                 }
@@ -232,7 +258,9 @@ impl<V: Vector> Scatter<'_, V> {
                     };
                     let fw = self.wall_law.eval_geometry(&g);
                     fi += g.normal * fw.f_n;
-                    fdi += g.normal * fw.f_damp;
+                    if DAMPED {
+                        fdi += g.normal * fw.f_damp;
+                    }
                     t.elastic += fw.elastic_energy;
                     t.contacts += 1;
                     t.worst.overlap = t.worst.overlap.max(g.overlap);
@@ -244,12 +272,29 @@ impl<V: Vector> Scatter<'_, V> {
                     }
                 }
                 f[li] = fi;
-                fd[li] = fdi;
-                let dx = if self.vv { vi * self.dt } else { self.disp[i] };
-                t.work_new += fdi.dot(dx);
-                match self.kick {
-                    Some(h) => vel.put(i, vi + fi * (h * self.inv_mass[i])),
-                    None => vel.keep(i, vi),
+                let im = self.inv_mass[i];
+                let v_end = match self.kick {
+                    Some(h) => {
+                        let v = vi + fi * (h * im);
+                        vel.put(i, v);
+                        v
+                    }
+                    None => {
+                        vel.keep(i, vi);
+                        vi
+                    }
+                };
+                if DAMPED {
+                    fd[li] = V::ZERO;
+                    let dx = if self.vv { vi * self.dt } else { self.disp[i] };
+                    t.work_new += fdi.dot(dx);
+                    let dt = self.dt;
+                    let dx_next = match self.next {
+                        Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
+                        Next::Euler => v_end * dt,
+                        Next::Central => self.x_prev[i] + v_end * (2.0 * dt) - self.pos[i],
+                    };
+                    t.work_next += fdi.dot(dx_next);
                 }
             }
         }
@@ -302,34 +347,23 @@ pub(super) struct Advance<'a, D: Dim> {
     pub box_max: D::Vector,
     pub dt: f64,
     /// Velocity Verlet: kick and drift here; otherwise the integrator has
-    /// moved the particles already and `disp` holds the displacements.
+    /// moved the particles already.
     pub vv: bool,
-    pub disp: &'a [D::Vector],
 }
 
 /// Order-independent results of the advance pass over a range.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Advanced {
-    pub finite: bool,
+    /// Some mobile particle is outside the box (this includes every
+    /// non-finite position: the box is finite) or behind a candidate wall.
     pub escaped: bool,
     /// Largest squared displacement since the list build.
     pub max_sq: f64,
 }
 
-impl Default for Advanced {
-    fn default() -> Self {
-        Self {
-            finite: true,
-            escaped: false,
-            max_sq: 0.0,
-        }
-    }
-}
-
 impl Advanced {
     pub(super) fn merge(self, o: Self) -> Self {
         Self {
-            finite: self.finite && o.finite,
             escaped: self.escaped || o.escaped,
             max_sq: self.max_sq.max(o.max_sq),
         }
@@ -337,62 +371,50 @@ impl Advanced {
 }
 
 impl<D: Dim> Advance<'_, D> {
-    /// The advance pass over particles `lo..` (the length of `x`);
-    /// `work_old` gets, per tally block, the work of the old dashpot forces
-    /// along the step's displacement.
-    #[allow(clippy::too_many_arguments)]
+    /// The advance pass over particles `lo..` (the length of `x`).
     pub(super) fn range(
         &self,
         lo: usize,
         x: &mut [D::Vector],
         v: &mut [D::Vector],
         f: &mut [D::Vector],
-        fd: &mut [D::Vector],
-        work_old: &mut [f64],
     ) -> Advanced {
         let mut out = Advanced::default();
         let (blo, bhi) = (self.box_min, self.box_max);
         let h = 0.5 * self.dt;
-        for (b, w) in work_old.iter_mut().enumerate() {
-            let mut work = 0.0;
-            let start = b * TALLY_BLOCK;
-            for li in start..(start + TALLY_BLOCK).min(x.len()) {
-                let i = lo + li;
-                if self.frozen[i] {
-                    f[li] = D::Vector::ZERO;
-                    fd[li] = D::Vector::ZERO;
-                    continue;
-                }
-                let mut vi = v[li];
-                if self.vv {
-                    vi += f[li] * (h * self.inv_mass[i]);
-                    x[li] += vi * self.dt;
-                    v[li] = vi;
-                    out.finite &= x[li].is_finite();
-                }
-                let xi = x[li];
-                for k in 0..D::DIM {
-                    out.escaped |= !(xi.get(k) >= blo.get(k) && xi.get(k) <= bhi.get(k));
-                }
-                match self.list {
-                    Some(l) => {
-                        for &w in l.walls(i) {
-                            out.escaped |= self.walls[w as usize].distance(xi) < 0.0;
-                        }
-                        out.max_sq = out.max_sq.max((xi - l.ref_pos()[i]).length_squared());
-                    }
-                    None => {
-                        for w in self.walls {
-                            out.escaped |= w.distance(xi) < 0.0;
-                        }
-                    }
-                }
-                let dx = if self.vv { vi * self.dt } else { self.disp[i] };
-                work += fd[li].dot(dx);
-                f[li] = self.body.force(i, xi, vi);
-                fd[li] = D::Vector::ZERO;
+        for li in 0..x.len() {
+            let i = lo + li;
+            if self.frozen[i] {
+                f[li] = D::Vector::ZERO;
+                continue;
             }
-            *w = work;
+            let mut vi = v[li];
+            if self.vv {
+                vi += f[li] * (h * self.inv_mass[i]);
+                x[li] += vi * self.dt;
+                v[li] = vi;
+            }
+            let xi = x[li];
+            for k in 0..D::DIM {
+                out.escaped |= !(xi.get(k) >= blo.get(k) && xi.get(k) <= bhi.get(k));
+            }
+            match self.list {
+                Some(l) => {
+                    for &w in l.walls(i) {
+                        out.escaped |= self.walls[w as usize].distance(xi) < 0.0;
+                    }
+                    let d2 = (xi - l.ref_pos()[i]).length_squared();
+                    if d2 > out.max_sq {
+                        out.max_sq = d2;
+                    }
+                }
+                None => {
+                    for w in self.walls {
+                        out.escaped |= w.distance(xi) < 0.0;
+                    }
+                }
+            }
+            f[li] = self.body.force(i, xi, vi);
         }
         out
     }
@@ -458,6 +480,8 @@ mod tests {
             vv: true,
             dt: 1e-5,
             disp: &disp,
+            next: Next::Verlet,
+            x_prev: &disp,
         };
         let f0: Vec<DVec2> = (0..n).map(|i| DVec2::new(0.0, -9.81 * p.mass[i])).collect();
         let blocks = n.div_ceil(TALLY_BLOCK);
@@ -466,7 +490,7 @@ mod tests {
             let mut t = vec![Tally::default(); blocks];
             let mut v = p.vel.clone();
             if cuts.is_empty() {
-                s.range(0, n, &mut f, &mut fd, &mut InPlace(&mut v), &mut t);
+                s.range::<_, true>(0, n, &mut f, &mut fd, &mut InPlace(&mut v), &mut t);
             } else {
                 let mut bounds = vec![0];
                 bounds.extend(cuts.iter().map(|c| c * TALLY_BLOCK));
@@ -479,17 +503,21 @@ mod tests {
                         lo,
                     };
                     let tb = lo / TALLY_BLOCK..hi.div_ceil(TALLY_BLOCK);
-                    s.range(lo, hi, &mut f[lo..hi], &mut fd[lo..hi], &mut a, &mut t[tb]);
+                    s.range::<_, true>(lo, hi, &mut f[lo..hi], &mut fd[lo..hi], &mut a, &mut t[tb]);
                 }
             }
+            assert!(fd.iter().all(|x| *x == DVec2::ZERO), "scratch left zero");
             let sums: Vec<_> = t
                 .iter()
-                .map(|t| (t.elastic.to_bits(), t.contacts, t.work_new.to_bits()))
+                .map(|t| {
+                    let w = (t.work_new.to_bits(), t.work_next.to_bits());
+                    (t.elastic.to_bits(), t.contacts, w)
+                })
                 .collect();
-            (bits(&f), bits(&fd), bits(&v), sums)
+            (bits(&f), bits(&v), sums)
         };
         let one = run(&[]);
-        assert!(one.3.iter().map(|s| s.1).sum::<usize>() > 500, "contacts");
+        assert!(one.2.iter().map(|s| s.1).sum::<usize>() > 500, "contacts");
         for cuts in [&[3][..], &[1, 2], &[1, 3, 5], &[5]] {
             assert!(run(cuts) == one, "cut at blocks {cuts:?}");
         }

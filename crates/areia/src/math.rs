@@ -60,6 +60,8 @@ pub trait Vector:
     fn max(self, other: Self) -> Self;
     /// True when every component is finite.
     fn is_finite(self) -> bool;
+    /// True when `lo ≤ self ≤ hi` component by component (false for NaN).
+    fn within(self, lo: Self, hi: Self) -> bool;
     /// The components padded with zeros to three (for output).
     fn to_array3(self) -> [f64; 3];
 }
@@ -100,6 +102,10 @@ impl Vector for glam::DVec2 {
     #[inline]
     fn is_finite(self) -> bool {
         glam::DVec2::is_finite(self)
+    }
+    #[inline]
+    fn within(self, lo: Self, hi: Self) -> bool {
+        (self.cmpge(lo) & self.cmple(hi)).all()
     }
     fn to_array3(self) -> [f64; 3] {
         [self.x, self.y, 0.0]
@@ -142,6 +148,10 @@ impl Vector for glam::DVec3 {
     #[inline]
     fn is_finite(self) -> bool {
         glam::DVec3::is_finite(self)
+    }
+    #[inline]
+    fn within(self, lo: Self, hi: Self) -> bool {
+        (self.cmpge(lo) & self.cmple(hi)).all()
     }
     fn to_array3(self) -> [f64; 3] {
         [self.x, self.y, self.z]

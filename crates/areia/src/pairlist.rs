@@ -18,7 +18,10 @@ use crate::wall::Plane;
 /// A half pair list with per-particle indices; see the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct PairList<V> {
-    pairs: Vec<Pair>,
+    /// scratch for the search's output
+    found: Vec<Pair>,
+    /// second particle of each pair, grouped by first particle (CSR)
+    second: Vec<u32>,
     first: Vec<u32>,
     span: usize,
     ref_pos: Vec<V>,
@@ -32,7 +35,8 @@ impl<V: Vector> PairList<V> {
     /// An empty list that will be built on first use.
     pub fn new() -> Self {
         Self {
-            pairs: Vec::new(),
+            found: Vec::new(),
+            second: Vec::new(),
             first: Vec::new(),
             span: 0,
             ref_pos: Vec::new(),
@@ -43,15 +47,56 @@ impl<V: Vector> PairList<V> {
         }
     }
 
-    /// The candidate pairs, `i < j`, sorted.
-    pub fn pairs(&self) -> &[Pair] {
-        &self.pairs
+    /// The candidate pairs, `i < j`, in increasing order.
+    pub fn pairs(&self) -> impl Iterator<Item = Pair> + '_ {
+        (0..self.first.len().saturating_sub(1))
+            .flat_map(move |i| self.first(i).map(move |k| [i as u32, self.second[k]]))
+    }
+
+    /// Number of listed pairs.
+    pub fn len(&self) -> usize {
+        self.second.len()
+    }
+
+    /// True when no pair is listed.
+    pub fn is_empty(&self) -> bool {
+        self.second.is_empty()
+    }
+
+    /// The second particle of pair `k` (an index from [`Self::first`]).
+    #[inline]
+    pub fn second(&self, k: usize) -> usize {
+        self.second[k] as usize
     }
 
     /// Indices `k` of the pairs whose first particle is `i`.
     #[inline]
     pub fn first(&self, i: usize) -> Range<usize> {
         self.first[i] as usize..self.first[i + 1] as usize
+    }
+
+    /// The CSR offsets: the pairs of particle `i` are `offsets[i]..offsets[i + 1]`.
+    #[inline]
+    pub fn offsets(&self) -> &[u32] {
+        &self.first
+    }
+
+    /// The second particle of every pair, in list order.
+    #[inline]
+    pub fn seconds(&self) -> &[u32] {
+        &self.second
+    }
+
+    /// The CSR offsets of the wall candidates (see [`Self::walls`]).
+    #[inline]
+    pub fn wall_offsets(&self) -> &[u32] {
+        &self.wall_start
+    }
+
+    /// The wall candidates of every particle, in particle order.
+    #[inline]
+    pub fn wall_indices(&self) -> &[u16] {
+        &self.wall_idx
     }
 
     /// The largest `j − i` of the listed pairs (0 when there are none):
@@ -85,7 +130,7 @@ impl<V: Vector> PairList<V> {
         walls: &[Plane<V>],
         skin: f64,
     ) {
-        self.pairs = pairs;
+        self.found = pairs;
         self.index(p.len());
         self.walls_from(&ref_pos, p, walls, skin);
         self.ref_pos = ref_pos;
@@ -114,13 +159,15 @@ impl<V: Vector> PairList<V> {
         self.generation != Some(generation) || self.ref_pos.len() != pos.len()
     }
 
-    /// CSR index by first particle, and the span.
+    /// CSR index by first particle from the sorted `found`, and the span.
     fn index(&mut self, n: usize) {
         self.first.clear();
         self.first.resize(n + 1, 0);
+        self.second.clear();
         self.span = 0;
-        for &[i, j] in &self.pairs {
+        for &[i, j] in &self.found {
             self.first[i as usize + 1] += 1;
+            self.second.push(j);
             self.span = self.span.max((j - i) as usize);
         }
         for i in 0..n {
@@ -175,11 +222,11 @@ impl<V: Vector> PairList<V> {
         walls: &[Plane<V>],
         skin: f64,
     ) {
-        search.pairs(p, skin, &mut self.pairs);
-        self.pairs.sort_unstable();
-        if self.pairs.capacity() > self.pairs.len() + self.pairs.len() / 4 {
+        search.pairs(p, skin, &mut self.found);
+        self.found.sort_unstable();
+        if self.found.capacity() > self.found.len() + self.found.len() / 4 {
             // the search grew the vector by doubling: give back the slack
-            self.pairs.shrink_to_fit();
+            self.found.shrink_to_fit();
         }
         self.index(p.len());
         self.walls_from(&p.pos, p, walls, skin);
@@ -219,16 +266,17 @@ mod tests {
         }
         let mut l = PairList::new();
         l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
-        assert!(!l.pairs().is_empty());
-        let mut seen = vec![0; l.pairs().len()];
+        assert!(!l.is_empty());
+        let pairs: Vec<_> = l.pairs().collect();
+        let mut seen = vec![0; l.len()];
         for i in 0..p.len() {
             for k in l.first(i) {
-                assert_eq!(l.pairs()[k][0] as usize, i);
+                assert_eq!(pairs[k], [i as u32, l.second(k) as u32]);
                 seen[k] += 1;
             }
         }
         assert!(seen.iter().all(|&c| c == 1));
-        let span = l.pairs().iter().map(|&[i, j]| j - i).max().unwrap();
+        let span = pairs.iter().map(|&[i, j]| j - i).max().unwrap();
         assert_eq!(l.span(), span as usize);
         assert!(span >= 6, "a lattice row apart");
         assert!(!l.stale(&p.pos, p.generation(), 0.001));

@@ -28,7 +28,7 @@ fn observe(sim: &Simulation<D2>) -> Obs {
     let ymax = p.pos.iter().map(|x| x.y).fold(f64::MIN, f64::max);
     let ymin = p.pos.iter().map(|x| x.y).fold(f64::MAX, f64::min);
     let mut dmin = f64::MAX;
-    for &[i, j] in sim.pairs() {
+    for [i, j] in sim.pairs() {
         dmin = dmin.min((p.pos[j as usize] - p.pos[i as usize]).length());
     }
     Obs {

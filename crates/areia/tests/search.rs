@@ -86,7 +86,7 @@ fn same<D: Dim>(
         ea,
         eb
     );
-    prop_assert_eq!(sa.pairs().len(), sb.pairs().len());
+    prop_assert_eq!(sa.pairs().count(), sb.pairs().count());
     Ok(())
 }
 

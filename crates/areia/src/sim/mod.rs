@@ -344,7 +344,7 @@ impl<D: Dim> Simulation<D> {
     pub fn state(&self) -> SimState<D> {
         SimState {
             particles: self.particles.clone(),
-            pairs: self.list.pairs().to_vec(),
+            pairs: self.list.pairs().collect(),
             list_ref_pos: self.list.ref_pos().to_vec(),
             list_builds: self.list.builds(),
             x_prev: self.x_prev.clone(),
@@ -481,7 +481,7 @@ impl<D: Dim> Simulation<D> {
 
     /// The candidate pairs of the Verlet list (slots, `i < j`): every
     /// touching pair is among them, not every listed pair touches.
-    pub fn pairs(&self) -> &[Pair] {
+    pub fn pairs(&self) -> impl Iterator<Item = Pair> + '_ {
         self.list.pairs()
     }
 

@@ -142,14 +142,21 @@ struct PairForce<V> {
 
 impl<V: Vector> Scatter<'_, V> {
     #[inline(always)]
-    fn pair(&self, i: usize, j: usize, xi: V, vi: V, vj: V) -> Option<PairForce<V>> {
+    fn pair<A: VelAccess<V>>(
+        &self,
+        i: usize,
+        j: usize,
+        xi: V,
+        vi: V,
+        vel: &A,
+    ) -> Option<PairForce<V>> {
         let g = pair_geometry(
             xi,
             self.pos[j],
             self.radius[i],
             self.radius[j],
             vi,
-            vj,
+            vel.get(j),
             self.inv_mass[i],
             self.inv_mass[j],
         )?;
@@ -181,17 +188,17 @@ impl<V: Vector> Scatter<'_, V> {
         vel: &mut A,
         tallies: &mut [Tally],
     ) {
-        let pairs = self.list.pairs();
+        let list = self.list;
         if lo > 0 {
             // pairs of earlier ranges that end in this one, in list order
-            for a in lo.saturating_sub(self.list.span())..lo {
+            for a in lo.saturating_sub(list.span())..lo {
                 let (xa, va) = (self.pos[a], vel.get(a));
-                for k in self.list.first(a) {
-                    let j = pairs[k][1] as usize;
+                for k in list.first(a) {
+                    let j = list.second(k);
                     if j < lo || j >= hi {
                         continue;
                     }
-                    if let Some(p) = self.pair(a, j, xa, va, vel.get(j)) {
+                    if let Some(p) = self.pair(a, j, xa, va, vel) {
                         f[j - lo] -= p.force;
                         if DAMPED {
                             fd[j - lo] -= p.damp;
@@ -200,17 +207,32 @@ impl<V: Vector> Scatter<'_, V> {
                 }
             }
         }
-        for (b, t) in tallies.iter_mut().enumerate() {
-            *t = Tally::default();
-            let start = lo + b * TALLY_BLOCK;
-            for i in start..(start + TALLY_BLOCK).min(hi) {
-                let li = i - lo;
-                let (xi, vi) = (self.pos[i], vel.get(i));
+        // the range's slices: indices below are checked once, here
+        let nr = hi - lo;
+        let (f, fd) = (&mut f[..nr], &mut fd[..if DAMPED { nr } else { 0 }]);
+        let offsets = &list.offsets()[lo..=hi];
+        let seconds = list.seconds();
+        let (wall_offsets, wall_indices) = (&list.wall_offsets()[lo..=hi], list.wall_indices());
+        let frozen = &self.frozen[lo..hi];
+        let inv_mass = &self.inv_mass[lo..hi];
+        let (pos, radius) = (self.pos, self.radius);
+        let dt = self.dt;
+        for (b, tally) in tallies.iter_mut().enumerate() {
+            let mut t = Tally::default();
+            let start = b * TALLY_BLOCK;
+            for li in start..(start + TALLY_BLOCK).min(nr) {
+                let i = lo + li;
+                let (xi, ri, vi) = (pos[i], radius[i], vel.get(i));
                 let mut fi = f[li];
                 let mut fdi = if DAMPED { fd[li] } else { V::ZERO };
-                for k in self.list.first(i) {
-                    let j = pairs[k][1] as usize;
-                    let Some(p) = self.pair(i, j, xi, vi, vel.get(j)) else {
+                for &j in &seconds[offsets[li] as usize..offsets[li + 1] as usize] {
+                    let j = j as usize;
+                    let rsum = ri + radius[j];
+                    // the cheap test first: most listed pairs do not touch
+                    if (pos[j] - xi).length_squared() >= rsum * rsum {
+                        continue;
+                    }
+                    let Some(p) = self.pair(i, j, xi, vi, vel) else {
                         continue;
                     };
                     fi += p.force;
@@ -223,26 +245,9 @@ impl<V: Vector> Scatter<'_, V> {
                             fd[j - lo] -= p.damp;
                         }
                     }
-                    t.elastic += p.elastic;
-                    t.contacts += 1;
-                    t.worst.overlap = t.worst.overlap.max(p.overlap);
-                    // against a frozen (wall) particle the overlap is measured
-                    // relative to the mobile particle, as against an analytic wall
-                    let (slot, other, r_ref) = if self.frozen[i] {
-                        (j, i, self.radius[j])
-                    } else if self.frozen[j] {
-                        (i, j, self.radius[i])
-                    } else {
-                        (i, j, self.radius[i].min(self.radius[j]))
-                    };
-                    let rel = p.overlap / r_ref;
-                    if rel > t.worst.rel {
-                        t.worst.rel = rel;
-                        t.worst.slot = slot;
-                        t.worst.partner = Partner::Particle(other);
-                    }
+                    self.tally_pair(&mut t, i, j, &p);
                 }
-                if self.frozen[i] {
+                if frozen[li] {
                     f[li] = V::ZERO;
                     if DAMPED {
                         fd[li] = V::ZERO;
@@ -250,10 +255,10 @@ impl<V: Vector> Scatter<'_, V> {
                     vel.keep(i, vi);
                     continue;
                 }
-                for &w in self.list.walls(i) {
+                let walls = &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
+                for &w in walls {
                     let w = w as usize;
-                    let Some(g) = self.walls[w].geometry(xi, self.radius[i], vi, self.mass[i])
-                    else {
+                    let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
                         continue;
                     };
                     let fw = self.wall_law.eval_geometry(&g);
@@ -264,7 +269,7 @@ impl<V: Vector> Scatter<'_, V> {
                     t.elastic += fw.elastic_energy;
                     t.contacts += 1;
                     t.worst.overlap = t.worst.overlap.max(g.overlap);
-                    let rel = g.overlap / self.radius[i];
+                    let rel = g.overlap / ri;
                     if rel > t.worst.rel {
                         t.worst.rel = rel;
                         t.worst.slot = i;
@@ -272,7 +277,7 @@ impl<V: Vector> Scatter<'_, V> {
                     }
                 }
                 f[li] = fi;
-                let im = self.inv_mass[i];
+                let im = inv_mass[li];
                 let v_end = match self.kick {
                     Some(h) => {
                         let v = vi + fi * (h * im);
@@ -286,17 +291,40 @@ impl<V: Vector> Scatter<'_, V> {
                 };
                 if DAMPED {
                     fd[li] = V::ZERO;
-                    let dx = if self.vv { vi * self.dt } else { self.disp[i] };
+                    let dx = if self.vv { vi * dt } else { self.disp[i] };
                     t.work_new += fdi.dot(dx);
-                    let dt = self.dt;
                     let dx_next = match self.next {
                         Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
                         Next::Euler => v_end * dt,
-                        Next::Central => self.x_prev[i] + v_end * (2.0 * dt) - self.pos[i],
+                        Next::Central => self.x_prev[i] + v_end * (2.0 * dt) - xi,
                     };
                     t.work_next += fdi.dot(dx_next);
                 }
             }
+            *tally = t;
+        }
+    }
+
+    /// Adds a touching pair to the block's sums and worst overlap.
+    #[inline(always)]
+    fn tally_pair(&self, t: &mut Tally, i: usize, j: usize, p: &PairForce<V>) {
+        t.elastic += p.elastic;
+        t.contacts += 1;
+        t.worst.overlap = t.worst.overlap.max(p.overlap);
+        // against a frozen (wall) particle the overlap is measured
+        // relative to the mobile particle, as against an analytic wall
+        let (slot, other, r_ref) = if self.frozen[i] {
+            (j, i, self.radius[j])
+        } else if self.frozen[j] {
+            (i, j, self.radius[i])
+        } else {
+            (i, j, self.radius[i].min(self.radius[j]))
+        };
+        let rel = p.overlap / r_ref;
+        if rel > t.worst.rel {
+            t.worst.rel = rel;
+            t.worst.slot = slot;
+            t.worst.partner = Partner::Particle(other);
         }
     }
 }
@@ -379,44 +407,56 @@ impl<D: Dim> Advance<'_, D> {
         v: &mut [D::Vector],
         f: &mut [D::Vector],
     ) -> Advanced {
-        let mut out = Advanced::default();
+        let n = x.len();
+        // the range's slices, all of length n: no bounds checks in the loop
+        let (v, f) = (&mut v[..n], &mut f[..n]);
+        let frozen = &self.frozen[lo..lo + n];
+        let inv_mass = &self.inv_mass[lo..lo + n];
+        let mass = &self.body.mass[lo..lo + n];
+        let charge = &self.body.charge[lo..lo + n];
+        let (g, e) = (self.body.fields.gravity, self.body.fields.electric);
+        let simple = self.body.custom.is_empty();
         let (blo, bhi) = (self.box_min, self.box_max);
-        let h = 0.5 * self.dt;
-        for li in 0..x.len() {
-            let i = lo + li;
-            if self.frozen[i] {
+        let (dt, h) = (self.dt, 0.5 * self.dt);
+        let mut escaped = false;
+        let mut max_sq: f64 = 0.0;
+        let list = self.list.map(|l| {
+            let wo = &l.wall_offsets()[lo..=lo + n];
+            (&l.ref_pos()[lo..lo + n], wo, l.wall_indices())
+        });
+        for li in 0..n {
+            if frozen[li] {
                 f[li] = D::Vector::ZERO;
                 continue;
             }
             let mut vi = v[li];
             if self.vv {
-                vi += f[li] * (h * self.inv_mass[i]);
-                x[li] += vi * self.dt;
+                vi += f[li] * (h * inv_mass[li]);
+                x[li] += vi * dt;
                 v[li] = vi;
             }
             let xi = x[li];
-            for k in 0..D::DIM {
-                out.escaped |= !(xi.get(k) >= blo.get(k) && xi.get(k) <= bhi.get(k));
-            }
-            match self.list {
-                Some(l) => {
-                    for &w in l.walls(i) {
-                        out.escaped |= self.walls[w as usize].distance(xi) < 0.0;
-                    }
-                    let d2 = (xi - l.ref_pos()[i]).length_squared();
-                    if d2 > out.max_sq {
-                        out.max_sq = d2;
-                    }
+            escaped |= !xi.within(blo, bhi);
+            if let Some((refs, wo, wi)) = list {
+                for &w in &wi[wo[li] as usize..wo[li + 1] as usize] {
+                    escaped |= self.walls[w as usize].distance(xi) < 0.0;
                 }
-                None => {
-                    for w in self.walls {
-                        out.escaped |= w.distance(xi) < 0.0;
-                    }
+                let d2 = (xi - refs[li]).length_squared();
+                if d2 > max_sq {
+                    max_sq = d2;
+                }
+            } else {
+                for w in self.walls {
+                    escaped |= w.distance(xi) < 0.0;
                 }
             }
-            f[li] = self.body.force(i, xi, vi);
+            f[li] = if simple {
+                g * mass[li] + e * charge[li]
+            } else {
+                self.body.force(lo + li, xi, vi)
+            };
         }
-        out
+        Advanced { escaped, max_sq }
     }
 }
 

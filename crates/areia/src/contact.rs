@@ -229,16 +229,34 @@ impl NormalLaw {
     pub fn eval(&self, xi: f64, xi_dot: f64, m_eff: f64, r_eff: f64) -> NormalForce {
         let k_r = self.k_r(r_eff);
         let k_v = self.k_v(k_r, m_eff);
-        let xb = pow(xi, self.beta);
+        let (xa, xb) = (pow(xi, self.alpha), pow(xi, self.beta));
+        self.combine(k_r, k_v, xa, xb, xi, xi_dot, self.beta + 1.0)
+    }
+
+    /// The law from its parts: `k_r`, `k_v`, `ξ^α`, `ξ^β`, `ξ`, `ξ̇` and
+    /// `β + 1`. [`Self::eval`] and the simulation's linear kernel
+    /// ([`LinearKernel`]) both go through here, so they agree bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn combine(
+        &self,
+        k_r: f64,
+        k_v: f64,
+        xa: f64,
+        xb: f64,
+        xi: f64,
+        xi_dot: f64,
+        beta1: f64,
+    ) -> NormalForce {
         let f_el = -k_r * xb;
-        let mut f_n = f_el - k_v * pow(xi, self.alpha) * xi_dot;
+        let mut f_n = f_el - k_v * xa * xi_dot;
         if self.repulsive_only && f_n > 0.0 {
             f_n = 0.0;
         }
         NormalForce {
             f_n,
             f_damp: f_n - f_el,
-            elastic_energy: k_r * xb * xi / (self.beta + 1.0),
+            elastic_energy: k_r * xb * xi / beta1,
             dissipation_rate: -(f_n - f_el) * xi_dot,
         }
     }
@@ -311,6 +329,51 @@ impl NormalLaw {
     }
 }
 
+/// A contact law as the force loop evaluates it: either a [`NormalLaw`]
+/// itself, or a specialisation of it that gives the same bits faster.
+pub trait LawKernel: Copy + Send + Sync {
+    /// The force of the law on a touching pair.
+    fn eval_geometry<V>(&self, g: &PairGeometry<V>) -> NormalForce;
+}
+
+impl LawKernel for NormalLaw {
+    #[inline(always)]
+    fn eval_geometry<V>(&self, g: &PairGeometry<V>) -> NormalForce {
+        NormalLaw::eval_geometry(self, g)
+    }
+}
+
+/// The linear law with a constant `k_r` (α = 0, β = 1), with the exponents
+/// known at compile time: `ξ^α = 1`, `ξ^β = ξ`, `β + 1 = 2`. The same
+/// arithmetic as [`NormalLaw::eval`] (multiplying by 1 and dividing by 2
+/// are exact), without the tests on α and β, and without `R*`, which a
+/// constant `k_r` does not use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearKernel {
+    law: NormalLaw,
+    k_r: f64,
+}
+
+impl LinearKernel {
+    /// The kernel of `law`, if it is linear with a constant `k_r`.
+    pub fn new(law: &NormalLaw) -> Option<Self> {
+        match law.stiffness {
+            Stiffness::Constant(k_r) if law.is_linear() => Some(Self { law: *law, k_r }),
+            _ => None,
+        }
+    }
+}
+
+impl LawKernel for LinearKernel {
+    #[inline(always)]
+    fn eval_geometry<V>(&self, g: &PairGeometry<V>) -> NormalForce {
+        let k_v = self.law.k_v(self.k_r, g.m_eff);
+        let xi = g.overlap;
+        self.law
+            .combine(self.k_r, k_v, 1.0, xi, xi, g.normal_velocity, 2.0)
+    }
+}
+
 /// A head-on collision under one law: see [`NormalLaw::collision`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Collision {
@@ -373,6 +436,44 @@ pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
 mod tests {
     use super::*;
     use glam::{DVec2, DVec3};
+
+    #[test]
+    fn linear_kernel_gives_the_laws_bits() {
+        let hertz = NormalLaw::hertz(Stiffness::Hertz { e_star: 1e7 }, Damping::None);
+        assert!(LinearKernel::new(&hertz).is_none());
+        let kk = NormalLaw::kuwabara_kono(Stiffness::Constant(1e4), Damping::Viscous(2.0));
+        assert!(LinearKernel::new(&kk).is_none());
+        for damping in [
+            Damping::None,
+            Damping::Viscous(0.7),
+            Damping::MassScaled(5000.0),
+            Damping::Ratio(0.3),
+        ] {
+            for clamp in [false, true] {
+                let mut law = NormalLaw::linear(1e5, damping);
+                law.repulsive_only = clamp;
+                let kernel = LinearKernel::new(&law).unwrap();
+                for (xi, rate) in [(1e-4, 0.3), (3e-7, -2.0), (2e-3, -40.0), (1e-17, 1e-3)] {
+                    let g = PairGeometry {
+                        overlap: xi,
+                        normal: DVec2::X,
+                        normal_velocity: rate,
+                        m_eff: 6.5e-4,
+                        r_eff: 2.5e-3,
+                    };
+                    let (a, b) = (law.eval_geometry(&g), LawKernel::eval_geometry(&kernel, &g));
+                    let bits = |f: NormalForce| {
+                        [f.f_n, f.f_damp, f.elastic_energy, f.dissipation_rate].map(f64::to_bits)
+                    };
+                    assert_eq!(
+                        bits(a),
+                        bits(b),
+                        "{damping:?} clamp {clamp} xi {xi} rate {rate}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn zero_when_apart_and_symmetric() {

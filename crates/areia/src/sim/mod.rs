@@ -5,7 +5,7 @@
 //! contacts, wall contacts) → integrator second half → overlap check.
 
 use crate::body::{BodyForce, BodyInput, Fields};
-use crate::contact::NormalLaw;
+use crate::contact::{LawKernel, LinearKernel, NormalLaw};
 use crate::integrate::{self, Integrator};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CellGrid, GridError, Pair, Search};
@@ -848,6 +848,20 @@ impl<D: Dim> Simulation<D> {
     /// matches the discrete change of kinetic energy up to a bounded term
     /// (no drift), so the ledger closes to O(Δt²).
     fn scatter(&mut self, kick: Option<f64>) -> f64 {
+        let (pl, wl) = (self.params.particle_law, self.params.wall_law);
+        match (LinearKernel::new(&pl), LinearKernel::new(&wl)) {
+            (Some(p), Some(w)) => self.scatter_with(p, w, kick),
+            _ => self.scatter_with(pl, wl, kick),
+        }
+    }
+
+    /// [`Self::scatter`] with the laws' kernels.
+    fn scatter_with<L: LawKernel>(
+        &mut self,
+        particle_law: L,
+        wall_law: L,
+        kick: Option<f64>,
+    ) -> f64 {
         let n = self.particles.len();
         self.tallies
             .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
@@ -868,8 +882,8 @@ impl<D: Dim> Simulation<D> {
             inv_mass,
             frozen,
             list: &self.list,
-            particle_law: &self.params.particle_law,
-            wall_law: &self.params.wall_law,
+            particle_law,
+            wall_law,
             walls: &self.params.walls,
             kick,
             vv: self.params.integrator == Integrator::VelocityVerlet,

@@ -29,7 +29,7 @@
 
 use super::{Partner, Tally};
 use crate::body::{BodyForce, BodyInput, Fields};
-use crate::contact::{NormalLaw, pair_geometry};
+use crate::contact::{LawKernel, pair_geometry};
 use crate::math::{Dim, Vector};
 use crate::pairlist::PairList;
 use crate::wall::Plane;
@@ -109,16 +109,16 @@ pub(super) enum Next {
     Central,
 }
 
-/// What the scatter pass reads.
-pub(super) struct Scatter<'a, V> {
+/// What the scatter pass reads; `L` is the contact laws' kernel.
+pub(super) struct Scatter<'a, V, L> {
     pub pos: &'a [V],
     pub radius: &'a [f64],
     pub mass: &'a [f64],
     pub inv_mass: &'a [f64],
     pub frozen: &'a [bool],
     pub list: &'a PairList<V>,
-    pub particle_law: &'a NormalLaw,
-    pub wall_law: &'a NormalLaw,
+    pub particle_law: L,
+    pub wall_law: L,
     pub walls: &'a [Plane<V>],
     /// `Some(h)`: velocity Verlet's closing half-kick `v += F/m h`.
     pub kick: Option<f64>,
@@ -140,7 +140,7 @@ struct PairForce<V> {
     overlap: f64,
 }
 
-impl<V: Vector> Scatter<'_, V> {
+impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
     #[inline(always)]
     fn pair<A: VelAccess<V>>(
         &self,
@@ -161,9 +161,9 @@ impl<V: Vector> Scatter<'_, V> {
             self.inv_mass[j],
         )?;
         let law = if self.frozen[i] || self.frozen[j] {
-            self.wall_law
+            &self.wall_law
         } else {
-            self.particle_law
+            &self.particle_law
         };
         let f = law.eval_geometry(&g);
         Some(PairForce {
@@ -466,7 +466,7 @@ mod tests {
     //! bitwise the result of one range: forces, dashpot forces, velocities
     //! and every block's tally.
     use super::*;
-    use crate::contact::Damping;
+    use crate::contact::{Damping, NormalLaw};
     use crate::math::D2;
     use crate::neighbor::Search;
     use crate::particles::{ParticleInit, Particles};
@@ -513,8 +513,8 @@ mod tests {
             inv_mass: &p.inv_mass,
             frozen: &p.frozen,
             list: &list,
-            particle_law: &pl,
-            wall_law: &wl,
+            particle_law: pl,
+            wall_law: wl,
             walls: &walls,
             kick: Some(5e-6),
             vv: true,

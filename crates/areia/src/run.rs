@@ -134,7 +134,7 @@ pub enum RunError {
 pub fn run<D: Dim>(
     setup: Setup<D>,
     out: Option<&Path>,
-    progress: impl FnMut(&Sample, u64),
+    progress: impl FnMut(&Sample, u64) + Send,
 ) -> Result<Summary, RunError> {
     run_with(setup, None, out, None, progress)
 }
@@ -146,7 +146,7 @@ pub fn run_resumed<D: Dim>(
     tally: RunTally,
     out: Option<&Path>,
     stop: Option<&AtomicBool>,
-    progress: impl FnMut(&Sample, u64),
+    progress: impl FnMut(&Sample, u64) + Send,
 ) -> Result<Summary, RunError> {
     run_with(setup, Some((state, tally)), out, stop, progress)
 }
@@ -167,6 +167,22 @@ pub fn checkpoint_path(out: &Path) -> PathBuf {
 /// appends to it, so that the file is byte for byte the one an
 /// uninterrupted run writes.
 pub fn run_with<D: Dim>(
+    setup: Setup<D>,
+    resume: Option<(SimState<D>, RunTally)>,
+    out: Option<&Path>,
+    stop: Option<&AtomicBool>,
+    progress: impl FnMut(&Sample, u64) + Send,
+) -> Result<Summary, RunError> {
+    if rayon::current_num_threads() > 1 && rayon::current_thread_index().is_none() {
+        // run the loop on a worker of the pool: a parallel pass then starts
+        // on this thread at once instead of waking a worker and sleeping
+        return rayon::scope(move |_| run_loop(setup, resume, out, stop, progress));
+    }
+    run_loop(setup, resume, out, stop, progress)
+}
+
+/// [`run_with`] on the calling thread.
+fn run_loop<D: Dim>(
     setup: Setup<D>,
     resume: Option<(SimState<D>, RunTally)>,
     out: Option<&Path>,

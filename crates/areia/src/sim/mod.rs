@@ -780,7 +780,7 @@ impl<D: Dim> Simulation<D> {
             vv,
         };
         if parallel(n) {
-            let len = passes::range_len(n, rayon::current_num_threads());
+            let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
             let xv = pos.par_chunks_mut(len).zip(vel.par_chunks_mut(len));
             xv.zip(force.par_chunks_mut(len))
                 .enumerate()
@@ -900,7 +900,7 @@ impl<D: Dim> Simulation<D> {
             .iter()
             .any(|l| l.is_damped() || l.repulsive_only);
         if parallel(n) {
-            let len = passes::range_len(n, rayon::current_num_threads());
+            let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
             self.vel_next.resize(n, D::Vector::ZERO);
             let read = &*vel;
             let ff = force
@@ -944,7 +944,7 @@ impl<D: Dim> Simulation<D> {
 
 /// Below this many particles a pass runs on the calling thread: handing a
 /// small pass to the thread pool costs more than it saves.
-pub const PARALLEL_MIN: usize = 32 * BLOCK;
+pub const PARALLEL_MIN: usize = 4 * BLOCK;
 
 /// Whether a pass over `n` particles uses the thread pool (the result is
 /// the same either way).
@@ -952,6 +952,10 @@ pub const PARALLEL_MIN: usize = 32 * BLOCK;
 fn parallel(n: usize) -> bool {
     n >= PARALLEL_MIN && rayon::current_num_threads() > 1
 }
+
+/// The parallel passes cut the particles into this many ranges per thread,
+/// so that a thread that wakes late finds work left to take.
+const RANGES_PER_THREAD: usize = 8;
 
 /// A unit of [`PARALLEL_MIN`] (particles).
 pub const BLOCK: usize = 2048;

@@ -757,7 +757,6 @@ impl<D: Dim> Simulation<D> {
             mass,
             inv_mass,
             charge,
-            frozen,
             id,
             ..
         } = &mut self.particles;
@@ -771,7 +770,6 @@ impl<D: Dim> Simulation<D> {
                 time: self.time,
             },
             inv_mass,
-            frozen,
             list: unchanged.then_some(&self.list),
             walls: &self.params.walls,
             box_min: self.params.box_min,

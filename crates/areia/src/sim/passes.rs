@@ -365,8 +365,8 @@ impl<D: Dim> Body<'_, D> {
 /// What the advance pass reads.
 pub(super) struct Advance<'a, D: Dim> {
     pub body: Body<'a, D>,
+    /// 0 for frozen particles.
     pub inv_mass: &'a [f64],
-    pub frozen: &'a [bool],
     /// The list's reference positions and wall candidates, `None` when the
     /// list no longer matches the particles (then every wall is tested).
     pub list: Option<&'a PairList<D::Vector>>,
@@ -407,37 +407,68 @@ impl<D: Dim> Advance<'_, D> {
         v: &mut [D::Vector],
         f: &mut [D::Vector],
     ) -> Advanced {
+        // the loop-invariant choices, made once: integrator, list, body force
+        let body = if !self.body.custom.is_empty() {
+            BODY_CUSTOM
+        } else if self.body.fields.electric != D::Vector::ZERO {
+            BODY_FIELDS
+        } else {
+            BODY_GRAVITY
+        };
+        match (self.vv, self.list.is_some(), body) {
+            (true, true, BODY_GRAVITY) => self.range_with::<true, true, BODY_GRAVITY>(lo, x, v, f),
+            (true, true, BODY_FIELDS) => self.range_with::<true, true, BODY_FIELDS>(lo, x, v, f),
+            (true, true, _) => self.range_with::<true, true, BODY_CUSTOM>(lo, x, v, f),
+            (true, false, _) => self.range_with::<true, false, BODY_CUSTOM>(lo, x, v, f),
+            (false, true, _) => self.range_with::<false, true, BODY_CUSTOM>(lo, x, v, f),
+            (false, false, _) => self.range_with::<false, false, BODY_CUSTOM>(lo, x, v, f),
+        }
+    }
+
+    /// [`Self::range`] for one integrator (`VV`), list state (`LIST`: the
+    /// list matches the particles) and kind of body force (`BODY`).
+    fn range_with<const VV: bool, const LIST: bool, const BODY: u8>(
+        &self,
+        lo: usize,
+        x: &mut [D::Vector],
+        v: &mut [D::Vector],
+        f: &mut [D::Vector],
+    ) -> Advanced {
         let n = x.len();
         // the range's slices, all of length n: no bounds checks in the loop
         let (v, f) = (&mut v[..n], &mut f[..n]);
-        let frozen = &self.frozen[lo..lo + n];
         let inv_mass = &self.inv_mass[lo..lo + n];
         let mass = &self.body.mass[lo..lo + n];
         let charge = &self.body.charge[lo..lo + n];
         let (g, e) = (self.body.fields.gravity, self.body.fields.electric);
-        let simple = self.body.custom.is_empty();
         let (blo, bhi) = (self.box_min, self.box_max);
         let (dt, h) = (self.dt, 0.5 * self.dt);
         let mut escaped = false;
         let mut max_sq: f64 = 0.0;
-        let list = self.list.map(|l| {
-            let wo = &l.wall_offsets()[lo..=lo + n];
-            (&l.ref_pos()[lo..lo + n], wo, l.wall_indices())
-        });
+        let (refs, wo, wi) = match self.list {
+            Some(l) if LIST => (
+                &l.ref_pos()[lo..lo + n],
+                &l.wall_offsets()[lo..=lo + n],
+                l.wall_indices(),
+            ),
+            _ => (&[][..], &[0][..], &[][..]),
+        };
         for li in 0..n {
-            if frozen[li] {
+            let im = inv_mass[li];
+            // frozen particles (inv_mass = 0) never move and feel no force
+            if im == 0.0 {
                 f[li] = D::Vector::ZERO;
                 continue;
             }
             let mut vi = v[li];
-            if self.vv {
-                vi += f[li] * (h * inv_mass[li]);
+            if VV {
+                vi += f[li] * (h * im);
                 x[li] += vi * dt;
                 v[li] = vi;
             }
             let xi = x[li];
             escaped |= !xi.within(blo, bhi);
-            if let Some((refs, wo, wi)) = list {
+            if LIST {
                 for &w in &wi[wo[li] as usize..wo[li + 1] as usize] {
                     escaped |= self.walls[w as usize].distance(xi) < 0.0;
                 }
@@ -450,15 +481,22 @@ impl<D: Dim> Advance<'_, D> {
                     escaped |= w.distance(xi) < 0.0;
                 }
             }
-            f[li] = if simple {
-                g * mass[li] + e * charge[li]
-            } else {
-                self.body.force(lo + li, xi, vi)
+            f[li] = match BODY {
+                BODY_GRAVITY => g * mass[li],
+                BODY_FIELDS => g * mass[li] + e * charge[li],
+                _ => self.body.force(lo + li, xi, vi),
             };
         }
         Advanced { escaped, max_sq }
     }
 }
+
+/// Body force: gravity only.
+const BODY_GRAVITY: u8 = 0;
+/// Body force: gravity and the electric field.
+const BODY_FIELDS: u8 = 1;
+/// Body force: with user forces.
+const BODY_CUSTOM: u8 = 2;
 
 #[cfg(test)]
 mod tests {

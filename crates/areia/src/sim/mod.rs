@@ -870,7 +870,6 @@ impl<D: Dim> Simulation<D> {
             radius,
             mass,
             inv_mass,
-            frozen,
             ..
         } = &mut self.particles;
         let s = passes::Scatter {
@@ -878,7 +877,6 @@ impl<D: Dim> Simulation<D> {
             radius,
             mass,
             inv_mass,
-            frozen,
             list: &self.list,
             particle_law,
             wall_law,

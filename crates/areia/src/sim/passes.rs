@@ -114,8 +114,8 @@ pub(super) struct Scatter<'a, V, L> {
     pub pos: &'a [V],
     pub radius: &'a [f64],
     pub mass: &'a [f64],
+    /// 0 for frozen particles.
     pub inv_mass: &'a [f64],
-    pub frozen: &'a [bool],
     pub list: &'a PairList<V>,
     pub particle_law: L,
     pub wall_law: L,
@@ -160,7 +160,8 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
             self.inv_mass[i],
             self.inv_mass[j],
         )?;
-        let law = if self.frozen[i] || self.frozen[j] {
+        // frozen particles (walls) have inv_mass = 0
+        let law = if self.inv_mass[i] == 0.0 || self.inv_mass[j] == 0.0 {
             &self.wall_law
         } else {
             &self.particle_law
@@ -188,6 +189,31 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         vel: &mut A,
         tallies: &mut [Tally],
     ) {
+        // the usual step, velocity Verlet, gets its own copy of the loop
+        if self.vv && self.kick.is_some() && self.next == Next::Verlet {
+            self.range_with::<A, DAMPED, true>(lo, hi, f, fd, vel, tallies);
+        } else {
+            self.range_with::<A, DAMPED, false>(lo, hi, f, fd, vel, tallies);
+        }
+    }
+
+    /// [`Self::range`]; `VERLET`: a velocity-Verlet step (closing kick,
+    /// displacement `v Δt`, the next step velocity Verlet too).
+    #[allow(clippy::too_many_arguments)]
+    fn range_with<A: VelAccess<V>, const DAMPED: bool, const VERLET: bool>(
+        &self,
+        lo: usize,
+        hi: usize,
+        f: &mut [V],
+        fd: &mut [V],
+        vel: &mut A,
+        tallies: &mut [Tally],
+    ) {
+        let (kick, vv, next) = if VERLET {
+            (Some(0.5 * self.dt), true, Next::Verlet)
+        } else {
+            (self.kick, self.vv, self.next)
+        };
         let list = self.list;
         if lo > 0 {
             // pairs of earlier ranges that end in this one, in list order
@@ -213,7 +239,6 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let offsets = &list.offsets()[lo..=hi];
         let seconds = list.seconds();
         let (wall_offsets, wall_indices) = (&list.wall_offsets()[lo..=hi], list.wall_indices());
-        let frozen = &self.frozen[lo..hi];
         let inv_mass = &self.inv_mass[lo..hi];
         let (pos, radius) = (self.pos, self.radius);
         let dt = self.dt;
@@ -247,7 +272,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                     }
                     self.tally_pair(&mut t, i, j, &p);
                 }
-                if frozen[li] {
+                let im = inv_mass[li];
+                if im == 0.0 {
+                    // frozen
                     f[li] = V::ZERO;
                     if DAMPED {
                         fd[li] = V::ZERO;
@@ -277,8 +304,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                     }
                 }
                 f[li] = fi;
-                let im = inv_mass[li];
-                let v_end = match self.kick {
+                let v_end = match kick {
                     Some(h) => {
                         let v = vi + fi * (h * im);
                         vel.put(i, v);
@@ -291,9 +317,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 };
                 if DAMPED {
                     fd[li] = V::ZERO;
-                    let dx = if self.vv { vi * dt } else { self.disp[i] };
+                    let dx = if vv { vi * dt } else { self.disp[i] };
                     t.work_new += fdi.dot(dx);
-                    let dx_next = match self.next {
+                    let dx_next = match next {
                         Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
                         Next::Euler => v_end * dt,
                         Next::Central => self.x_prev[i] + v_end * (2.0 * dt) - xi,
@@ -313,9 +339,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         t.worst.overlap = t.worst.overlap.max(p.overlap);
         // against a frozen (wall) particle the overlap is measured
         // relative to the mobile particle, as against an analytic wall
-        let (slot, other, r_ref) = if self.frozen[i] {
+        let (slot, other, r_ref) = if self.inv_mass[i] == 0.0 {
             (j, i, self.radius[j])
-        } else if self.frozen[j] {
+        } else if self.inv_mass[j] == 0.0 {
             (i, j, self.radius[i])
         } else {
             (i, j, self.radius[i].min(self.radius[j]))
@@ -549,7 +575,6 @@ mod tests {
             radius: &p.radius,
             mass: &p.mass,
             inv_mass: &p.inv_mass,
-            frozen: &p.frozen,
             list: &list,
             particle_law: pl,
             wall_law: wl,

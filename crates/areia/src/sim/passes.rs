@@ -495,8 +495,9 @@ impl<D: Dim> Advance<'_, D> {
             let xi = x[li];
             escaped |= !xi.within(blo, bhi);
             if LIST {
-                for &w in &wi[wo[li] as usize..wo[li + 1] as usize] {
-                    escaped |= self.walls[w as usize].distance(xi) < 0.0;
+                // most particles have no candidate wall: an empty range
+                for k in wo[li]..wo[li + 1] {
+                    escaped |= self.walls[wi[k as usize] as usize].distance(xi) < 0.0;
                 }
                 let d2 = (xi - refs[li]).length_squared();
                 if d2 > max_sq {

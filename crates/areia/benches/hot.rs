@@ -1,8 +1,12 @@
 //! criterion benchmarks of the hot pieces of a step, in 2D and 3D, at
-//! several N: the cell-grid pair search, the force passes (pair list valid)
-//! and the velocity-Verlet updates. The scene is the report's block: a
-//! touching square/cubic lattice of 1 cm grains resting on the floor, S1
-//! physics (linear spring-dashpot), skin 0.1 d.
+//! several N: the cell-grid pair search (`grid_pairs`), the forces
+//! (`forces`: `Simulation::refresh`, i.e. body forces and the scatter pass
+//! with the pair list valid), the stand-alone velocity-Verlet update loops
+//! (`verlet`: what the unfused integrators run; in a velocity-Verlet step
+//! the updates are fused into the two passes) and a whole step (`step`:
+//! advance pass + scatter pass, so advance ≈ step − forces). The scene is
+//! the report's block: a touching square/cubic lattice of 1 cm grains
+//! resting on the floor, S1 physics (linear spring-dashpot), skin 0.1 d.
 //!
 //! `cargo bench -p areia --bench hot` (add a filter, e.g. `-- forces/2d`).
 

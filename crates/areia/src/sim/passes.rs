@@ -570,8 +570,11 @@ mod tests {
         assert!(list.span() > n / 2, "span {}", list.span());
         let pl = NormalLaw::linear(1e4, Damping::MassScaled(300.0));
         let wl = NormalLaw::linear(2e4, Damping::Ratio(0.3));
-        let disp = vec![];
-        let s = Scatter {
+        // the velocity-Verlet copy of the loop, and the general one (a
+        // central-difference step: no kick, recorded displacements)
+        let disp: Vec<DVec2> = (0..n).map(|i| p.vel[i] * 1e-5).collect();
+        let x_prev: Vec<DVec2> = (0..n).map(|i| p.pos[i] - disp[i]).collect();
+        let verlet = Scatter {
             pos: &p.pos,
             radius: &p.radius,
             mass: &p.mass,
@@ -585,11 +588,17 @@ mod tests {
             dt: 1e-5,
             disp: &disp,
             next: Next::Verlet,
-            x_prev: &disp,
+            x_prev: &x_prev,
+        };
+        let central = Scatter {
+            kick: None,
+            vv: false,
+            next: Next::Central,
+            ..verlet
         };
         let f0: Vec<DVec2> = (0..n).map(|i| DVec2::new(0.0, -9.81 * p.mass[i])).collect();
         let blocks = n.div_ceil(TALLY_BLOCK);
-        let run = |cuts: &[usize]| {
+        let run = |s: &Scatter<DVec2, NormalLaw>, cuts: &[usize]| {
             let (mut f, mut fd) = (f0.clone(), vec![DVec2::ZERO; n]);
             let mut t = vec![Tally::default(); blocks];
             let mut v = p.vel.clone();
@@ -620,10 +629,16 @@ mod tests {
                 .collect();
             (bits(&f), bits(&v), sums)
         };
-        let one = run(&[]);
-        assert!(one.2.iter().map(|s| s.1).sum::<usize>() > 500, "contacts");
-        for cuts in [&[3][..], &[1, 2], &[1, 3, 5], &[5]] {
-            assert!(run(cuts) == one, "cut at blocks {cuts:?}");
+        for s in [&verlet, &central] {
+            let one = run(s, &[]);
+            assert!(one.2.iter().map(|s| s.1).sum::<usize>() > 500, "contacts");
+            for cuts in [&[3][..], &[1, 2], &[1, 3, 5], &[5]] {
+                assert!(run(s, cuts) == one, "cut at blocks {cuts:?}");
+            }
         }
+        assert!(
+            run(&verlet, &[]) != run(&central, &[]),
+            "two different loops"
+        );
     }
 }

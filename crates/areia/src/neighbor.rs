@@ -249,18 +249,22 @@ impl<D: Dim> CellGrid<D> {
         Some(self.flat(q))
     }
 
-    /// The particle slots sorted by cell (flat index, then slot): applied
-    /// with [`Particles::permute`], it puts particles that are close in
-    /// space close in memory.
+    /// The particle slots sorted by cell (flat index, then slot), mobile
+    /// particles first, frozen ones after them: applied with
+    /// [`Particles::permute`], it puts particles that are close in space
+    /// close in memory.
     pub fn spatial_order(&self, p: &Particles<D>) -> Vec<u32> {
-        let mut keyed: Vec<(usize, u32)> = p
+        // frozen particles last (in cell order): they never move, so later
+        // sorts leave them in place, and the force passes can stop at the
+        // last mobile particle
+        let mut keyed: Vec<(bool, usize, u32)> = p
             .pos
             .iter()
             .enumerate()
-            .map(|(i, x)| (self.flat(self.cell_coords(*x)), i as u32))
+            .map(|(i, x)| (p.frozen[i], self.flat(self.cell_coords(*x)), i as u32))
             .collect();
         keyed.sort_unstable();
-        keyed.into_iter().map(|(_, i)| i).collect()
+        keyed.into_iter().map(|(_, _, i)| i).collect()
     }
 
     /// Rebuilds the cell lists and writes every pair closer than

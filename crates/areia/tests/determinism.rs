@@ -1,40 +1,49 @@
 //! Results do not depend on the thread count: the same run on a pool of
 //! one thread and of two or three threads gives bitwise identical diagnostics and
 //! final state. The system is large enough (N = 70 000, ~140 000 pairs) for
-//! every force and integration pass to take its parallel path.
+//! every force and integration pass to take its parallel path; it is run
+//! with analytic walls and again with walls of frozen particles (which the
+//! passes leave out: they are sorted behind the mobile ones).
 
 use std::path::Path;
 
 use areia::prelude::*;
 use areia::scenario::{AnyScenario, load_str};
 
-fn setup() -> areia::scenario::Setup<D2> {
-    // S1 physics, a 350 x 200 block resting on the floor from the start
+fn setup(frozen_walls: bool) -> areia::scenario::Setup<D2> {
+    // S1 physics, a 350 x 200 block resting on the floor from the start (on
+    // the frozen floor's discs, 2.5 mm in radius, with frozen walls)
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/s1_block2d.toml"),
     )
-    .unwrap()
-    .replace("max = [0.33, 0.33]", "max = [4.0, 4.0]")
-    .replace("origin = [0.04, 0.01]", "origin = [0.25, 0.0]")
-    .replace("counts = [25, 20]", "counts = [350, 200]")
-    .replace("steps = 30000", "steps = 600")
-    .replace(
-        "mass_model = \"sphere\"",
-        "mass_model = \"sphere\"\nvelocity = [0.05, -0.3]",
-    );
+    .unwrap();
+    let text = if frozen_walls {
+        text.replace("kind = \"box\"", "kind = \"particles\"\ncount = 800")
+            .replace("origin = [0.04, 0.01]", "origin = [0.25, 0.0075]")
+    } else {
+        text.replace("origin = [0.04, 0.01]", "origin = [0.25, 0.0]")
+    };
+    let text = text
+        .replace("max = [0.33, 0.33]", "max = [4.0, 4.0]")
+        .replace("counts = [25, 20]", "counts = [350, 200]")
+        .replace("steps = 30000", "steps = 600")
+        .replace(
+            "mass_model = \"sphere\"",
+            "mass_model = \"sphere\"\nvelocity = [0.05, -0.3]",
+        );
     let AnyScenario::D2(s) = load_str(&text, "determinism", Path::new(".")).unwrap() else {
         panic!()
     };
     s
 }
 
-fn run_on(threads: usize) -> (Vec<Sample>, Particles<D2>, u64) {
+fn run_on(threads: usize, frozen_walls: bool) -> (Vec<Sample>, Particles<D2>, u64) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let s = setup();
+        let s = setup(frozen_walls);
         let mut sim = s.simulation().unwrap();
         let mut samples = vec![sim.sample()];
         for k in 1..=s.steps {
@@ -49,14 +58,19 @@ fn run_on(threads: usize) -> (Vec<Sample>, Particles<D2>, u64) {
 
 #[test]
 fn one_two_and_three_threads_are_bitwise_identical() {
-    assert!(
-        setup().particles.len() >= areia::sim::PARALLEL_MIN,
-        "large enough for the parallel paths"
-    );
-    let (a, pa, ba) = run_on(1);
-    for threads in [2, 3] {
-        let (b, pb, bb) = run_on(threads);
-        compare(&a, &pa, ba, &b, &pb, bb);
+    for frozen_walls in [false, true] {
+        let s = setup(frozen_walls);
+        let mobile = s.particles.mobile_count();
+        assert!(
+            mobile >= areia::sim::PARALLEL_MIN,
+            "large enough for the parallel paths"
+        );
+        assert_eq!(s.particles.len() > mobile, frozen_walls);
+        let (a, pa, ba) = run_on(1, frozen_walls);
+        for threads in [2, 3] {
+            let (b, pb, bb) = run_on(threads, frozen_walls);
+            compare(&a, &pa, ba, &b, &pb, bb);
+        }
     }
 }
 

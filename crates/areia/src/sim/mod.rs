@@ -295,6 +295,10 @@ pub struct Simulation<D: Dim> {
     escapes: Vec<Escape<D::Vector>>,
     keep: Vec<bool>,
     suggested_dt: f64,
+    /// the passes visit particles `0..active`: beyond the last mobile
+    /// particle all are frozen (the cell sort puts them last), and they
+    /// have neither own pairs nor a force
+    active: usize,
     /// scratch: end-of-step velocities of the parallel scatter pass
     vel_next: Vec<D::Vector>,
     /// scratch: per tally block sums of the scatter pass
@@ -331,6 +335,7 @@ impl<D: Dim> Simulation<D> {
             escapes: Vec::new(),
             keep: Vec::new(),
             suggested_dt: f64::INFINITY,
+            active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
         };
@@ -380,7 +385,7 @@ impl<D: Dim> Simulation<D> {
             &params.walls,
             params.skin,
         );
-        let sim = Self {
+        let mut sim = Self {
             particles: s.particles,
             params,
             search,
@@ -404,9 +409,11 @@ impl<D: Dim> Simulation<D> {
             escapes: s.escapes,
             keep: Vec::new(),
             suggested_dt: s.suggested_dt,
+            active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
         };
+        sim.active = active_len(&sim.particles);
         Ok(sim)
     }
 
@@ -742,14 +749,20 @@ impl<D: Dim> Simulation<D> {
         }
         self.list
             .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
+        self.active = active_len(&self.particles);
     }
 
     /// The advance pass ([`passes`]) over every particle.
     fn advance(&mut self, vv: bool) -> passes::Advanced {
-        let n = self.particles.len();
         let unchanged = !self
             .list
             .changed(&self.particles.pos, self.particles.generation());
+        // particles added since the list was built may lie beyond `active`
+        let n = if unchanged {
+            self.active
+        } else {
+            self.particles.len()
+        };
         let Particles {
             pos,
             vel,
@@ -779,13 +792,13 @@ impl<D: Dim> Simulation<D> {
         };
         if parallel(n) {
             let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
-            let xv = pos.par_chunks_mut(len).zip(vel.par_chunks_mut(len));
+            let xv = pos[..n].par_chunks_mut(len).zip(vel.par_chunks_mut(len));
             xv.zip(force.par_chunks_mut(len))
                 .enumerate()
                 .map(|(r, ((x, v), f))| a.range(r * len, x, v, f))
                 .reduce(passes::Advanced::default, passes::Advanced::merge)
         } else {
-            a.range(0, pos, vel, force)
+            a.range(0, &mut pos[..n], vel, force)
         }
     }
 
@@ -860,7 +873,8 @@ impl<D: Dim> Simulation<D> {
         wall_law: L,
         kick: Option<f64>,
     ) -> f64 {
-        let n = self.particles.len();
+        // the list is up to date here, and so is `active`
+        let n = self.active;
         self.tallies
             .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
         let Particles {
@@ -897,12 +911,14 @@ impl<D: Dim> Simulation<D> {
             .any(|l| l.is_damped() || l.repulsive_only);
         if parallel(n) {
             let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
-            self.vel_next.resize(n, D::Vector::ZERO);
+            // the frozen tail is not visited: it keeps its (zero) velocities
+            self.vel_next.resize(vel.len(), D::Vector::ZERO);
+            self.vel_next[n..].copy_from_slice(&vel[n..]);
             let read = &*vel;
-            let ff = force
+            let ff = force[..n]
                 .par_chunks_mut(len)
-                .zip(self.f_damp.par_chunks_mut(len));
-            ff.zip(self.vel_next.par_chunks_mut(len))
+                .zip(self.f_damp[..n].par_chunks_mut(len));
+            ff.zip(self.vel_next[..n].par_chunks_mut(len))
                 .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
                 .enumerate()
                 .for_each(|(r, (((f, fd), out), t))| {
@@ -936,6 +952,11 @@ impl<D: Dim> Simulation<D> {
         self.work_generation = self.particles.generation();
         t.work_new
     }
+}
+
+/// One past the last mobile particle: beyond it all particles are frozen.
+fn active_len<D: Dim>(p: &Particles<D>) -> usize {
+    p.frozen.iter().rposition(|f| !f).map_or(0, |i| i + 1)
 }
 
 /// Below this many particles a pass runs on the calling thread: handing a

@@ -1,8 +1,10 @@
 //! The simulation: state, one time step, energy ledger and blow-up checks.
 //!
-//! One step, top to bottom: integrator first half → finiteness check →
-//! removal of escaped particles → contact search → forces (body forces, pair
-//! contacts, wall contacts) → integrator second half → overlap check.
+//! One step, top to bottom: the advance pass (integrator first half, escape
+//! and list tests, body forces) → finiteness check → removal of escaped
+//! particles → pair-list rebuild if stale → the scatter pass (pair and wall
+//! forces, integrator second half, ledger work) → overlap check. The two
+//! passes are in [`passes`].
 
 use crate::body::{BodyForce, BodyInput, Fields};
 use crate::contact::{LawKernel, LinearKernel, NormalLaw};
@@ -961,7 +963,7 @@ fn active_len<D: Dim>(p: &Particles<D>) -> usize {
 
 /// Below this many particles a pass runs on the calling thread: handing a
 /// small pass to the thread pool costs more than it saves.
-pub const PARALLEL_MIN: usize = 4 * BLOCK;
+pub const PARALLEL_MIN: usize = 8192;
 
 /// Whether a pass over `n` particles uses the thread pool (the result is
 /// the same either way).
@@ -973,9 +975,6 @@ fn parallel(n: usize) -> bool {
 /// The parallel passes cut the particles into this many ranges per thread,
 /// so that a thread that wakes late finds work left to take.
 const RANGES_PER_THREAD: usize = 8;
-
-/// A unit of [`PARALLEL_MIN`] (particles).
-pub const BLOCK: usize = 2048;
 
 /// Sums over one tally block of the scatter pass.
 #[derive(Clone, Copy, Debug, Default)]

@@ -2,18 +2,24 @@
 //! "One step").
 //!
 //! * **Advance** (per particle): velocity Verlet's opening half-kick and
-//!   drift, the finiteness test, the escape test, the list's displacement
-//!   test, the dashpot work of the old forces along the step's displacement,
-//!   and the reset of the force to the body force.
+//!   drift, the escape test (outside the box, which also catches
+//!   non-finite positions, or behind a candidate wall), the list's
+//!   displacement test, and the reset of the force to the body force.
 //! * **Scatter** (per particle `i`, over its half-list pairs `(i, j)`,
 //!   `j > i`): each pair's force is computed once and added to `i` and
 //!   subtracted from `j` (Newton's third law); then `i`'s analytic walls,
-//!   its share of the dashpot work and velocity Verlet's closing half-kick.
-//!   When `i` is reached every pair that touches it has been added, so it
-//!   can be finished in the same visit.
+//!   velocity Verlet's closing half-kick, and its dashpot work along this
+//!   step's displacement and along the next one (predicted with the same
+//!   arithmetic the next step will do). When `i` is reached every pair
+//!   that touches it has been added, so it can be finished in the same
+//!   visit.
+//!
+//! Both passes stop at the last mobile particle: the cell sort puts frozen
+//! particles behind the mobile ones, and a frozen particle has neither own
+//! pairs nor a force.
 //!
 //! **Threads.** The particles are cut into contiguous ranges of whole
-//! [`TALLY_BLOCK`]s, one per thread. A range writes only its own forces: a
+//! [`TALLY_BLOCK`]s, several per thread. A range writes only its own forces: a
 //! pair whose second particle lies in a later range is left to that range,
 //! which computes it again ("incoming" pairs) before its own pairs. The
 //! force on each particle is then the same sequence of additions for any

@@ -4,7 +4,7 @@
 //! and list tests, body forces) → finiteness check → removal of escaped
 //! particles → pair-list rebuild if stale → the scatter pass (pair and wall
 //! forces, integrator second half, ledger work) → overlap check. The two
-//! passes are in [`passes`].
+//! passes are in the private `passes` module.
 
 use crate::body::{BodyForce, BodyInput, Fields};
 use crate::contact::{LawKernel, LinearKernel, NormalLaw};

@@ -27,6 +27,8 @@ pub struct PairList<V> {
     ref_pos: Vec<V>,
     wall_start: Vec<u32>,
     wall_idx: Vec<u16>,
+    /// The particles with at least one wall candidate, ascending.
+    wall_particles: Vec<u32>,
     generation: Option<u64>,
     builds: u64,
 }
@@ -42,6 +44,7 @@ impl<V: Vector> PairList<V> {
             ref_pos: Vec::new(),
             wall_start: Vec::new(),
             wall_idx: Vec::new(),
+            wall_particles: Vec::new(),
             generation: None,
             builds: 0,
         }
@@ -91,6 +94,20 @@ impl<V: Vector> PairList<V> {
     #[inline]
     pub fn wall_offsets(&self) -> &[u32] {
         &self.wall_start
+    }
+
+    /// The particles that have at least one wall candidate, ascending: the
+    /// force and advance loops visit only these for walls.
+    #[inline]
+    pub fn wall_particles(&self) -> &[u32] {
+        &self.wall_particles
+    }
+
+    /// Every pair `[i, j]`, in list order: pair `k` is `[i, second(k)]` for
+    /// `k` in `first(i)`.
+    #[inline]
+    pub fn pair_slice(&self) -> &[Pair] {
+        &self.found
     }
 
     /// The wall candidates of every particle, in particle order.
@@ -185,6 +202,7 @@ impl<V: Vector> PairList<V> {
     ) {
         self.wall_start.clear();
         self.wall_idx.clear();
+        self.wall_particles.clear();
         self.wall_start.push(0);
         for (i, x) in pos.iter().enumerate() {
             if !p.frozen[i] {
@@ -194,7 +212,11 @@ impl<V: Vector> PairList<V> {
                     }
                 }
             }
-            self.wall_start.push(self.wall_idx.len() as u32);
+            let end = self.wall_idx.len() as u32;
+            if end > self.wall_start[i] {
+                self.wall_particles.push(i as u32);
+            }
+            self.wall_start.push(end);
         }
     }
 
@@ -288,5 +310,36 @@ mod tests {
         );
         moved[3].x -= 0.0002;
         assert!(!l.stale(&moved, p.generation(), 0.001));
+    }
+
+    #[test]
+    fn pair_slice_and_wall_particles_match_the_indices() {
+        // a 6 x 5 lattice in the corner of two walls; particle 2 (bottom
+        // row) frozen: a frozen particle has no wall candidates
+        let mut p = Particles::<D2>::new();
+        for k in 0..30 {
+            let x = DVec2::new((k % 6) as f64 * 0.02 + 0.011, (k / 6) as f64 * 0.02 + 0.011);
+            let mut init = ParticleInit::new(x, 0.0101, 1.0);
+            init.frozen = k == 2;
+            p.push(init);
+        }
+        let walls = [
+            Plane::new(DVec2::ZERO, DVec2::X).unwrap(),
+            Plane::new(DVec2::ZERO, DVec2::Y).unwrap(),
+        ];
+        let mut l = PairList::new();
+        l.rebuild(&p, &mut Search::BruteForce, &walls, 0.001);
+        let pairs: Vec<_> = l.pairs().collect();
+        assert_eq!(l.pair_slice(), &pairs[..]);
+        let with: Vec<u32> = (0..p.len() as u32)
+            .filter(|&i| !l.walls(i as usize).is_empty())
+            .collect();
+        assert_eq!(l.wall_particles(), &with[..]);
+        // the bottom row and the left column, less the frozen particle
+        let expected: Vec<u32> = (0..30)
+            .filter(|&k| (k < 6 || k % 6 == 0) && k != 2)
+            .collect();
+        assert_eq!(with, expected);
+        assert_eq!(l.walls(0), &[0, 1]);
     }
 }

@@ -5,14 +5,17 @@
 //!   drift, the escape test (outside the box, which also catches
 //!   non-finite positions, or behind a candidate wall), the list's
 //!   displacement test, and the reset of the force to the body force.
-//! * **Scatter** (per particle `i`, over its half-list pairs `(i, j)`,
-//!   `j > i`): each pair's force is computed once and added to `i` and
-//!   subtracted from `j` (Newton's third law); then `i`'s analytic walls,
-//!   velocity Verlet's closing half-kick, and its dashpot work along this
-//!   step's displacement and along the next one (predicted with the same
-//!   arithmetic the next step will do). When `i` is reached every pair
-//!   that touches it has been added, so it can be finished in the same
-//!   visit.
+//! * **Scatter** (per tally block of particles): first the block's
+//!   half-list pairs `(i, j)`, `j > i`, in list order, in one flat loop:
+//!   each pair's force is computed once and added to `i` and subtracted
+//!   from `j` (Newton's third law); then each particle `i` of the block:
+//!   its analytic walls (only the particles that have candidates are
+//!   visited), velocity Verlet's closing half-kick, and its dashpot work
+//!   along this step's displacement and along the next one (predicted
+//!   with the same arithmetic the next step will do). When the block's
+//!   pairs are done every pair that touches one of its particles has been
+//!   added (the other pairs of `i` belong to earlier particles), so the
+//!   block is finished in the same visit, while it is in cache.
 //!
 //! Both passes stop at the last mobile particle: the cell sort puts frozen
 //! particles behind the mobile ones, and a frozen particle has neither own
@@ -243,41 +246,51 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let nr = hi - lo;
         let (f, fd) = (&mut f[..nr], &mut fd[..if DAMPED { nr } else { 0 }]);
         let offsets = &list.offsets()[lo..=hi];
-        let seconds = list.seconds();
+        let pairs = list.pair_slice();
         let (wall_offsets, wall_indices) = (&list.wall_offsets()[lo..=hi], list.wall_indices());
+        // the particles of the range that have wall candidates, in order
+        let with_walls = list.wall_particles();
+        let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
         let inv_mass = &self.inv_mass[lo..hi];
         let (pos, radius) = (self.pos, self.radius);
         let dt = self.dt;
         for (b, tally) in tallies.iter_mut().enumerate() {
             let mut t = Tally::default();
             let start = b * TALLY_BLOCK;
-            for li in start..(start + TALLY_BLOCK).min(nr) {
+            let end = (start + TALLY_BLOCK).min(nr);
+            // the block's own pairs in list order, in one flat loop (no
+            // inner loop per particle whose varying trip count the branch
+            // predictor misses)
+            for &[i, j] in &pairs[offsets[start] as usize..offsets[end] as usize] {
+                let (i, j) = (i as usize, j as usize);
+                let xi = pos[i];
+                let rsum = radius[i] + radius[j];
+                // the cheap test first: most listed pairs do not touch
+                if (pos[j] - xi).length_squared() >= rsum * rsum {
+                    continue;
+                }
+                let Some(p) = self.pair(i, j, xi, vel.get(i), vel) else {
+                    continue;
+                };
+                f[i - lo] += p.force;
+                if DAMPED {
+                    fd[i - lo] += p.damp;
+                }
+                if j < hi {
+                    f[j - lo] -= p.force;
+                    if DAMPED {
+                        fd[j - lo] -= p.damp;
+                    }
+                }
+                self.tally_pair(&mut t, i, j, &p);
+            }
+            // then each particle of the block, whose pairs are all added:
+            // walls, kick, dashpot work
+            for li in start..end {
                 let i = lo + li;
                 let (xi, ri, vi) = (pos[i], radius[i], vel.get(i));
                 let mut fi = f[li];
                 let mut fdi = if DAMPED { fd[li] } else { V::ZERO };
-                for &j in &seconds[offsets[li] as usize..offsets[li + 1] as usize] {
-                    let j = j as usize;
-                    let rsum = ri + radius[j];
-                    // the cheap test first: most listed pairs do not touch
-                    if (pos[j] - xi).length_squared() >= rsum * rsum {
-                        continue;
-                    }
-                    let Some(p) = self.pair(i, j, xi, vi, vel) else {
-                        continue;
-                    };
-                    fi += p.force;
-                    if DAMPED {
-                        fdi += p.damp;
-                    }
-                    if j < hi {
-                        f[j - lo] -= p.force;
-                        if DAMPED {
-                            fd[j - lo] -= p.damp;
-                        }
-                    }
-                    self.tally_pair(&mut t, i, j, &p);
-                }
                 let im = inv_mass[li];
                 if im == 0.0 {
                     // frozen
@@ -288,25 +301,30 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                     vel.keep(i, vi);
                     continue;
                 }
-                let walls = &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
-                for &w in walls {
-                    let w = w as usize;
-                    let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
-                        continue;
-                    };
-                    let fw = self.wall_law.eval_geometry(&g);
-                    fi += g.normal * fw.f_n;
-                    if DAMPED {
-                        fdi += g.normal * fw.f_damp;
-                    }
-                    t.elastic += fw.elastic_energy;
-                    t.contacts += 1;
-                    t.worst.overlap = t.worst.overlap.max(g.overlap);
-                    let rel = g.overlap / ri;
-                    if rel > t.worst.rel {
-                        t.worst.rel = rel;
-                        t.worst.slot = i;
-                        t.worst.partner = Partner::Wall(w);
+                // most particles have no candidate wall: one test, no loop
+                if with_walls.get(next_wall) == Some(&(i as u32)) {
+                    next_wall += 1;
+                    let walls =
+                        &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
+                    for &w in walls {
+                        let w = w as usize;
+                        let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
+                            continue;
+                        };
+                        let fw = self.wall_law.eval_geometry(&g);
+                        fi += g.normal * fw.f_n;
+                        if DAMPED {
+                            fdi += g.normal * fw.f_damp;
+                        }
+                        t.elastic += fw.elastic_energy;
+                        t.contacts += 1;
+                        t.worst.overlap = t.worst.overlap.max(g.overlap);
+                        let rel = g.overlap / ri;
+                        if rel > t.worst.rel {
+                            t.worst.rel = rel;
+                            t.worst.slot = i;
+                            t.worst.partner = Partner::Wall(w);
+                        }
                     }
                 }
                 f[li] = fi;
@@ -477,13 +495,9 @@ impl<D: Dim> Advance<'_, D> {
         let (dt, h) = (self.dt, 0.5 * self.dt);
         let mut escaped = false;
         let mut max_sq: f64 = 0.0;
-        let (refs, wo, wi) = match self.list {
-            Some(l) if LIST => (
-                &l.ref_pos()[lo..lo + n],
-                &l.wall_offsets()[lo..=lo + n],
-                l.wall_indices(),
-            ),
-            _ => (&[][..], &[0][..], &[][..]),
+        let refs = match self.list {
+            Some(l) if LIST => &l.ref_pos()[lo..lo + n],
+            _ => &[][..],
         };
         for li in 0..n {
             let im = inv_mass[li];
@@ -501,10 +515,6 @@ impl<D: Dim> Advance<'_, D> {
             let xi = x[li];
             escaped |= !xi.within(blo, bhi);
             if LIST {
-                // most particles have no candidate wall: an empty range
-                for k in wo[li]..wo[li + 1] {
-                    escaped |= self.walls[wi[k as usize] as usize].distance(xi) < 0.0;
-                }
                 let d2 = (xi - refs[li]).length_squared();
                 if d2 > max_sq {
                     max_sq = d2;
@@ -519,6 +529,19 @@ impl<D: Dim> Advance<'_, D> {
                 BODY_FIELDS => g * mass[li] + e * charge[li],
                 _ => self.body.force(lo + li, xi, vi),
             };
+        }
+        if let Some(l) = self.list.filter(|_| LIST) {
+            // the candidate walls, visited only for the few particles that
+            // have any (at their new positions)
+            let (wo, wi, with) = (l.wall_offsets(), l.wall_indices(), l.wall_particles());
+            let first = with.partition_point(|&p| (p as usize) < lo);
+            let last = with.partition_point(|&p| (p as usize) < lo + n);
+            for &p in &with[first..last] {
+                let p = p as usize;
+                for &w in &wi[wo[p] as usize..wo[p + 1] as usize] {
+                    escaped |= self.walls[w as usize].distance(x[p - lo]) < 0.0;
+                }
+            }
         }
         Advanced { escaped, max_sq }
     }

@@ -18,10 +18,9 @@ use crate::wall::Plane;
 /// A half pair list with per-particle indices; see the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct PairList<V> {
-    /// scratch for the search's output
+    /// the pairs `[i, j]`, `i < j`, sorted: grouped by first particle, the
+    /// pairs of `i` are `first[i]..first[i + 1]` (CSR)
     found: Vec<Pair>,
-    /// second particle of each pair, grouped by first particle (CSR)
-    second: Vec<u32>,
     first: Vec<u32>,
     span: usize,
     ref_pos: Vec<V>,
@@ -38,7 +37,6 @@ impl<V: Vector> PairList<V> {
     pub fn new() -> Self {
         Self {
             found: Vec::new(),
-            second: Vec::new(),
             first: Vec::new(),
             span: 0,
             ref_pos: Vec::new(),
@@ -52,24 +50,23 @@ impl<V: Vector> PairList<V> {
 
     /// The candidate pairs, `i < j`, in increasing order.
     pub fn pairs(&self) -> impl Iterator<Item = Pair> + '_ {
-        (0..self.first.len().saturating_sub(1))
-            .flat_map(move |i| self.first(i).map(move |k| [i as u32, self.second[k]]))
+        self.found.iter().copied()
     }
 
     /// Number of listed pairs.
     pub fn len(&self) -> usize {
-        self.second.len()
+        self.found.len()
     }
 
     /// True when no pair is listed.
     pub fn is_empty(&self) -> bool {
-        self.second.is_empty()
+        self.found.is_empty()
     }
 
     /// The second particle of pair `k` (an index from [`Self::first`]).
     #[inline]
     pub fn second(&self, k: usize) -> usize {
-        self.second[k] as usize
+        self.found[k][1] as usize
     }
 
     /// Indices `k` of the pairs whose first particle is `i`.
@@ -82,12 +79,6 @@ impl<V: Vector> PairList<V> {
     #[inline]
     pub fn offsets(&self) -> &[u32] {
         &self.first
-    }
-
-    /// The second particle of every pair, in list order.
-    #[inline]
-    pub fn seconds(&self) -> &[u32] {
-        &self.second
     }
 
     /// The CSR offsets of the wall candidates (see [`Self::walls`]).
@@ -180,11 +171,9 @@ impl<V: Vector> PairList<V> {
     fn index(&mut self, n: usize) {
         self.first.clear();
         self.first.resize(n + 1, 0);
-        self.second.clear();
         self.span = 0;
         for &[i, j] in &self.found {
             self.first[i as usize + 1] += 1;
-            self.second.push(j);
             self.span = self.span.max((j - i) as usize);
         }
         for i in 0..n {

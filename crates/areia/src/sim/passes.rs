@@ -249,6 +249,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let pairs = list.pair_slice();
         let (wall_offsets, wall_indices) = (&list.wall_offsets()[lo..=hi], list.wall_indices());
         // the particles of the range that have wall candidates, in order
+        // (mobile ones only, so the frozen `continue` below never skips one)
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
         let inv_mass = &self.inv_mass[lo..hi];

@@ -48,9 +48,11 @@ impl<V: Vector> PairList<V> {
         }
     }
 
-    /// The candidate pairs, `i < j`, in increasing order.
-    pub fn pairs(&self) -> impl Iterator<Item = Pair> + '_ {
-        self.found.iter().copied()
+    /// The candidate pairs `[i, j]`, `i < j`, in increasing order (list
+    /// order): pair `k` is `[i, second(k)]` for `k` in `first(i)`.
+    #[inline]
+    pub fn pairs(&self) -> &[Pair] {
+        &self.found
     }
 
     /// Number of listed pairs.
@@ -92,13 +94,6 @@ impl<V: Vector> PairList<V> {
     #[inline]
     pub fn wall_particles(&self) -> &[u32] {
         &self.wall_particles
-    }
-
-    /// Every pair `[i, j]`, in list order: pair `k` is `[i, second(k)]` for
-    /// `k` in `first(i)`.
-    #[inline]
-    pub fn pair_slice(&self) -> &[Pair] {
-        &self.found
     }
 
     /// The wall candidates of every particle, in particle order.
@@ -278,7 +273,7 @@ mod tests {
         let mut l = PairList::new();
         l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
         assert!(!l.is_empty());
-        let pairs: Vec<_> = l.pairs().collect();
+        let pairs = l.pairs();
         let mut seen = vec![0; l.len()];
         for i in 0..p.len() {
             for k in l.first(i) {
@@ -302,7 +297,7 @@ mod tests {
     }
 
     #[test]
-    fn pair_slice_and_wall_particles_match_the_indices() {
+    fn wall_particles_match_the_wall_index() {
         // a 6 x 5 lattice in the corner of two walls; particle 2 (bottom
         // row) frozen: a frozen particle has no wall candidates
         let mut p = Particles::<D2>::new();
@@ -318,8 +313,6 @@ mod tests {
         ];
         let mut l = PairList::new();
         l.rebuild(&p, &mut Search::BruteForce, &walls, 0.001);
-        let pairs: Vec<_> = l.pairs().collect();
-        assert_eq!(l.pair_slice(), &pairs[..]);
         let with: Vec<u32> = (0..p.len() as u32)
             .filter(|&i| !l.walls(i as usize).is_empty())
             .collect();

@@ -351,7 +351,7 @@ impl<D: Dim> Simulation<D> {
     pub fn state(&self) -> SimState<D> {
         SimState {
             particles: self.particles.clone(),
-            pairs: self.list.pairs().collect(),
+            pairs: self.list.pairs().to_vec(),
             list_ref_pos: self.list.ref_pos().to_vec(),
             list_builds: self.list.builds(),
             x_prev: self.x_prev.clone(),
@@ -491,7 +491,7 @@ impl<D: Dim> Simulation<D> {
     /// The candidate pairs of the Verlet list (slots, `i < j`): every
     /// touching pair is among them, not every listed pair touches.
     pub fn pairs(&self) -> impl Iterator<Item = Pair> + '_ {
-        self.list.pairs()
+        self.list.pairs().iter().copied()
     }
 
     /// How many times the pair list has been built.

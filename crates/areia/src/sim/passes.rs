@@ -246,7 +246,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let nr = hi - lo;
         let (f, fd) = (&mut f[..nr], &mut fd[..if DAMPED { nr } else { 0 }]);
         let offsets = &list.offsets()[lo..=hi];
-        let pairs = list.pair_slice();
+        let pairs = list.pairs();
         let (wall_offsets, wall_indices) = (&list.wall_offsets()[lo..=hi], list.wall_indices());
         // the particles of the range that have wall candidates, in order
         // (mobile ones only, so the frozen `continue` below never skips one)

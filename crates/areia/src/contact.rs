@@ -352,13 +352,31 @@ impl LawKernel for NormalLaw {
 pub struct LinearKernel {
     law: NormalLaw,
     k_r: f64,
+    /// `k_v = kv_0 + kv_m m_eff` (no damping, viscous, mass-scaled), or,
+    /// when `ratio`, `k_v = kv_0 √(k_r m_eff)` with `kv_0 = 2ζ`: the
+    /// damping variant is chosen here once, not per pair.
+    kv_0: f64,
+    kv_m: f64,
+    ratio: bool,
 }
 
 impl LinearKernel {
     /// The kernel of `law`, if it is linear with a constant `k_r`.
     pub fn new(law: &NormalLaw) -> Option<Self> {
+        let (kv_0, kv_m, ratio) = match law.damping {
+            Damping::None => (0.0, 0.0, false),
+            Damping::Viscous(kv) => (kv, 0.0, false),
+            Damping::MassScaled(g) => (0.0, g, false),
+            Damping::Ratio(z) => (2.0 * z, 0.0, true),
+        };
         match law.stiffness {
-            Stiffness::Constant(k_r) if law.is_linear() => Some(Self { law: *law, k_r }),
+            Stiffness::Constant(k_r) if law.is_linear() => Some(Self {
+                law: *law,
+                k_r,
+                kv_0,
+                kv_m,
+                ratio,
+            }),
             _ => None,
         }
     }
@@ -367,7 +385,12 @@ impl LinearKernel {
 impl LawKernel for LinearKernel {
     #[inline(always)]
     fn eval_geometry<V>(&self, g: &PairGeometry<V>) -> NormalForce {
-        let k_v = self.law.k_v(self.k_r, g.m_eff);
+        // the bits of NormalLaw::k_v: 0 + x and x + 0 are exact (x ≠ −0)
+        let k_v = if self.ratio {
+            self.kv_0 * (self.k_r * g.m_eff).sqrt()
+        } else {
+            self.kv_0 + self.kv_m * g.m_eff
+        };
         let xi = g.overlap;
         self.law
             .combine(self.k_r, k_v, 1.0, xi, xi, g.normal_velocity, 2.0)

@@ -28,6 +28,8 @@ pub struct PairList<V> {
     wall_idx: Vec<u16>,
     /// The particles with at least one wall candidate, ascending.
     wall_particles: Vec<u32>,
+    /// Some listed pair has a frozen particle.
+    frozen_pairs: bool,
     generation: Option<u64>,
     builds: u64,
 }
@@ -43,6 +45,7 @@ impl<V: Vector> PairList<V> {
             wall_start: Vec::new(),
             wall_idx: Vec::new(),
             wall_particles: Vec::new(),
+            frozen_pairs: false,
             generation: None,
             builds: 0,
         }
@@ -100,6 +103,13 @@ impl<V: Vector> PairList<V> {
     #[inline]
     pub fn wall_indices(&self) -> &[u16] {
         &self.wall_idx
+    }
+
+    /// True when some listed pair has a frozen particle (a wall of
+    /// particles): the force loop then selects the wall law per pair.
+    #[inline]
+    pub fn has_frozen_pairs(&self) -> bool {
+        self.frozen_pairs
     }
 
     /// The largest `j − i` of the listed pairs (0 when there are none):
@@ -176,7 +186,8 @@ impl<V: Vector> PairList<V> {
         }
     }
 
-    /// Wall candidates: mobile particles closer than `R + skin` at `pos`.
+    /// Wall candidates: mobile particles closer than `R + skin` at `pos`;
+    /// and whether a listed pair has a frozen particle.
     fn walls_from<D: Dim<Vector = V>>(
         &mut self,
         pos: &[V],
@@ -184,6 +195,8 @@ impl<V: Vector> PairList<V> {
         walls: &[Plane<V>],
         skin: f64,
     ) {
+        self.frozen_pairs =
+            (self.found.iter()).any(|&[i, j]| p.frozen[i as usize] || p.frozen[j as usize]);
         self.wall_start.clear();
         self.wall_idx.clear();
         self.wall_particles.clear();
@@ -323,5 +336,35 @@ mod tests {
             .collect();
         assert_eq!(with, expected);
         assert_eq!(l.walls(0), &[0, 1]);
+        // particle 2 touches its lattice neighbours: frozen pairs listed
+        assert!(l.pairs().iter().any(|&[i, j]| i == 2 || j == 2));
+        assert!(l.has_frozen_pairs());
+    }
+
+    #[test]
+    fn frozen_pairs_flag_follows_the_listed_pairs() {
+        // two touching mobile discs, and a frozen one far from both
+        let mut p = Particles::<D2>::new();
+        let frozen = |x: f64| {
+            let mut init = ParticleInit::new(DVec2::new(x, 0.5), 0.01, 1.0);
+            init.frozen = true;
+            init
+        };
+        p.push(ParticleInit::new(DVec2::new(0.1, 0.5), 0.01, 1.0));
+        p.push(ParticleInit::new(DVec2::new(0.119, 0.5), 0.01, 1.0));
+        p.push(frozen(0.8));
+        let mut l = PairList::new();
+        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        assert_eq!(l.pairs(), &[[0, 1]]);
+        assert!(!l.has_frozen_pairs());
+        // a frozen disc next to the second one: now a listed pair has it,
+        // also after a restore from the saved pairs
+        p.push(frozen(0.138));
+        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        assert_eq!(l.pairs(), &[[0, 1], [1, 3]]);
+        assert!(l.has_frozen_pairs());
+        let mut r = PairList::new();
+        r.restore(l.pairs().to_vec(), l.ref_pos().to_vec(), 1, &p, &[], 0.001);
+        assert!(r.has_frozen_pairs());
     }
 }

@@ -150,8 +150,10 @@ struct PairForce<V> {
 }
 
 impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
+    /// `FROZEN`: the pair may have a frozen particle (then it takes the
+    /// wall law); otherwise both particles are mobile.
     #[inline(always)]
-    fn pair<A: VelAccess<V>>(
+    fn pair<A: VelAccess<V>, const FROZEN: bool>(
         &self,
         i: usize,
         j: usize,
@@ -170,7 +172,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
             self.inv_mass[j],
         )?;
         // frozen particles (walls) have inv_mass = 0
-        let law = if self.inv_mass[i] == 0.0 || self.inv_mass[j] == 0.0 {
+        let law = if FROZEN && (self.inv_mass[i] == 0.0 || self.inv_mass[j] == 0.0) {
             &self.wall_law
         } else {
             &self.particle_law
@@ -198,18 +200,24 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         vel: &mut A,
         tallies: &mut [Tally],
     ) {
-        // the usual step, velocity Verlet, gets its own copy of the loop
-        if self.vv && self.kick.is_some() && self.next == Next::Verlet {
-            self.range_with::<A, DAMPED, true>(lo, hi, f, fd, vel, tallies);
-        } else {
-            self.range_with::<A, DAMPED, false>(lo, hi, f, fd, vel, tallies);
+        // the usual step, velocity Verlet, gets its own copy of the loop;
+        // so do lists without frozen particles (no wall law to select)
+        let verlet = self.vv && self.kick.is_some() && self.next == Next::Verlet;
+        match (verlet, self.list.has_frozen_pairs()) {
+            (true, false) => self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies),
+            (true, true) => self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies),
+            (false, false) => {
+                self.range_with::<A, DAMPED, false, false>(lo, hi, f, fd, vel, tallies)
+            }
+            (false, true) => self.range_with::<A, DAMPED, false, true>(lo, hi, f, fd, vel, tallies),
         }
     }
 
     /// [`Self::range`]; `VERLET`: a velocity-Verlet step (closing kick,
-    /// displacement `v Δt`, the next step velocity Verlet too).
+    /// displacement `v Δt`, the next step velocity Verlet too); `FROZEN`:
+    /// some listed pair has a frozen particle.
     #[allow(clippy::too_many_arguments)]
-    fn range_with<A: VelAccess<V>, const DAMPED: bool, const VERLET: bool>(
+    fn range_with<A: VelAccess<V>, const DAMPED: bool, const VERLET: bool, const FROZEN: bool>(
         &self,
         lo: usize,
         hi: usize,
@@ -218,22 +226,33 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         vel: &mut A,
         tallies: &mut [Tally],
     ) {
-        let (kick, vv, next) = if VERLET {
-            (Some(0.5 * self.dt), true, Next::Verlet)
-        } else {
-            (self.kick, self.vv, self.next)
+        // the per-particle arrays cut to one length, so that one bounds
+        // check on a pair's index covers all of them
+        let n_all = self.pos.len();
+        let this = Scatter {
+            pos: &self.pos[..n_all],
+            radius: &self.radius[..n_all],
+            mass: &self.mass[..n_all],
+            inv_mass: &self.inv_mass[..n_all],
+            ..*self
         };
-        let list = self.list;
+        let s = &this;
+        let (kick, vv, next) = if VERLET {
+            (Some(0.5 * s.dt), true, Next::Verlet)
+        } else {
+            (s.kick, s.vv, s.next)
+        };
+        let list = s.list;
         if lo > 0 {
             // pairs of earlier ranges that end in this one, in list order
             for a in lo.saturating_sub(list.span())..lo {
-                let (xa, va) = (self.pos[a], vel.get(a));
+                let (xa, va) = (s.pos[a], vel.get(a));
                 for k in list.first(a) {
                     let j = list.second(k);
                     if j < lo || j >= hi {
                         continue;
                     }
-                    if let Some(p) = self.pair(a, j, xa, va, vel) {
+                    if let Some(p) = s.pair::<A, FROZEN>(a, j, xa, va, vel) {
                         f[j - lo] -= p.force;
                         if DAMPED {
                             fd[j - lo] -= p.damp;
@@ -252,9 +271,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         // (mobile ones only, so the frozen `continue` below never skips one)
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
-        let inv_mass = &self.inv_mass[lo..hi];
-        let (pos, radius) = (self.pos, self.radius);
-        let dt = self.dt;
+        let inv_mass = &s.inv_mass[lo..hi];
+        let (pos, radius) = (s.pos, s.radius);
+        let dt = s.dt;
         for (b, tally) in tallies.iter_mut().enumerate() {
             let mut t = Tally::default();
             let start = b * TALLY_BLOCK;
@@ -270,7 +289,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 if (pos[j] - xi).length_squared() >= rsum * rsum {
                     continue;
                 }
-                let Some(p) = self.pair(i, j, xi, vel.get(i), vel) else {
+                let Some(p) = s.pair::<A, FROZEN>(i, j, xi, vel.get(i), vel) else {
                     continue;
                 };
                 f[i - lo] += p.force;
@@ -283,7 +302,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                         fd[j - lo] -= p.damp;
                     }
                 }
-                self.tally_pair(&mut t, i, j, &p);
+                s.tally_pair::<FROZEN>(&mut t, i, j, &p);
             }
             // then each particle of the block, whose pairs are all added:
             // walls, kick, dashpot work
@@ -309,10 +328,10 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                         &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
                     for &w in walls {
                         let w = w as usize;
-                        let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
+                        let Some(g) = s.walls[w].geometry(xi, ri, vi, s.mass[i]) else {
                             continue;
                         };
-                        let fw = self.wall_law.eval_geometry(&g);
+                        let fw = s.wall_law.eval_geometry(&g);
                         fi += g.normal * fw.f_n;
                         if DAMPED {
                             fdi += g.normal * fw.f_damp;
@@ -342,12 +361,12 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 };
                 if DAMPED {
                     fd[li] = V::ZERO;
-                    let dx = if vv { vi * dt } else { self.disp[i] };
+                    let dx = if vv { vi * dt } else { s.disp[i] };
                     t.work_new += fdi.dot(dx);
                     let dx_next = match next {
                         Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
                         Next::Euler => v_end * dt,
-                        Next::Central => self.x_prev[i] + v_end * (2.0 * dt) - xi,
+                        Next::Central => s.x_prev[i] + v_end * (2.0 * dt) - xi,
                     };
                     t.work_next += fdi.dot(dx_next);
                 }
@@ -356,26 +375,35 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         }
     }
 
-    /// Adds a touching pair to the block's sums and worst overlap.
+    /// Adds a touching pair to the block's sums and worst overlap
+    /// (`FROZEN`: the pair may have a frozen particle).
     #[inline(always)]
-    fn tally_pair(&self, t: &mut Tally, i: usize, j: usize, p: &PairForce<V>) {
+    fn tally_pair<const FROZEN: bool>(&self, t: &mut Tally, i: usize, j: usize, p: &PairForce<V>) {
         t.elastic += p.elastic;
         t.contacts += 1;
-        t.worst.overlap = t.worst.overlap.max(p.overlap);
+        // compare-and-set rather than f64::max / min, whose NaN rules cost
+        // instructions: neither overlaps nor radii are NaN here
+        if p.overlap > t.worst.overlap {
+            t.worst.overlap = p.overlap;
+        }
         // against a frozen (wall) particle the overlap is measured
         // relative to the mobile particle, as against an analytic wall
-        let (slot, other, r_ref) = if self.inv_mass[i] == 0.0 {
-            (j, i, self.radius[j])
-        } else if self.inv_mass[j] == 0.0 {
-            (i, j, self.radius[i])
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let (slot, other, r_ref) = if FROZEN && self.inv_mass[i] == 0.0 {
+            (j, i, rj)
+        } else if FROZEN && self.inv_mass[j] == 0.0 {
+            (i, j, ri)
         } else {
-            (i, j, self.radius[i].min(self.radius[j]))
+            (i, j, if rj < ri { rj } else { ri })
         };
-        let rel = p.overlap / r_ref;
-        if rel > t.worst.rel {
-            t.worst.rel = rel;
-            t.worst.slot = slot;
-            t.worst.partner = Partner::Particle(other);
+        // a product first, the division only for a candidate worst pair
+        if p.overlap > t.worst.rel * r_ref {
+            let rel = p.overlap / r_ref;
+            if rel > t.worst.rel {
+                t.worst.rel = rel;
+                t.worst.slot = slot;
+                t.worst.partner = Partner::Particle(other);
+            }
         }
     }
 }
@@ -486,7 +514,8 @@ impl<D: Dim> Advance<'_, D> {
         f: &mut [D::Vector],
     ) -> Advanced {
         let n = x.len();
-        // the range's slices, all of length n: no bounds checks in the loop
+        // the range's slices, all of length n, walked together (no index,
+        // no bounds check in the loop)
         let (v, f) = (&mut v[..n], &mut f[..n]);
         let inv_mass = &self.inv_mass[lo..lo + n];
         let mass = &self.body.mass[lo..lo + n];
@@ -496,40 +525,54 @@ impl<D: Dim> Advance<'_, D> {
         let (dt, h) = (self.dt, 0.5 * self.dt);
         let mut escaped = false;
         let mut max_sq: f64 = 0.0;
-        let refs = match self.list {
-            Some(l) if LIST => &l.ref_pos()[lo..lo + n],
-            _ => &[][..],
-        };
-        for li in 0..n {
+        // one particle: kick, drift, escape test, body force; the squared
+        // displacement since the list build is returned (0 without a list)
+        let mut one = |li: usize, x: &mut D::Vector, v: &mut D::Vector, f: &mut D::Vector| {
             let im = inv_mass[li];
             // frozen particles (inv_mass = 0) never move and feel no force
             if im == 0.0 {
-                f[li] = D::Vector::ZERO;
-                continue;
+                *f = D::Vector::ZERO;
+                return false;
             }
-            let mut vi = v[li];
+            let mut vi = *v;
             if VV {
-                vi += f[li] * (h * im);
-                x[li] += vi * dt;
-                v[li] = vi;
+                vi += *f * (h * im);
+                *x += vi * dt;
+                *v = vi;
             }
-            let xi = x[li];
+            let xi = *x;
             escaped |= !xi.within(blo, bhi);
-            if LIST {
-                let d2 = (xi - refs[li]).length_squared();
-                if d2 > max_sq {
-                    max_sq = d2;
-                }
-            } else {
+            if !LIST {
                 for w in self.walls {
                     escaped |= w.distance(xi) < 0.0;
                 }
             }
-            f[li] = match BODY {
+            *f = match BODY {
                 BODY_GRAVITY => g * mass[li],
                 BODY_FIELDS => g * mass[li] + e * charge[li],
                 _ => self.body.force(lo + li, xi, vi),
             };
+            true
+        };
+        match self.list {
+            Some(l) if LIST => {
+                let refs = &l.ref_pos()[lo..lo + n];
+                let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());
+                for (li, (((x, v), f), r)) in it.zip(refs).enumerate() {
+                    if one(li, x, v, f) {
+                        let d2 = (*x - *r).length_squared();
+                        if d2 > max_sq {
+                            max_sq = d2;
+                        }
+                    }
+                }
+            }
+            _ => {
+                let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());
+                for (li, ((x, v), f)) in it.enumerate() {
+                    one(li, x, v, f);
+                }
+            }
         }
         if let Some(l) = self.list.filter(|_| LIST) {
             // the candidate walls, visited only for the few particles that

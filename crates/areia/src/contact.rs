@@ -67,9 +67,8 @@ pub fn pair_geometry<V: Vector>(
     let normal = if dist > 0.0 {
         d / dist
     } else {
-        let mut n = V::ZERO;
-        n.set(0, 1.0);
-        n
+        // out of line: the usual pair then takes no select for it
+        return Some(coincident(dist, v1 - v2, inv_sum, r1, r2));
     };
     Some(PairGeometry {
         overlap: rsum - dist,
@@ -78,6 +77,23 @@ pub fn pair_geometry<V: Vector>(
         m_eff: 1.0 / inv_sum,
         r_eff: r1 * r2 / rsum,
     })
+}
+
+/// [`pair_geometry`] of coincident centres (`dist` 0, or NaN): the normal
+/// along the first axis; `dv = v1 − v2`.
+#[cold]
+#[inline(never)]
+fn coincident<V: Vector>(dist: f64, dv: V, inv_sum: f64, r1: f64, r2: f64) -> PairGeometry<V> {
+    let mut normal = V::ZERO;
+    normal.set(0, 1.0);
+    let rsum = r1 + r2;
+    PairGeometry {
+        overlap: rsum - dist,
+        normal,
+        normal_velocity: dv.dot(normal),
+        m_eff: 1.0 / inv_sum,
+        r_eff: r1 * r2 / rsum,
+    }
 }
 
 /// How the elastic constant `k_r` of a pair is obtained.
@@ -230,16 +246,27 @@ impl NormalLaw {
         let k_r = self.k_r(r_eff);
         let k_v = self.k_v(k_r, m_eff);
         let (xa, xb) = (pow(xi, self.alpha), pow(xi, self.beta));
-        self.combine(k_r, k_v, xa, xb, xi, xi_dot, self.beta + 1.0)
+        let cap = self.cap();
+        Self::combine(k_r, k_v, xa, xb, xi, xi_dot, self.beta + 1.0, cap)
     }
 
-    /// The law from its parts: `k_r`, `k_v`, `ξ^α`, `ξ^β`, `ξ`, `ξ̇` and
-    /// `β + 1`. [`Self::eval`] and the simulation's linear kernel
+    /// The largest `f_n` the law gives: 0 when `repulsive_only`, else +∞
+    /// (`f_n > cap` then never holds, NaN included).
+    #[inline]
+    fn cap(&self) -> f64 {
+        if self.repulsive_only {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The law from its parts: `k_r`, `k_v`, `ξ^α`, `ξ^β`, `ξ`, `ξ̇`,
+    /// `β + 1` and the cap on `f_n` ([`Self::cap`]). [`Self::eval`] and the simulation's linear kernel
     /// ([`LinearKernel`]) both go through here, so they agree bit for bit.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn combine(
-        &self,
         k_r: f64,
         k_v: f64,
         xa: f64,
@@ -247,11 +274,12 @@ impl NormalLaw {
         xi: f64,
         xi_dot: f64,
         beta1: f64,
+        cap: f64,
     ) -> NormalForce {
         let f_el = -k_r * xb;
         let mut f_n = f_el - k_v * xa * xi_dot;
-        if self.repulsive_only && f_n > 0.0 {
-            f_n = 0.0;
+        if f_n > cap {
+            f_n = cap;
         }
         NormalForce {
             f_n,
@@ -350,8 +378,9 @@ impl LawKernel for NormalLaw {
 /// constant `k_r` does not use.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinearKernel {
-    law: NormalLaw,
     k_r: f64,
+    /// [`NormalLaw::cap`].
+    cap: f64,
     /// `k_v = kv_0 + kv_m m_eff` (no damping, viscous, mass-scaled), or,
     /// when `ratio`, `k_v = kv_0 √(k_r m_eff)` with `kv_0 = 2ζ`: the
     /// damping variant is chosen here once, not per pair.
@@ -371,8 +400,8 @@ impl LinearKernel {
         };
         match law.stiffness {
             Stiffness::Constant(k_r) if law.is_linear() => Some(Self {
-                law: *law,
                 k_r,
+                cap: law.cap(),
                 kv_0,
                 kv_m,
                 ratio,
@@ -392,8 +421,8 @@ impl LawKernel for LinearKernel {
             self.kv_0 + self.kv_m * g.m_eff
         };
         let xi = g.overlap;
-        self.law
-            .combine(self.k_r, k_v, 1.0, xi, xi, g.normal_velocity, 2.0)
+        let xi_dot = g.normal_velocity;
+        NormalLaw::combine(self.k_r, k_v, 1.0, xi, xi, xi_dot, 2.0, self.cap)
     }
 }
 

@@ -63,6 +63,8 @@ pub(super) trait VelAccess<V> {
     fn put(&mut self, i: usize, v: V);
     /// Particle `i` keeps the velocity `v` (no kick).
     fn keep(&mut self, i: usize, v: V);
+    /// Number of particles `get` reads.
+    fn len(&self) -> usize;
 }
 
 /// One range holding every particle: velocities updated in place.
@@ -79,6 +81,10 @@ impl<V: Vector> VelAccess<V> for InPlace<'_, V> {
     }
     #[inline(always)]
     fn keep(&mut self, _: usize, _: V) {}
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.0.len()
+    }
 }
 
 /// One of several ranges: reads all half-step velocities, writes its own
@@ -104,6 +110,10 @@ impl<V: Vector> VelAccess<V> for Split<'_, V> {
     #[inline(always)]
     fn keep(&mut self, i: usize, v: V) {
         self.out[i - self.lo] = v;
+    }
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.read.len()
     }
 }
 
@@ -228,7 +238,8 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
     ) {
         // the per-particle arrays cut to one length, so that one bounds
         // check on a pair's index covers all of them
-        let n_all = self.pos.len();
+        // (the velocities' length too, so `vel.get` needs no check of its own)
+        let n_all = vel.len();
         let this = Scatter {
             pos: &self.pos[..n_all],
             radius: &self.radius[..n_all],

@@ -282,6 +282,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         // (mobile ones only, so the frozen `continue` below never skips one)
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
+        let mut wall_next = with_walls.get(next_wall).map_or(usize::MAX, |&p| p as usize);
         let inv_mass = &s.inv_mass[lo..hi];
         let (pos, radius) = (s.pos, s.radius);
         let dt = s.dt;
@@ -332,31 +333,15 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                     vel.keep(i, vi);
                     continue;
                 }
-                // most particles have no candidate wall: one test, no loop
-                if with_walls.get(next_wall) == Some(&(i as u32)) {
+                // most particles have no candidate wall: one compare, and
+                // the wall loop out of line (the particle loop keeps its
+                // registers)
+                if i == wall_next {
                     next_wall += 1;
+                    wall_next = with_walls.get(next_wall).map_or(usize::MAX, |&p| p as usize);
                     let walls =
                         &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
-                    for &w in walls {
-                        let w = w as usize;
-                        let Some(g) = s.walls[w].geometry(xi, ri, vi, s.mass[i]) else {
-                            continue;
-                        };
-                        let fw = s.wall_law.eval_geometry(&g);
-                        fi += g.normal * fw.f_n;
-                        if DAMPED {
-                            fdi += g.normal * fw.f_damp;
-                        }
-                        t.elastic += fw.elastic_energy;
-                        t.contacts += 1;
-                        t.worst.overlap = t.worst.overlap.max(g.overlap);
-                        let rel = g.overlap / ri;
-                        if rel > t.worst.rel {
-                            t.worst.rel = rel;
-                            t.worst.slot = i;
-                            t.worst.partner = Partner::Wall(w);
-                        }
-                    }
+                    s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (&mut fi, &mut fdi), &mut t);
                 }
                 f[li] = fi;
                 let v_end = match kick {
@@ -383,6 +368,40 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 }
             }
             *tally = t;
+        }
+    }
+
+    /// Adds the analytic walls `walls` touching particle `i` (at `xi`, of
+    /// radius `ri` and velocity `vi`) to its force and dashpot force, and
+    /// to the block's sums.
+    #[inline(never)]
+    fn add_walls<const DAMPED: bool>(
+        &self,
+        i: usize,
+        walls: &[u16],
+        (xi, ri, vi): (V, f64, V),
+        (fi, fdi): (&mut V, &mut V),
+        t: &mut Tally,
+    ) {
+        for &w in walls {
+            let w = w as usize;
+            let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
+                continue;
+            };
+            let fw = self.wall_law.eval_geometry(&g);
+            *fi += g.normal * fw.f_n;
+            if DAMPED {
+                *fdi += g.normal * fw.f_damp;
+            }
+            t.elastic += fw.elastic_energy;
+            t.contacts += 1;
+            t.worst.overlap = t.worst.overlap.max(g.overlap);
+            let rel = g.overlap / ri;
+            if rel > t.worst.rel {
+                t.worst.rel = rel;
+                t.worst.slot = i;
+                t.worst.partner = Partner::Wall(w);
+            }
         }
     }
 

@@ -29,8 +29,9 @@ pub struct PairGeometry<V> {
 /// Geometry of particles 1 and 2, or `None` if they do not overlap
 /// (ξ ≤ 0) or both are immobile (`inv_m1 + inv_m2 == 0`).
 ///
-/// Coincident centres (no defined normal) get the normal along the first axis;
-/// the overlap check of the simulation reports such a state as a blow-up.
+/// Coincident centres (no defined normal) get the zero normal, so no force
+/// (LAMMPS divides by the distance and gets NaN); the overlap check of the
+/// simulation reports such a state as a blow-up.
 ///
 /// ```
 /// use glam::DVec2;
@@ -64,12 +65,14 @@ pub fn pair_geometry<V: Vector>(
         return None;
     }
     let dist = d2.sqrt();
-    let normal = if dist > 0.0 {
-        d / dist
+    // coincident centres (dist = 0, so d = 0) get the zero normal; a
+    // compare-and-set (one maxsd), no branch and no select per pair
+    let den = if dist > f64::MIN_POSITIVE {
+        dist
     } else {
-        // out of line: the usual pair then takes no select for it
-        return Some(coincident(dist, v1 - v2, inv_sum, r1, r2));
+        f64::MIN_POSITIVE
     };
+    let normal = d / den;
     Some(PairGeometry {
         overlap: rsum - dist,
         normal,
@@ -77,23 +80,6 @@ pub fn pair_geometry<V: Vector>(
         m_eff: 1.0 / inv_sum,
         r_eff: r1 * r2 / rsum,
     })
-}
-
-/// [`pair_geometry`] of coincident centres (`dist` 0, or NaN): the normal
-/// along the first axis; `dv = v1 − v2`.
-#[cold]
-#[inline(never)]
-fn coincident<V: Vector>(dist: f64, dv: V, inv_sum: f64, r1: f64, r2: f64) -> PairGeometry<V> {
-    let mut normal = V::ZERO;
-    normal.set(0, 1.0);
-    let rsum = r1 + r2;
-    PairGeometry {
-        overlap: rsum - dist,
-        normal,
-        normal_velocity: dv.dot(normal),
-        m_eff: 1.0 / inv_sum,
-        r_eff: r1 * r2 / rsum,
-    }
 }
 
 /// How the elastic constant `k_r` of a pair is obtained.
@@ -488,6 +474,18 @@ pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
 mod tests {
     use super::*;
     use glam::{DVec2, DVec3};
+
+    #[test]
+    fn coincident_centres_get_the_zero_normal() {
+        let x = DVec2::new(0.3, -0.2);
+        let g = pair_geometry(x, x, 0.01, 0.02, DVec2::X, DVec2::ZERO, 1.0, 1.0).unwrap();
+        assert_eq!(g.normal, DVec2::ZERO);
+        assert_eq!(g.overlap, 0.03);
+        assert_eq!(g.normal_velocity, 0.0);
+        let law = NormalLaw::linear(1e5, Damping::Viscous(1.0));
+        let f = law.eval_geometry(&g);
+        assert!((g.normal * f.f_n).is_finite() && g.normal * f.f_n == DVec2::ZERO);
+    }
 
     #[test]
     fn linear_kernel_gives_the_laws_bits() {

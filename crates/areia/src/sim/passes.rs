@@ -282,7 +282,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         // (mobile ones only, so the frozen `continue` below never skips one)
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
-        let mut wall_next = with_walls.get(next_wall).map_or(usize::MAX, |&p| p as usize);
+        let mut wall_next = with_walls
+            .get(next_wall)
+            .map_or(usize::MAX, |&p| p as usize);
         let inv_mass = &s.inv_mass[lo..hi];
         let (pos, radius) = (s.pos, s.radius);
         let dt = s.dt;
@@ -338,7 +340,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 // registers)
                 if i == wall_next {
                     next_wall += 1;
-                    wall_next = with_walls.get(next_wall).map_or(usize::MAX, |&p| p as usize);
+                    wall_next = with_walls
+                        .get(next_wall)
+                        .map_or(usize::MAX, |&p| p as usize);
                     let walls =
                         &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
                     s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (&mut fi, &mut fdi), &mut t);

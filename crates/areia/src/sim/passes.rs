@@ -345,7 +345,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                         .map_or(usize::MAX, |&p| p as usize);
                     let walls =
                         &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
-                    s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (&mut fi, &mut fdi), &mut t);
+                    // values in, values out: no pointer to the block's
+                    // sums escapes, so they stay in registers
+                    (fi, fdi, t) = s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (fi, fdi), t);
                 }
                 f[li] = fi;
                 let v_end = match kick {
@@ -376,26 +378,26 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
     }
 
     /// Adds the analytic walls `walls` touching particle `i` (at `xi`, of
-    /// radius `ri` and velocity `vi`) to its force and dashpot force, and
-    /// to the block's sums.
+    /// radius `ri` and velocity `vi`) to its force `fi` and dashpot force
+    /// `fdi` and to the block's sums `t`, and returns the three.
     #[inline(never)]
     fn add_walls<const DAMPED: bool>(
         &self,
         i: usize,
         walls: &[u16],
         (xi, ri, vi): (V, f64, V),
-        (fi, fdi): (&mut V, &mut V),
-        t: &mut Tally,
-    ) {
+        (mut fi, mut fdi): (V, V),
+        mut t: Tally,
+    ) -> (V, V, Tally) {
         for &w in walls {
             let w = w as usize;
             let Some(g) = self.walls[w].geometry(xi, ri, vi, self.mass[i]) else {
                 continue;
             };
             let fw = self.wall_law.eval_geometry(&g);
-            *fi += g.normal * fw.f_n;
+            fi += g.normal * fw.f_n;
             if DAMPED {
-                *fdi += g.normal * fw.f_damp;
+                fdi += g.normal * fw.f_damp;
             }
             t.elastic += fw.elastic_energy;
             t.contacts += 1;
@@ -407,6 +409,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 t.worst.partner = Partner::Wall(w);
             }
         }
+        (fi, fdi, t)
     }
 
     /// Adds a touching pair to the block's sums and worst overlap

@@ -305,6 +305,9 @@ pub struct Simulation<D: Dim> {
     vel_next: Vec<D::Vector>,
     /// scratch: per tally block sums of the scatter pass
     tallies: Vec<Tally>,
+    /// the mobile particles within the skin of a box face at the list
+    /// build, ascending: the advance pass tests only these against the box
+    box_near: Vec<u32>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -340,6 +343,7 @@ impl<D: Dim> Simulation<D> {
             active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
+            box_near: Vec::new(),
         };
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
@@ -414,8 +418,10 @@ impl<D: Dim> Simulation<D> {
             active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
+            box_near: Vec::new(),
         };
         sim.active = active_len(&sim.particles);
+        sim.mark_box_near();
         Ok(sim)
     }
 
@@ -752,6 +758,22 @@ impl<D: Dim> Simulation<D> {
         self.list
             .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
         self.active = active_len(&self.particles);
+        self.mark_box_near();
+    }
+
+    /// The mobile particles closer than the skin to a face of the box, at
+    /// the list's reference positions (see `passes::Advance::box_near`).
+    fn mark_box_near(&mut self) {
+        let (lo, hi, skin) = (self.params.box_min, self.params.box_max, self.params.skin);
+        let p = &self.particles;
+        self.box_near.clear();
+        for (i, x) in self.list.ref_pos().iter().enumerate() {
+            let near =
+                (0..D::DIM).any(|k| !(x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin));
+            if near && !p.frozen[i] {
+                self.box_near.push(i as u32);
+            }
+        }
     }
 
     /// The advance pass ([`passes`]) over every particle.
@@ -787,6 +809,7 @@ impl<D: Dim> Simulation<D> {
             inv_mass,
             list: unchanged.then_some(&self.list),
             walls: &self.params.walls,
+            box_near: &self.box_near,
             box_min: self.params.box_min,
             box_max: self.params.box_max,
             dt: self.params.dt,
@@ -1059,6 +1082,38 @@ mod tests {
             skin: 0.0,
             overlap_limit: 0.5,
         }
+    }
+
+    #[test]
+    fn creeping_out_of_the_box_is_caught_without_a_rebuild() {
+        // skin 2 mm: the list stays fresh while a particle creeps 0.5 mm
+        // out through the right face (the advance pass tests only the
+        // particles near a face); a second one far inside stays
+        let mut prm = params(vec![]);
+        prm.skin = 0.002;
+        let mut p = Particles::new();
+        p.push(
+            ParticleInit::new(DVec2::new(0.9998, 0.5), 0.01, 1.0).with_vel(DVec2::new(0.5, 0.0)),
+        );
+        p.push(ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(0.5, 0.0)));
+        let mut sim = Simulation::new(prm, p).unwrap();
+        let near: Vec<u64> = sim
+            .box_near
+            .iter()
+            .map(|&i| sim.particles.id[i as usize])
+            .collect();
+        assert_eq!(near, [0]);
+        let builds = sim.list_builds();
+        sim.run(10).unwrap(); // 0.5 mm: crosses at step 5
+        assert_eq!(
+            sim.list_builds(),
+            builds + 1,
+            "rebuilt only after the removal"
+        );
+        assert_eq!(sim.escapes().len(), 1);
+        assert_eq!(sim.escapes()[0].id, 0);
+        assert_eq!(sim.escapes()[0].step, 5);
+        assert_eq!(sim.escapes()[0].through, EscapeRoute::Box);
     }
 
     #[test]

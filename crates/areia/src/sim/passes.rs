@@ -487,6 +487,12 @@ pub(super) struct Advance<'a, D: Dim> {
     /// list no longer matches the particles (then every wall is tested).
     pub list: Option<&'a PairList<D::Vector>>,
     pub walls: &'a [Plane<D::Vector>],
+    /// The mobile particles closer than the skin to a face of the box at
+    /// the list build, ascending (used with the list): a particle that
+    /// was farther cannot have left the box unless it moved more than
+    /// half the skin, and then the list is stale and every particle is
+    /// tested.
+    pub box_near: &'a [u32],
     pub box_min: D::Vector,
     pub box_max: D::Vector,
     pub dt: f64,
@@ -578,8 +584,8 @@ impl<D: Dim> Advance<'_, D> {
                 *v = vi;
             }
             let xi = *x;
-            escaped |= !xi.within(blo, bhi);
             if !LIST {
+                escaped |= !xi.within(blo, bhi);
                 for w in self.walls {
                     escaped |= w.distance(xi) < 0.0;
                 }
@@ -595,14 +601,19 @@ impl<D: Dim> Advance<'_, D> {
             Some(l) if LIST => {
                 let refs = &l.ref_pos()[lo..lo + n];
                 let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());
+                // the sum of the squared displacements is NaN when a
+                // position is (an infinite one makes the list stale)
+                let mut probe = 0.0;
                 for (li, (((x, v), f), r)) in it.zip(refs).enumerate() {
                     if one(li, x, v, f) {
                         let d2 = (*x - *r).length_squared();
+                        probe += d2;
                         if d2 > max_sq {
                             max_sq = d2;
                         }
                     }
                 }
+                escaped |= probe.is_nan();
             }
             _ => {
                 let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());
@@ -622,6 +633,13 @@ impl<D: Dim> Advance<'_, D> {
                 for &w in &wi[wo[p] as usize..wo[p + 1] as usize] {
                     escaped |= self.walls[w as usize].distance(x[p - lo]) < 0.0;
                 }
+            }
+            // the box, likewise, only for the particles near its faces
+            let near = self.box_near;
+            let first = near.partition_point(|&p| (p as usize) < lo);
+            let last = near.partition_point(|&p| (p as usize) < lo + n);
+            for &p in &near[first..last] {
+                escaped |= !x[p as usize - lo].within(blo, bhi);
             }
         }
         Advanced { escaped, max_sq }

@@ -248,8 +248,9 @@ impl NormalLaw {
     }
 
     /// The law from its parts: `k_r`, `k_v`, `ξ^α`, `ξ^β`, `ξ`, `ξ̇`,
-    /// `β + 1` and the cap on `f_n` ([`Self::cap`]). [`Self::eval`] and the simulation's linear kernel
-    /// ([`LinearKernel`]) both go through here, so they agree bit for bit.
+    /// `β + 1` and the cap on `f_n` ([`Self::cap`]). [`Self::eval`] and
+    /// the simulation's linear kernel ([`LinearKernel`]) both go through
+    /// here, so they agree bit for bit.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn combine(

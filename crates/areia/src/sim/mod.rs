@@ -620,7 +620,7 @@ impl<D: Dim> Simulation<D> {
         self.step += 1;
         self.time = self.step as f64 * dt;
         let advanced = self.advance(vv);
-        // the box is finite: a non-finite position is outside it
+        // the advance pass flags a non-finite position as an escape
         if advanced.escaped && vv {
             finite = self.particles.pos.iter().all(|x| x.is_finite());
         }
@@ -1192,16 +1192,22 @@ mod tests {
 
     #[test]
     fn nan_velocity_stops_with_a_diagnosis() {
-        let mut p = Particles::new();
-        p.push(
-            ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(f64::NAN, 0.0)),
-        );
-        let mut sim = Simulation::new(params(vec![]), p).unwrap();
-        let err = sim.step().unwrap_err();
-        assert!(
-            matches!(err, StepError::NonFinite { id: 0, step: 1, .. }),
-            "{err}"
-        );
-        assert!(err.to_string().contains("try dt <="));
+        // far from the box faces, with and without a skin: the advance
+        // pass does not test this particle against the box, its
+        // displacement sum catches the non-finite position
+        for (v, skin) in [(f64::NAN, 0.0), (f64::NAN, 0.002), (f64::INFINITY, 0.002)] {
+            let mut p = Particles::new();
+            p.push(ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(v, 0.0)));
+            let mut prm = params(vec![]);
+            prm.skin = skin;
+            let mut sim = Simulation::new(prm, p).unwrap();
+            assert!(sim.box_near.is_empty());
+            let err = sim.step().unwrap_err();
+            assert!(
+                matches!(err, StepError::NonFinite { id: 0, step: 1, .. }),
+                "{v} {skin}: {err}"
+            );
+            assert!(err.to_string().contains("try dt <="));
+        }
     }
 }

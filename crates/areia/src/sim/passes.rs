@@ -2,9 +2,11 @@
 //! "One step").
 //!
 //! * **Advance** (per particle): velocity Verlet's opening half-kick and
-//!   drift, the escape test (outside the box, which also catches
-//!   non-finite positions, or behind a candidate wall), the list's
-//!   displacement test, and the reset of the force to the body force.
+//!   drift, the list's displacement test (whose sum also catches
+//!   non-finite positions), the escape tests of the particles that can
+//!   have escaped while the list is fresh (near a box face, or with a
+//!   candidate wall; without a matching list every particle), and the
+//!   reset of the force to the body force.
 //! * **Scatter** (per tally block of particles): first the block's
 //!   half-list pairs `(i, j)`, `j > i`, in list order, in one flat loop:
 //!   each pair's force is computed once and added to `i` and subtracted
@@ -601,8 +603,8 @@ impl<D: Dim> Advance<'_, D> {
             Some(l) if LIST => {
                 let refs = &l.ref_pos()[lo..lo + n];
                 let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());
-                // the sum of the squared displacements is NaN when a
-                // position is (an infinite one makes the list stale)
+                // the sum of the squared displacements is not finite
+                // when a position is not
                 let mut probe = 0.0;
                 for (li, (((x, v), f), r)) in it.zip(refs).enumerate() {
                     if one(li, x, v, f) {
@@ -613,7 +615,7 @@ impl<D: Dim> Advance<'_, D> {
                         }
                     }
                 }
-                escaped |= probe.is_nan();
+                escaped |= !probe.is_finite();
             }
             _ => {
                 let it = x.iter_mut().zip(v.iter_mut()).zip(f.iter_mut());

@@ -15,6 +15,36 @@ use crate::neighbor::{Pair, Search};
 use crate::particles::Particles;
 use crate::wall::Plane;
 
+/// What bounds the particles: the analytic walls and the box
+/// `[box_min, box_max]` (the list keeps the mobile particles that may
+/// reach either before it goes stale).
+#[derive(Clone, Copy, Debug)]
+pub struct Bounds<'a, V> {
+    /// The analytic walls.
+    pub walls: &'a [Plane<V>],
+    /// Lower corner of the box (m).
+    pub box_min: V,
+    /// Upper corner of the box (m).
+    pub box_max: V,
+}
+
+impl<'a, V: Vector> Bounds<'a, V> {
+    /// Walls and no box (an infinite one).
+    pub fn walls(walls: &'a [Plane<V>]) -> Self {
+        let mut box_min = V::ZERO;
+        let mut box_max = V::ZERO;
+        for k in 0..V::DIM {
+            box_min.set(k, f64::NEG_INFINITY);
+            box_max.set(k, f64::INFINITY);
+        }
+        Self {
+            walls,
+            box_min,
+            box_max,
+        }
+    }
+}
+
 /// A half pair list with per-particle indices; see the module docs.
 #[derive(Clone, Debug, Default)]
 pub struct PairList<V> {
@@ -28,6 +58,8 @@ pub struct PairList<V> {
     wall_idx: Vec<u16>,
     /// The particles with at least one wall candidate, ascending.
     wall_particles: Vec<u32>,
+    /// The mobile particles within the skin of a box face, ascending.
+    box_particles: Vec<u32>,
     /// Some listed pair has a frozen particle.
     frozen_pairs: bool,
     generation: Option<u64>,
@@ -45,6 +77,7 @@ impl<V: Vector> PairList<V> {
             wall_start: Vec::new(),
             wall_idx: Vec::new(),
             wall_particles: Vec::new(),
+            box_particles: Vec::new(),
             frozen_pairs: false,
             generation: None,
             builds: 0,
@@ -99,6 +132,15 @@ impl<V: Vector> PairList<V> {
         &self.wall_particles
     }
 
+    /// The mobile particles closer than the skin to a face of the box at
+    /// the build, ascending: a particle farther inside cannot leave the box
+    /// before it has moved more than half the skin, which makes the list
+    /// stale, so the advance pass tests only these against the box.
+    #[inline]
+    pub fn box_particles(&self) -> &[u32] {
+        &self.box_particles
+    }
+
     /// The wall candidates of every particle, in particle order.
     #[inline]
     pub fn wall_indices(&self) -> &[u16] {
@@ -140,12 +182,12 @@ impl<V: Vector> PairList<V> {
         ref_pos: Vec<V>,
         builds: u64,
         p: &Particles<D>,
-        walls: &[Plane<V>],
+        bounds: Bounds<V>,
         skin: f64,
     ) {
         self.found = pairs;
         self.index(p.len());
-        self.walls_from(&ref_pos, p, walls, skin);
+        self.bounds_from(&ref_pos, p, bounds, skin);
         self.ref_pos = ref_pos;
         self.generation = Some(p.generation());
         self.builds = builds;
@@ -186,15 +228,25 @@ impl<V: Vector> PairList<V> {
         }
     }
 
-    /// Wall candidates: mobile particles closer than `R + skin` at `pos`;
+    /// Wall candidates (mobile particles closer than `R + skin` to a wall
+    /// at `pos`), the mobile particles closer than `skin` to a box face,
     /// and whether a listed pair has a frozen particle.
-    fn walls_from<D: Dim<Vector = V>>(
+    fn bounds_from<D: Dim<Vector = V>>(
         &mut self,
         pos: &[V],
         p: &Particles<D>,
-        walls: &[Plane<V>],
+        bounds: Bounds<V>,
         skin: f64,
     ) {
+        let (walls, lo, hi) = (bounds.walls, bounds.box_min, bounds.box_max);
+        self.box_particles.clear();
+        for (i, x) in pos.iter().enumerate() {
+            let near =
+                (0..V::DIM).any(|k| !(x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin));
+            if near && !p.frozen[i] {
+                self.box_particles.push(i as u32);
+            }
+        }
         self.frozen_pairs =
             (self.found.iter()).any(|&[i, j]| p.frozen[i as usize] || p.frozen[j as usize]);
         self.wall_start.clear();
@@ -233,12 +285,12 @@ impl<V: Vector> PairList<V> {
 
     /// Rebuilds from the particles' current positions with `search`; the
     /// wall candidates are the mobile particles closer than `R + skin` to
-    /// each wall.
+    /// each wall, the box candidates those closer than `skin` to a face.
     pub fn rebuild<D: Dim<Vector = V>>(
         &mut self,
         p: &Particles<D>,
         search: &mut Search<D>,
-        walls: &[Plane<V>],
+        bounds: Bounds<V>,
         skin: f64,
     ) {
         search.pairs(p, skin, &mut self.found);
@@ -248,7 +300,7 @@ impl<V: Vector> PairList<V> {
             self.found.shrink_to_fit();
         }
         self.index(p.len());
-        self.walls_from(&p.pos, p, walls, skin);
+        self.bounds_from(&p.pos, p, bounds, skin);
         self.ref_pos.clone_from(&p.pos);
         self.generation = Some(p.generation());
         self.builds += 1;
@@ -284,7 +336,7 @@ mod tests {
             p.push(ParticleInit::new(x, 0.0101, 1.0));
         }
         let mut l = PairList::new();
-        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        l.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&[]), 0.001);
         assert!(!l.is_empty());
         let pairs = l.pairs();
         let mut seen = vec![0; l.len()];
@@ -325,7 +377,7 @@ mod tests {
             Plane::new(DVec2::ZERO, DVec2::Y).unwrap(),
         ];
         let mut l = PairList::new();
-        l.rebuild(&p, &mut Search::BruteForce, &walls, 0.001);
+        l.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&walls), 0.001);
         let with: Vec<u32> = (0..p.len() as u32)
             .filter(|&i| !l.walls(i as usize).is_empty())
             .collect();
@@ -354,17 +406,24 @@ mod tests {
         p.push(ParticleInit::new(DVec2::new(0.119, 0.5), 0.01, 1.0));
         p.push(frozen(0.8));
         let mut l = PairList::new();
-        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        l.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&[]), 0.001);
         assert_eq!(l.pairs(), &[[0, 1]]);
         assert!(!l.has_frozen_pairs());
         // a frozen disc next to the second one: now a listed pair has it,
         // also after a restore from the saved pairs
         p.push(frozen(0.138));
-        l.rebuild(&p, &mut Search::BruteForce, &[], 0.001);
+        l.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&[]), 0.001);
         assert_eq!(l.pairs(), &[[0, 1], [1, 3]]);
         assert!(l.has_frozen_pairs());
         let mut r = PairList::new();
-        r.restore(l.pairs().to_vec(), l.ref_pos().to_vec(), 1, &p, &[], 0.001);
+        r.restore(
+            l.pairs().to_vec(),
+            l.ref_pos().to_vec(),
+            1,
+            &p,
+            Bounds::walls(&[]),
+            0.001,
+        );
         assert!(r.has_frozen_pairs());
     }
 }

@@ -11,7 +11,7 @@ use crate::contact::{LawKernel, LinearKernel, NormalLaw};
 use crate::integrate::{self, Integrator};
 use crate::math::{Dim, Vector};
 use crate::neighbor::{CellGrid, GridError, Pair, Search};
-use crate::pairlist::{PairList, moved_too_far};
+use crate::pairlist::{Bounds, PairList, moved_too_far};
 use crate::particles::{Particles, permute_vec, retain_vec};
 use crate::wall::Plane;
 use passes::TALLY_BLOCK;
@@ -61,6 +61,17 @@ pub struct SimParams<D: Dim> {
     /// A step whose largest relative overlap ξ / min(R1, R2) exceeds this
     /// stops the run with [`StepError::RunawayOverlap`].
     pub overlap_limit: f64,
+}
+
+impl<D: Dim> SimParams<D> {
+    /// The walls and the box, as the pair list keeps them.
+    pub fn bounds(&self) -> Bounds<'_, D::Vector> {
+        Bounds {
+            walls: &self.walls,
+            box_min: self.box_min,
+            box_max: self.box_max,
+        }
+    }
 }
 
 /// A mobile particle that left the box or tunnelled through a wall.
@@ -305,9 +316,6 @@ pub struct Simulation<D: Dim> {
     vel_next: Vec<D::Vector>,
     /// scratch: per tally block sums of the scatter pass
     tallies: Vec<Tally>,
-    /// the mobile particles within the skin of a box face at the list
-    /// build, ascending: the advance pass tests only these against the box
-    box_near: Vec<u32>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -343,7 +351,6 @@ impl<D: Dim> Simulation<D> {
             active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
-            box_near: Vec::new(),
         };
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
@@ -388,7 +395,7 @@ impl<D: Dim> Simulation<D> {
             s.list_ref_pos,
             s.list_builds,
             &s.particles,
-            &params.walls,
+            params.bounds(),
             params.skin,
         );
         let mut sim = Self {
@@ -418,10 +425,8 @@ impl<D: Dim> Simulation<D> {
             active: 0,
             vel_next: Vec::new(),
             tallies: Vec::new(),
-            box_near: Vec::new(),
         };
         sim.active = active_len(&sim.particles);
-        sim.mark_box_near();
         Ok(sim)
     }
 
@@ -755,25 +760,13 @@ impl<D: Dim> Simulation<D> {
                 permute_vec(&mut self.v_prev, &order);
             }
         }
-        self.list
-            .rebuild(&self.particles, &mut self.search, &self.params.walls, skin);
+        self.list.rebuild(
+            &self.particles,
+            &mut self.search,
+            self.params.bounds(),
+            skin,
+        );
         self.active = active_len(&self.particles);
-        self.mark_box_near();
-    }
-
-    /// The mobile particles closer than the skin to a face of the box, at
-    /// the list's reference positions (see `passes::Advance::box_near`).
-    fn mark_box_near(&mut self) {
-        let (lo, hi, skin) = (self.params.box_min, self.params.box_max, self.params.skin);
-        let p = &self.particles;
-        self.box_near.clear();
-        for (i, x) in self.list.ref_pos().iter().enumerate() {
-            let near =
-                (0..D::DIM).any(|k| !(x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin));
-            if near && !p.frozen[i] {
-                self.box_near.push(i as u32);
-            }
-        }
     }
 
     /// The advance pass ([`passes`]) over every particle.
@@ -809,7 +802,6 @@ impl<D: Dim> Simulation<D> {
             inv_mass,
             list: unchanged.then_some(&self.list),
             walls: &self.params.walls,
-            box_near: &self.box_near,
             box_min: self.params.box_min,
             box_max: self.params.box_max,
             dt: self.params.dt,
@@ -1097,9 +1089,7 @@ mod tests {
         );
         p.push(ParticleInit::new(DVec2::new(0.5, 0.5), 0.01, 1.0).with_vel(DVec2::new(0.5, 0.0)));
         let mut sim = Simulation::new(prm, p).unwrap();
-        let near: Vec<u64> = sim
-            .box_near
-            .iter()
+        let near: Vec<u64> = (sim.list.box_particles().iter())
             .map(|&i| sim.particles.id[i as usize])
             .collect();
         assert_eq!(near, [0]);
@@ -1201,7 +1191,7 @@ mod tests {
             let mut prm = params(vec![]);
             prm.skin = skin;
             let mut sim = Simulation::new(prm, p).unwrap();
-            assert!(sim.box_near.is_empty());
+            assert!(sim.list.box_particles().is_empty());
             let err = sim.step().unwrap_err();
             assert!(
                 matches!(err, StepError::NonFinite { id: 0, step: 1, .. }),

@@ -489,12 +489,6 @@ pub(super) struct Advance<'a, D: Dim> {
     /// list no longer matches the particles (then every wall is tested).
     pub list: Option<&'a PairList<D::Vector>>,
     pub walls: &'a [Plane<D::Vector>],
-    /// The mobile particles closer than the skin to a face of the box at
-    /// the list build, ascending (used with the list): a particle that
-    /// was farther cannot have left the box unless it moved more than
-    /// half the skin, and then the list is stale and every particle is
-    /// tested.
-    pub box_near: &'a [u32],
     pub box_min: D::Vector,
     pub box_max: D::Vector,
     pub dt: f64,
@@ -637,7 +631,7 @@ impl<D: Dim> Advance<'_, D> {
                 }
             }
             // the box, likewise, only for the particles near its faces
-            let near = self.box_near;
+            let near = l.box_particles();
             let first = near.partition_point(|&p| (p as usize) < lo);
             let last = near.partition_point(|&p| (p as usize) < lo + n);
             for &p in &near[first..last] {
@@ -664,6 +658,7 @@ mod tests {
     use crate::contact::{Damping, NormalLaw};
     use crate::math::D2;
     use crate::neighbor::Search;
+    use crate::pairlist::Bounds;
     use crate::particles::{ParticleInit, Particles};
     use glam::DVec2;
     use rand_xoshiro::rand_core::{Rng, SeedableRng};
@@ -696,7 +691,7 @@ mod tests {
             .map(|s| s.plane(DVec2::ZERO, DVec2::ONE))
             .collect();
         let mut list = PairList::new();
-        list.rebuild(&p, &mut Search::BruteForce, &walls, 0.002);
+        list.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&walls), 0.002);
         assert!(list.span() > n / 2, "span {}", list.span());
         let pl = NormalLaw::linear(1e4, Damping::MassScaled(300.0));
         let wl = NormalLaw::linear(2e4, Damping::Ratio(0.3));

@@ -239,19 +239,12 @@ impl<V: Vector> PairList<V> {
         skin: f64,
     ) {
         let (walls, lo, hi) = (bounds.walls, bounds.box_min, bounds.box_max);
-        self.box_particles.clear();
-        for (i, x) in pos.iter().enumerate() {
-            let near =
-                (0..V::DIM).any(|k| !(x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin));
-            if near && !p.frozen[i] {
-                self.box_particles.push(i as u32);
-            }
-        }
         self.frozen_pairs =
             (self.found.iter()).any(|&[i, j]| p.frozen[i as usize] || p.frozen[j as usize]);
         self.wall_start.clear();
         self.wall_idx.clear();
         self.wall_particles.clear();
+        self.box_particles.clear();
         self.wall_start.push(0);
         for (i, x) in pos.iter().enumerate() {
             if !p.frozen[i] {
@@ -259,6 +252,10 @@ impl<V: Vector> PairList<V> {
                     if wall.distance(*x) < p.radius[i] + skin {
                         self.wall_idx.push(w as u16);
                     }
+                }
+                let inside = |k| x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin;
+                if !(0..V::DIM).all(inside) {
+                    self.box_particles.push(i as u32);
                 }
             }
             let end = self.wall_idx.len() as u32;

@@ -284,7 +284,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         // (mobile ones only, so the frozen `continue` below never skips one)
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
-        let mut wall_next = with_walls
+        let mut next_wall_particle = with_walls
             .get(next_wall)
             .map_or(usize::MAX, |&p| p as usize);
         let inv_mass = &s.inv_mass[lo..hi];
@@ -340,9 +340,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
                 // most particles have no candidate wall: one compare, and
                 // the wall loop out of line (the particle loop keeps its
                 // registers)
-                if i == wall_next {
+                if i == next_wall_particle {
                     next_wall += 1;
-                    wall_next = with_walls
+                    next_wall_particle = with_walls
                         .get(next_wall)
                         .map_or(usize::MAX, |&p| p as usize);
                     let walls =

@@ -1,8 +1,8 @@
 //! Two threads against one, measured so that a shared, noisy machine hits
 //! both alike: two copies of the same simulation, one in a pool of one
 //! thread and one in a pool of `--threads`, advance the same trajectory in
-//! alternating chunks of steps (A B B A A B ...), each chunk timed on its
-//! own. A burst of load from a neighbour then lands on both within a
+//! chunks of steps taken in turn (A B, then B A: the order rotates each
+//! round), each chunk timed on its own. A burst of load from a neighbour then lands on both within a
 //! fraction of a second instead of on whichever whole run it hit.
 //!
 //! ```text
@@ -134,7 +134,9 @@ fn run<D: Dim>(setup: Setup<D>, threads: usize, chunk: u64, ceiling: bool) {
         );
     }
     println!("bitwise identical     {same}");
-    assert!(same, "the thread count changed the result");
+    if !same {
+        die("the thread count changed the result");
+    }
 }
 
 fn main() {

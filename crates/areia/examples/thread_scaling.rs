@@ -15,7 +15,7 @@
 //! Runs the scenario's `time.steps` steps (no output files). Prints each
 //! copy's throughput (million mobile particle-steps per second), the ratio
 //! of the totals and the median of the per-round ratios, and checks that
-//! the two copies end bitwise identical (the thread count changes no
+//! all copies end bitwise identical (the thread count changes no
 //! result). `bench/compare_lammps.py --write-scenario` writes the S1 deck
 //! at any N.
 
@@ -55,6 +55,9 @@ fn run<D: Dim>(setup: Setup<D>, threads: usize, chunk: u64, ceiling: bool) {
         .map(|c| pool(if c == 1 { threads } else { 1 }))
         .collect();
     let steps = setup.steps;
+    if steps == 0 {
+        die("the scenario has time.steps = 0: nothing to time");
+    }
     let mobile = setup.particles.frozen.iter().filter(|f| !**f).count() as f64;
     let mut sims: Vec<_> = (0..copies)
         .map(|_| setup.simulation().unwrap_or_else(|e| die(&e.to_string())))

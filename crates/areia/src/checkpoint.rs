@@ -17,7 +17,7 @@ use crate::scenario::Setup;
 use crate::sim::{SimParams, SimState};
 
 /// The checkpoint format this build reads and writes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 const MAGIC: &[u8; 8] = b"AREIACKP";
 const HEADER: usize = 8 + 4 + 1 + 8 + 8;
 

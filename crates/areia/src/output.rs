@@ -486,28 +486,52 @@ pub fn pvd_bytes(entries: &[(f64, String)]) -> Vec<u8> {
 /// Writes LAMMPS text dump frames (`ITEM: ATOMS id type x y z radius vx vy
 /// vz fx fy fz`), which OVITO reads; optionally gzipped. 2D runs get
 /// z = 0 and a thin periodic z extent of one largest diameter.
+///
+/// A gzipped dump holds one gzip member per frame (a multi-member gzip
+/// file, which gzip, zlib and OVITO read as one stream): every frame is
+/// complete on disk as soon as it is written, and a resumed run cuts the
+/// file at the checkpoint's length ([`Self::len`]) and appends, so that the
+/// file is byte for byte the one an uninterrupted run writes.
 pub struct DumpWriter {
-    w: DumpSink,
-}
-
-enum DumpSink {
-    Text(BufWriter<File>),
-    Gzip(flate2::write::GzEncoder<BufWriter<File>>),
+    file: BufWriter<File>,
+    gzip: bool,
+    len: u64,
 }
 
 impl DumpWriter {
     /// Creates `path` (gzipped if `gzip`).
     pub fn create(path: &Path, gzip: bool) -> io::Result<Self> {
-        let f = BufWriter::new(File::create(path)?);
-        let w = if gzip {
-            DumpSink::Gzip(flate2::write::GzEncoder::new(
-                f,
-                flate2::Compression::fast(),
-            ))
-        } else {
-            DumpSink::Text(f)
-        };
-        Ok(Self { w })
+        let file = BufWriter::new(File::create(path)?);
+        Ok(Self { file, gzip, len: 0 })
+    }
+
+    /// Continues the dump at `path` of a run resumed from a checkpoint that
+    /// recorded the dump's length `len`: what lies beyond (frames written
+    /// after the checkpoint) is cut off, and new frames are appended.
+    pub fn resume(path: &Path, gzip: bool, len: u64) -> io::Result<Self> {
+        let f = File::options().read(true).write(true).open(path)?;
+        let have = f.metadata()?.len();
+        if have < len {
+            return Err(io::Error::other(format!(
+                "{}: {have} bytes, shorter than the {len} bytes the checkpoint recorded",
+                path.display()
+            )));
+        }
+        f.set_len(len)?;
+        let mut file = BufWriter::new(f);
+        use std::io::Seek as _;
+        file.seek(io::SeekFrom::Start(len))?;
+        Ok(Self { file, gzip, len })
+    }
+
+    /// Bytes written so far (the end of the last complete frame).
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// True before the first frame.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
     }
 
     /// Appends one frame and flushes it.
@@ -552,25 +576,22 @@ impl DumpWriter {
                 p.radius[i]
             );
         }
-        // a gzip flush ends a deflate block: what was written stays readable
-        match &mut self.w {
-            DumpSink::Gzip(g) => {
-                g.write_all(s.as_bytes())?;
-                g.flush()
-            }
-            DumpSink::Text(t) => {
-                t.write_all(s.as_bytes())?;
-                t.flush()
-            }
-        }
+        let bytes = if self.gzip {
+            let mut g = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+            g.write_all(s.as_bytes())?;
+            g.finish()?
+        } else {
+            s.into_bytes()
+        };
+        self.file.write_all(&bytes)?;
+        self.file.flush()?;
+        self.len += bytes.len() as u64;
+        Ok(())
     }
 
-    /// Finishes the file (writes the gzip trailer).
-    pub fn finish(self) -> io::Result<()> {
-        match self.w {
-            DumpSink::Gzip(g) => g.finish()?.flush(),
-            DumpSink::Text(mut t) => t.flush(),
-        }
+    /// Flushes the file.
+    pub fn finish(mut self) -> io::Result<()> {
+        self.file.flush()
     }
 }
 

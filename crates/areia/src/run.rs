@@ -3,7 +3,7 @@
 //! resumption, and the summary. Used by the CLI and by the tests.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -18,9 +18,12 @@ use crate::render::{self, Video};
 use crate::scenario::Setup;
 use crate::sim::{Sample, SimState, Simulation, StepError};
 
-/// Totals over a whole run, carried across a resume.
+/// Totals over a whole run and the output cursors, carried across a resume.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunTally {
+    /// Length of the LAMMPS dump (bytes) when the checkpoint was written:
+    /// a resumed run cuts the dump there and appends.
+    pub dump_bytes: u64,
     /// `total` energy of the first sample (J).
     pub total_start: f64,
     /// Peak kinetic energy over the samples (J).
@@ -248,13 +251,15 @@ fn run_loop<D: Dim>(
                 .collect();
         }
         if let Some(gz) = files.dump {
-            let base = if resumed {
-                format!("dump.from-{start_step:08}.lammpstrj")
+            let path = dir.join(if gz {
+                "dump.lammpstrj.gz"
             } else {
-                "dump.lammpstrj".into()
-            };
-            let name = if gz { format!("{base}.gz") } else { base };
-            dump = Some(DumpWriter::create(&dir.join(name), gz)?);
+                "dump.lammpstrj"
+            });
+            dump = Some(match &tally {
+                Some(t) => DumpWriter::resume(&path, gz, t.dump_bytes)?,
+                None => DumpWriter::create(&path, gz)?,
+            });
         }
     }
     let write_files = |sim: &Simulation<D>,
@@ -364,6 +369,7 @@ fn run_loop<D: Dim>(
         }
         write_files(&sim, &mut pvd, &mut dump)?;
         tally = Some(RunTally {
+            dump_bytes: 0,
             total_start: first.energies.total(),
             peak_kinetic: first.energies.kinetic,
             max_overlap: first.max_overlap,
@@ -406,6 +412,7 @@ fn run_loop<D: Dim>(
         {
             let mut c = Checkpoint::new(&shell, sim.state());
             c.tally = tally;
+            c.tally.dump_bytes = dump.as_ref().map_or(0, DumpWriter::len);
             c.save(&checkpoint_path(dir))?;
         }
         if signalled {
@@ -455,22 +462,30 @@ fn run_loop<D: Dim>(
     })
 }
 
-/// Keeps the header and the rows of `diagnostics.csv` with `step <= last`.
+/// Keeps the header and the complete rows of `diagnostics.csv` with
+/// `step <= last` (a run killed while writing may leave a partial last
+/// line: it is dropped, not read as a short step number).
 fn keep_rows_up_to(path: &Path, last: u64) -> std::io::Result<()> {
     let mut kept = String::new();
-    if let Ok(f) = File::open(path) {
-        for (k, line) in BufReader::new(f).lines().enumerate() {
-            let line = line?;
+    if let Ok(text) = std::fs::read(path) {
+        let text = String::from_utf8_lossy(&text);
+        // the segments before a newline are the complete lines
+        let mut lines: Vec<&str> = text.split('\n').collect();
+        lines.pop();
+        let fields = DIAGNOSTICS_HEADER.split(',').count();
+        for (k, line) in lines.into_iter().enumerate() {
             let keep = if k == 0 {
                 line == DIAGNOSTICS_HEADER
             } else {
-                line.split(',')
-                    .next()
-                    .and_then(|s| s.parse::<u64>().ok())
-                    .is_some_and(|s| s <= last)
+                line.split(',').count() == fields
+                    && line
+                        .split(',')
+                        .next()
+                        .and_then(|s| s.parse::<u64>().ok())
+                        .is_some_and(|s| s <= last)
             };
             if keep {
-                kept.push_str(&line);
+                kept.push_str(line);
                 kept.push('\n');
             }
         }

@@ -244,6 +244,9 @@ pub struct SimState<D: Dim> {
     interval_rel: f64,
     escapes: Vec<Escape<D::Vector>>,
     suggested_dt: f64,
+    /// the cell side resolved when the run started (2 R_max + skin of the
+    /// particles then): later escapes change R_max, the grid must not
+    cell_size: Option<f64>,
 }
 
 impl<D: Dim> SimState<D> {
@@ -281,6 +284,8 @@ pub struct Simulation<D: Dim> {
     pub particles: Particles<D>,
     params: SimParams<D>,
     search: Search<D>,
+    /// the grid's cell side, fixed when the simulation is built
+    cell_size: Option<f64>,
     list: PairList<D::Vector>,
     custom: Vec<Box<dyn BodyForce<D>>>,
     x_prev: Vec<D::Vector>,
@@ -323,11 +328,12 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        let search = Self::make_search(&params, &particles)?;
+        let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self {
             particles,
             params,
             search,
+            cell_size,
             list: PairList::new(),
             custom: Vec::new(),
             x_prev: Vec::new(),
@@ -381,6 +387,7 @@ impl<D: Dim> Simulation<D> {
             interval_rel: self.interval_rel,
             escapes: self.escapes.clone(),
             suggested_dt: self.suggested_dt,
+            cell_size: self.cell_size,
         }
     }
 
@@ -388,7 +395,7 @@ impl<D: Dim> Simulation<D> {
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
     pub fn from_state(params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
-        let search = Self::make_search(&params, &s.particles)?;
+        let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
         let mut list = PairList::new();
         list.restore(
             s.pairs,
@@ -402,6 +409,7 @@ impl<D: Dim> Simulation<D> {
             particles: s.particles,
             params,
             search,
+            cell_size,
             list,
             custom: Vec::new(),
             x_prev: s.x_prev,
@@ -430,10 +438,14 @@ impl<D: Dim> Simulation<D> {
         Ok(sim)
     }
 
+    /// The contact search and its grid's cell side: `resolved` when
+    /// continuing a state (the side chosen when the run started, whatever
+    /// particles have left since), else the requested side or 2 R_max + skin.
     fn make_search(
         params: &SimParams<D>,
         particles: &Particles<D>,
-    ) -> Result<Search<D>, SetupError> {
+        resolved: Option<f64>,
+    ) -> Result<(Search<D>, Option<f64>), SetupError> {
         if !(params.dt > 0.0 && params.dt.is_finite()) {
             return Err(SetupError::BadTimeStep(params.dt));
         }
@@ -446,9 +458,11 @@ impl<D: Dim> Simulation<D> {
         }
         let two_r = 2.0 * particles.max_radius() + params.skin;
         let search = match params.search {
-            SearchKind::BruteForce => Search::BruteForce,
+            SearchKind::BruteForce => (Search::BruteForce, None),
             SearchKind::CellGrid { cell_size } => {
-                let cell = cell_size.unwrap_or(two_r.max(f64::MIN_POSITIVE));
+                let cell = resolved
+                    .or(cell_size)
+                    .unwrap_or(two_r.max(f64::MIN_POSITIVE));
                 if cell < two_r {
                     return Err(SetupError::CellTooSmall { cell, two_r });
                 }
@@ -458,11 +472,8 @@ impl<D: Dim> Simulation<D> {
                     // no particles: any cell size will do
                     (params.box_max - params.box_min).length()
                 };
-                Search::CellGrid(Box::new(CellGrid::new(
-                    params.box_min,
-                    params.box_max,
-                    cell,
-                )?))
+                let grid = CellGrid::new(params.box_min, params.box_max, cell)?;
+                (Search::CellGrid(Box::new(grid)), Some(cell))
             }
         };
         Ok(search)

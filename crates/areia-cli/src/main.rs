@@ -414,6 +414,10 @@ fn describe(law: &NormalLaw) -> String {
         Damping::Viscous(v) => format!("k_v = {v:e}"),
         Damping::MassScaled(g) => format!("k_v = m_eff gamma_n, gamma_n = {g:e} 1/s"),
         Damping::Ratio(z) => format!("k_v = 2 zeta sqrt(k_r m_eff), zeta = {z:.6}"),
+        Damping::Sqrt(c) => format!("k_v = c sqrt(k_r m_eff), c = {c:.6}"),
+        Damping::Restitution { gamma, v_ref } => format!(
+            "k_v = Gamma k_r xi0^(beta-alpha) / v_ref, Gamma = {gamma:.6}, v_ref = {v_ref:e} m/s"
+        ),
     };
     format!(
         "f_n = -(k_v xi^{} xi_dot + k_r xi^{}), {k}, {d}{}",
@@ -468,11 +472,11 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     for (name, law, m_eff, r_eff) in [
         (
             "particle-particle",
-            &prm.particle_law,
+            prm.particle_law(),
             mmin / 2.0,
             rmin / 2.0,
         ),
-        ("particle-wall", &prm.wall_law, mmin, rmin),
+        ("particle-wall", prm.wall_law(), mmin, rmin),
     ] {
         let radius = rmin;
         let c = law.collision(m_eff, r_eff, v);

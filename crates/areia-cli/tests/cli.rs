@@ -62,16 +62,19 @@ fn run_writes_diagnostics_escapes_and_summary() {
     assert!(stdout.contains("energy drift"));
     let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
     let mut lines = diag.lines();
-    assert_eq!(
-        lines.next().unwrap(),
-        "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped"
+    assert_eq!(lines.next().unwrap(), areia::output::DIAGNOSTICS_HEADER);
+    assert!(
+        areia::output::DIAGNOSTICS_HEADER.starts_with(
+            "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,"
+        ),
+        "the report's columns keep their places"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 21, "rows at steps 0, 100, ..., 2000");
     for r in &rows {
-        assert_eq!(r.len(), 12);
+        assert_eq!(r.len(), 18);
         let total = r[2] + r[3] + r[4] + r[5];
         assert!(
             (r[6] - total).abs() <= 1e-12 * r[6].abs(),

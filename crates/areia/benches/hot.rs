@@ -45,25 +45,13 @@ fn block<D: Dim>(n: usize) -> Simulation<D> {
     let law = NormalLaw::linear(1e5, Damping::MassScaled(5000.0));
     let mut up = D::Vector::ZERO;
     up.set(1, 1.0);
-    let params = SimParams {
-        box_min: D::Vector::ZERO,
-        box_max: D::Vector::splat(l),
-        dt: 1e-5,
-        integrator: Integrator::VelocityVerlet,
-        particle_law: law,
-        wall_law: law,
-        fields: Fields {
-            gravity: up * -9.81,
-            electric: D::Vector::ZERO,
-        },
-        walls: BoxSide::all::<D>()
-            .iter()
-            .map(|s| s.plane(D::Vector::ZERO, D::Vector::splat(l)))
-            .collect(),
-        search: SearchKind::CellGrid { cell_size: None },
-        skin: SKIN,
-        overlap_limit: 0.5,
-    };
+    let mut params = SimParams::new(D::Vector::ZERO, D::Vector::splat(l), 1e-5, law.into());
+    params.fields.gravity = up * -9.81;
+    params.walls = BoxSide::all::<D>()
+        .iter()
+        .map(|s| s.plane(D::Vector::ZERO, D::Vector::splat(l)))
+        .collect();
+    params.skin = SKIN;
     Simulation::new(params, p).unwrap()
 }
 

@@ -13,13 +13,8 @@
 //!
 //! // two discs meeting head-on, linear spring without damping
 //! let law = NormalLaw::linear(1e4, Damping::None);
-//! let params = SimParams::<D2> {
-//!     box_min: DVec2::ZERO, box_max: DVec2::splat(1.0), dt: 1e-5,
-//!     integrator: Integrator::VelocityVerlet, particle_law: law, wall_law: law,
-//!     fields: Fields { gravity: DVec2::ZERO, electric: DVec2::ZERO },
-//!     walls: vec![], search: SearchKind::CellGrid { cell_size: None }, skin: 0.002,
-//!     overlap_limit: 0.5,
-//! };
+//! let mut params = SimParams::<D2>::new(DVec2::ZERO, DVec2::splat(1.0), 1e-5, law.into());
+//! params.skin = 0.002;
 //! let mut p = Particles::new();
 //! p.push(ParticleInit::new(DVec2::new(0.45, 0.5), 0.01, 1e-3).with_vel(DVec2::new(1.0, 0.0)));
 //! p.push(ParticleInit::new(DVec2::new(0.55, 0.5), 0.01, 1e-3).with_vel(DVec2::new(-1.0, 0.0)));

@@ -7,10 +7,82 @@
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+/// An angular quantity: angular velocity ω (rad/s), torque T (N m) or a
+/// rotation angle. A scalar (`f64`, about the out-of-plane z axis) in 2D, a
+/// vector ([`glam::DVec3`]) in 3D.
+pub trait Angular:
+    Copy
+    + Debug
+    + Default
+    + PartialEq
+    + Send
+    + Sync
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<f64, Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + serde::Serialize
+    + serde::de::DeserializeOwned
+{
+    /// Zero.
+    const ZERO: Self;
+    /// `a · b` (the product of the scalars in 2D).
+    fn dot(self, other: Self) -> f64;
+    /// True when finite.
+    fn is_finite(self) -> bool;
+    /// As a 3-vector (2D: `[0, 0, ω]`), for output.
+    fn to_array3(self) -> [f64; 3];
+}
+
+impl Angular for f64 {
+    const ZERO: Self = 0.0;
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        self * other
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    fn to_array3(self) -> [f64; 3] {
+        [0.0, 0.0, self]
+    }
+}
+
+impl Angular for glam::DVec3 {
+    const ZERO: Self = glam::DVec3::ZERO;
+    #[inline]
+    fn dot(self, other: Self) -> f64 {
+        glam::DVec3::dot(self, other)
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        glam::DVec3::is_finite(self)
+    }
+    fn to_array3(self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
 /// Arithmetic every vector type used by the simulator provides.
 ///
 /// Implemented for [`glam::DVec2`] and [`glam::DVec3`]; the methods are thin
-/// wrappers around glam's so that generic code can call them.
+/// wrappers around glam's so that generic code can call them. The rotation
+/// helpers ([`Vector::cross`], [`Vector::ang_cross`]) give one source for
+/// discs in the plane (ω a scalar about z) and spheres in space.
+///
+/// ```
+/// use areia::math::Vector;
+/// use glam::{DVec2, DVec3};
+/// // torque of a force F at lever r: r × F (2D: the z component)
+/// assert_eq!(DVec2::X.cross(DVec2::Y), 1.0);
+/// assert_eq!(DVec3::X.cross(DVec3::Y), DVec3::Z);
+/// // velocity of a point at r on a body spinning at ω: ω × r
+/// assert_eq!(DVec2::ang_cross(2.0, DVec2::X), DVec2::new(0.0, 2.0));
+/// ```
 pub trait Vector:
     Copy
     + Debug
@@ -64,6 +136,21 @@ pub trait Vector:
     fn within(self, lo: Self, hi: Self) -> bool;
     /// The components padded with zeros to three (for output).
     fn to_array3(self) -> [f64; 3];
+    /// The angular type of this space: `f64` in 2D, [`glam::DVec3`] in 3D.
+    type Angular: Angular;
+    /// `self × other`: the torque of force `other` at lever `self` (2D: its
+    /// z component `x₁y₂ − y₁x₂`).
+    fn cross(self, other: Self) -> Self::Angular;
+    /// `w × r`: the velocity of the point at `r` on a body rotating at `w`
+    /// (2D: `w (−r_y, r_x)`).
+    fn ang_cross(w: Self::Angular, r: Self) -> Self;
+    /// `w · n`: the component of an angular quantity along the direction
+    /// `n` (twisting about a contact normal); 0 in 2D, where rotations are
+    /// about z and `n` lies in the plane.
+    fn ang_dot(w: Self::Angular, n: Self) -> f64;
+    /// `s n` as an angular quantity (a twisting torque about the normal
+    /// `n`); 0 in 2D.
+    fn ang_along(n: Self, s: f64) -> Self::Angular;
 }
 
 impl Vector for glam::DVec2 {
@@ -109,6 +196,23 @@ impl Vector for glam::DVec2 {
     }
     fn to_array3(self) -> [f64; 3] {
         [self.x, self.y, 0.0]
+    }
+    type Angular = f64;
+    #[inline]
+    fn cross(self, o: Self) -> f64 {
+        self.x * o.y - self.y * o.x
+    }
+    #[inline]
+    fn ang_cross(w: f64, r: Self) -> Self {
+        glam::DVec2::new(-w * r.y, w * r.x)
+    }
+    #[inline]
+    fn ang_dot(_w: f64, _n: Self) -> f64 {
+        0.0
+    }
+    #[inline]
+    fn ang_along(_n: Self, _s: f64) -> f64 {
+        0.0
     }
 }
 
@@ -156,6 +260,23 @@ impl Vector for glam::DVec3 {
     fn to_array3(self) -> [f64; 3] {
         [self.x, self.y, self.z]
     }
+    type Angular = glam::DVec3;
+    #[inline]
+    fn cross(self, o: Self) -> glam::DVec3 {
+        glam::DVec3::cross(self, o)
+    }
+    #[inline]
+    fn ang_cross(w: glam::DVec3, r: Self) -> Self {
+        glam::DVec3::cross(w, r)
+    }
+    #[inline]
+    fn ang_dot(w: glam::DVec3, n: Self) -> f64 {
+        w.dot(n)
+    }
+    #[inline]
+    fn ang_along(n: Self, s: f64) -> glam::DVec3 {
+        n * s
+    }
 }
 
 /// A spatial dimension: picks the vector type and the dimension-specific
@@ -174,7 +295,9 @@ pub trait Dim: Copy + Clone + Debug + Send + Sync + 'static {
     /// Number of cells adjacent to a cell of a regular grid (8 in 2D, 26 in 3D).
     const NEIGHBOR_CELLS: usize;
     /// The position/velocity/force vector type.
-    type Vector: Vector;
+    type Vector: Vector<Angular = Self::Angular>;
+    /// The angular type (ω, torque): `f64` in 2D, [`glam::DVec3`] in 3D.
+    type Angular: Angular;
 
     /// Offsets of the "half stencil" of a cell grid: half of the adjacent
     /// cells, chosen so that every unordered pair of adjacent cells appears
@@ -212,6 +335,7 @@ impl Dim for D2 {
     const NAME: &'static str = "2d";
     const NEIGHBOR_CELLS: usize = 8;
     type Vector = glam::DVec2;
+    type Angular = f64;
     fn half_stencil() -> &'static [[i32; 3]] {
         &HALF_2D
     }
@@ -222,6 +346,7 @@ impl Dim for D3 {
     const NAME: &'static str = "3d";
     const NEIGHBOR_CELLS: usize = 26;
     type Vector = glam::DVec3;
+    type Angular = glam::DVec3;
     fn half_stencil() -> &'static [[i32; 3]] {
         &HALF_3D
     }

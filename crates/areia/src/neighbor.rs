@@ -10,15 +10,76 @@ use crate::particles::Particles;
 /// A touching pair of particle slots, `i < j`.
 pub type Pair = [u32; 2];
 
-/// True when slots `i` and `j` are closer than `R_i + R_j + skin` and not
-/// both frozen.
+/// The image code of a pair that does not cross a periodic face.
+pub const NO_IMAGE: u8 = 13;
+
+/// Periodic boundaries: the box lengths along the periodic axes (0 along
+/// the others). A pair `[i, j]` with image code `c` is at the separation
+/// `x_j + shift(c) − x_i`, with `shift(c) = Σ_k (c_k − 1) L_k e_k` for the
+/// base-3 digits `c_k` of `c` ([`NO_IMAGE`] = 13: no shift).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Periodicity<V> {
+    /// Box length along each periodic axis, 0 along the others (m).
+    pub lengths: V,
+}
+
+impl<V: Vector> Periodicity<V> {
+    /// The shift vector of image code `c`.
+    #[inline]
+    pub fn shift(&self, c: u8) -> V {
+        let mut s = V::ZERO;
+        let mut c = c as i32;
+        for k in 0..V::DIM {
+            s.set(k, ((c % 3) - 1) as f64 * self.lengths.get(k));
+            c /= 3;
+        }
+        s
+    }
+
+    /// The 27 shift vectors, by image code.
+    pub fn shifts(&self) -> [V; 27] {
+        std::array::from_fn(|c| self.shift(c as u8))
+    }
+
+    /// True when some axis is periodic.
+    pub fn any(&self) -> bool {
+        (0..V::DIM).any(|k| self.lengths.get(k) > 0.0)
+    }
+
+    /// The image code of the copy of `x_j` nearest to `x_i`.
+    #[inline]
+    pub fn nearest(&self, xi: V, xj: V) -> u8 {
+        let mut code = 0i32;
+        let mut w = 1;
+        for k in 0..3 {
+            let l = if k < V::DIM { self.lengths.get(k) } else { 0.0 };
+            let c = if l > 0.0 {
+                (-((xj.get(k) - xi.get(k)) / l).round() as i32).clamp(-1, 1)
+            } else {
+                0
+            };
+            code += (c + 1) * w;
+            w *= 3;
+        }
+        code as u8
+    }
+}
+
+/// The image code of the reversed pair (`shift(reversed(c)) = −shift(c)`).
 #[inline]
-fn within<D: Dim>(p: &Particles<D>, i: usize, j: usize, skin: f64) -> bool {
+pub fn reversed(c: u8) -> u8 {
+    26 - c
+}
+
+/// True when slots `i` and `j` are closer than `R_i + R_j + skin` and not
+/// both frozen (`j` shifted by `shift`).
+#[inline]
+fn within<D: Dim>(p: &Particles<D>, i: usize, j: usize, skin: f64, shift: D::Vector) -> bool {
     if p.frozen[i] && p.frozen[j] {
         return false;
     }
     let rs = p.radius[i] + p.radius[j] + skin;
-    (p.pos[j] - p.pos[i]).length_squared() < rs * rs
+    (p.pos[j] + shift - p.pos[i]).length_squared() < rs * rs
 }
 
 #[inline]
@@ -27,6 +88,17 @@ fn ordered(i: usize, j: usize) -> Pair {
         [i as u32, j as u32]
     } else {
         [j as u32, i as u32]
+    }
+}
+
+/// `ordered(i, j)` with the image code of `j` seen from `i`, reversed when
+/// the pair is stored as `[j, i]`.
+#[inline]
+fn ordered_image(i: usize, j: usize, c: u8) -> (Pair, u8) {
+    if i < j {
+        ([i as u32, j as u32], c)
+    } else {
+        ([j as u32, i as u32], reversed(c))
     }
 }
 
@@ -41,8 +113,39 @@ pub fn brute_force<D: Dim>(p: &Particles<D>, skin: f64, out: &mut Vec<Pair>) {
             continue;
         }
         for j in 0..n {
-            if (j > i || p.frozen[j]) && j != i && within(p, i, j, skin) {
+            if (j > i || p.frozen[j]) && j != i && within(p, i, j, skin, D::Vector::ZERO) {
                 out.push(ordered(i, j));
+            }
+        }
+    }
+}
+
+/// [`brute_force`] with periodic boundaries: each pair at its nearest
+/// image, whose code goes to `images` (one per pair). The periodic lengths
+/// must exceed twice the interaction range, so that no pair has two
+/// images in range.
+pub fn brute_force_periodic<D: Dim>(
+    p: &Particles<D>,
+    skin: f64,
+    per: &Periodicity<D::Vector>,
+    out: &mut Vec<Pair>,
+    images: &mut Vec<u8>,
+) {
+    out.clear();
+    images.clear();
+    let n = p.len();
+    for i in 0..n {
+        if p.frozen[i] {
+            continue;
+        }
+        for j in 0..n {
+            if (j > i || p.frozen[j]) && j != i {
+                let c = per.nearest(p.pos[i], p.pos[j]);
+                if within(p, i, j, skin, per.shift(c)) {
+                    let (pair, c) = ordered_image(i, j, c);
+                    out.push(pair);
+                    images.push(c);
+                }
             }
         }
     }
@@ -133,6 +236,10 @@ pub struct CellGrid<D: Dim> {
     inv_h: [f64; 3],
     h: [f64; 3],
     dims: [usize; 3],
+    /// periodic axes (neighbour cells wrap around)
+    periodic: [bool; 3],
+    /// box lengths along the periodic axes, 0 along the others
+    per: Periodicity<D::Vector>,
     mobile: CellLists,
     frozen: CellLists,
     frozen_generation: Option<u64>,
@@ -153,11 +260,35 @@ pub enum GridError {
     /// Too many cells for memory.
     #[error("the grid would have {0} cells; use a larger cell size")]
     TooManyCells(u128),
+    /// A periodic axis holds fewer than 3 cells: a pair would be found
+    /// through two images.
+    #[error(
+        "the box is too short along periodic axis {axis} ({cells} cell(s) of 2 R_max + skin): \
+         make it at least 3 cells long"
+    )]
+    PeriodicTooShort {
+        /// Axis index (0 = x).
+        axis: usize,
+        /// Cells along it.
+        cells: usize,
+    },
 }
 
 impl<D: Dim> CellGrid<D> {
     /// A grid over the box `[min, max]` with cells of side at least `cell`.
     pub fn new(min: D::Vector, max: D::Vector, cell: f64) -> Result<Self, GridError> {
+        Self::with_periodic(min, max, cell, [false; 3])
+    }
+
+    /// [`CellGrid::new`] with periodic axes: the neighbour cells of the
+    /// first and last cells along a periodic axis wrap around, and pairs
+    /// found through a wrap carry their image code ([`Periodicity`]).
+    pub fn with_periodic(
+        min: D::Vector,
+        max: D::Vector,
+        cell: f64,
+        periodic: [bool; 3],
+    ) -> Result<Self, GridError> {
         if !(cell > 0.0 && cell.is_finite()) {
             return Err(GridError::BadCellSize(cell));
         }
@@ -179,11 +310,28 @@ impl<D: Dim> CellGrid<D> {
         if total > 1 << 28 {
             return Err(GridError::TooManyCells(total));
         }
+        let mut lengths = D::Vector::ZERO;
+        let mut periodic = periodic;
+        for (k, p) in periodic.iter_mut().enumerate() {
+            if k >= D::DIM {
+                *p = false;
+            } else if *p {
+                if dims[k] < 3 {
+                    return Err(GridError::PeriodicTooShort {
+                        axis: k,
+                        cells: dims[k],
+                    });
+                }
+                lengths.set(k, max.get(k) - min.get(k));
+            }
+        }
         Ok(Self {
             min,
             inv_h,
             h,
             dims,
+            periodic,
+            per: Periodicity { lengths },
             mobile: CellLists::default(),
             frozen: CellLists::default(),
             frozen_generation: None,
@@ -235,18 +383,35 @@ impl<D: Dim> CellGrid<D> {
         [ij / self.dims[1], ij % self.dims[1], k]
     }
 
-    /// The cell at `c + o` if it lies in the grid.
+    /// The cell at `c + o` if it lies in the grid (wrapped along periodic
+    /// axes), with the image code of a particle in it seen from cell `c`.
     #[inline]
-    fn offset(&self, c: [usize; 3], o: [i32; 3]) -> Option<usize> {
+    fn offset(&self, c: [usize; 3], o: [i32; 3]) -> Option<(usize, u8)> {
         let mut q = [0usize; 3];
+        let mut code = 0;
+        let mut w = 1;
         for k in 0..3 {
-            let v = c[k] as i64 + o[k] as i64;
-            if v < 0 || v >= self.dims[k] as i64 {
-                return None;
+            let m = self.dims[k] as i64;
+            let mut v = c[k] as i64 + o[k] as i64;
+            let mut image = 1;
+            if v < 0 || v >= m {
+                if !self.periodic[k] {
+                    return None;
+                }
+                // a neighbour through the lower face lies one length below
+                image = if v < 0 { 0 } else { 2 };
+                v = v.rem_euclid(m);
             }
             q[k] = v as usize;
+            code += image * w;
+            w *= 3;
         }
-        Some(self.flat(q))
+        Some((self.flat(q), code))
+    }
+
+    /// The periodic lengths of the grid.
+    pub fn periodicity(&self) -> Periodicity<D::Vector> {
+        self.per
     }
 
     /// The particle slots sorted by cell (flat index, then slot), mobile
@@ -270,9 +435,26 @@ impl<D: Dim> CellGrid<D> {
     /// Rebuilds the cell lists and writes every pair closer than
     /// `R_i + R_j + skin` to `out`; the cells must be at least
     /// `2 R_max + skin` wide. All particles must be inside the box (the
-    /// simulation removes the others first).
+    /// simulation removes the others first, and wraps them through the
+    /// periodic faces).
     pub fn pairs(&mut self, p: &Particles<D>, skin: f64, out: &mut Vec<Pair>) {
+        self.pairs_with_images(p, skin, out, None);
+    }
+
+    /// [`CellGrid::pairs`], with the image code of every pair written to
+    /// `images` when some axis is periodic (it stays empty otherwise).
+    pub fn pairs_with_images(
+        &mut self,
+        p: &Particles<D>,
+        skin: f64,
+        out: &mut Vec<Pair>,
+        mut images: Option<&mut Vec<u8>>,
+    ) {
         out.clear();
+        if let Some(im) = images.as_deref_mut() {
+            im.clear();
+        }
+        let periodic = self.per.any() && images.is_some();
         let ncell = self.cell_count();
         let mut mobile = std::mem::take(&mut self.mobile);
         let mut frozen = std::mem::take(&mut self.frozen);
@@ -298,24 +480,35 @@ impl<D: Dim> CellGrid<D> {
         self.frozen_generation = Some(p.generation());
         let has_frozen = !self.frozen.items.is_empty();
         let half = D::half_stencil();
+        let shifts = self.per.shifts();
+        let mut push = |i: u32, j: u32, code: u8| {
+            let (i, j) = (i as usize, j as usize);
+            if periodic {
+                if within(p, i, j, skin, shifts[code as usize]) {
+                    let (pair, c) = ordered_image(i, j, code);
+                    out.push(pair);
+                    if let Some(im) = images.as_deref_mut() {
+                        im.push(c);
+                    }
+                }
+            } else if within(p, i, j, skin, D::Vector::ZERO) {
+                out.push(ordered(i, j));
+            }
+        };
         for &c in &self.mobile.occupied {
             let c = c as usize;
             let c3 = self.unflat(c);
             let here = self.mobile.cell(c);
             for (ai, &i) in here.iter().enumerate() {
                 for &j in &here[ai + 1..] {
-                    if within(p, i as usize, j as usize, skin) {
-                        out.push(ordered(i as usize, j as usize));
-                    }
+                    push(i, j, NO_IMAGE);
                 }
             }
             for &o in half {
-                if let Some(d) = self.offset(c3, o) {
+                if let Some((d, code)) = self.offset(c3, o) {
                     for &i in here {
                         for &j in self.mobile.cell(d) {
-                            if within(p, i as usize, j as usize, skin) {
-                                out.push(ordered(i as usize, j as usize));
-                            }
+                            push(i, j, code);
                         }
                     }
                 }
@@ -324,12 +517,10 @@ impl<D: Dim> CellGrid<D> {
                 let own = std::iter::once([0, 0, 0]);
                 let both = half.iter().flat_map(|o| [*o, [-o[0], -o[1], -o[2]]]);
                 for o in own.chain(both) {
-                    if let Some(d) = self.offset(c3, o) {
+                    if let Some((d, code)) = self.offset(c3, o) {
                         for &i in here {
                             for &j in self.frozen.cell(d) {
-                                if within(p, i as usize, j as usize, skin) {
-                                    out.push(ordered(i as usize, j as usize));
-                                }
+                                push(i, j, code);
                             }
                         }
                     }
@@ -354,6 +545,22 @@ impl<D: Dim> Search<D> {
         match self {
             Search::BruteForce => brute_force(p, skin, out),
             Search::CellGrid(g) => g.pairs(p, skin, out),
+        }
+    }
+
+    /// [`Search::pairs`] through the periodic faces of `per`, with each
+    /// pair's image code in `images`.
+    pub fn pairs_periodic(
+        &mut self,
+        p: &Particles<D>,
+        skin: f64,
+        per: &Periodicity<D::Vector>,
+        out: &mut Vec<Pair>,
+        images: &mut Vec<u8>,
+    ) {
+        match self {
+            Search::BruteForce => brute_force_periodic(p, skin, per, out, images),
+            Search::CellGrid(g) => g.pairs_with_images(p, skin, out, Some(images)),
         }
     }
 }

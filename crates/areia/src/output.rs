@@ -13,7 +13,7 @@ use crate::particles::Particles;
 use crate::sim::{Escape, EscapeRoute, Sample};
 
 /// Column names of `diagnostics.csv`, in order (SI units).
-pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped";
+pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed";
 
 /// Writes [`Sample`]s as CSV rows. Floats use Rust's shortest round-trip
 /// representation in exponent form (`6.3774e-2`), so the file holds the
@@ -40,7 +40,7 @@ impl<W: Write> DiagnosticsWriter<W> {
         let e = &s.energies;
         writeln!(
             self.w,
-            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{}",
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
             s.step,
             s.time,
             e.kinetic,
@@ -52,7 +52,13 @@ impl<W: Write> DiagnosticsWriter<W> {
             s.max_overlap_rel,
             s.contacts,
             s.particles,
-            s.escaped
+            s.escaped,
+            e.rotational,
+            e.tangential,
+            e.rolling,
+            e.friction,
+            e.rolling_dissipated,
+            e.removed,
         )?;
         self.w.flush()
     }
@@ -95,6 +101,7 @@ mod tests {
                 potential: -2.5e-7,
                 elastic: 0.0,
                 dissipated: 1e-300,
+                ..Default::default()
             },
             max_overlap: 3e-5,
             max_overlap_rel: 0.006,
@@ -108,7 +115,7 @@ mod tests {
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), DIAGNOSTICS_HEADER);
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(row.len(), 12);
+        assert_eq!(row.len(), 18);
         assert_eq!(row[1].parse::<f64>().unwrap(), 0.1 + 0.2);
         assert_eq!(row[2].parse::<f64>().unwrap(), 1.0 / 3.0);
         assert_eq!(row[6].parse::<f64>().unwrap(), s.energies.total());
@@ -162,7 +169,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
     let mut out = Vec::new();
     for line in text.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();
-        if v.len() != 12 {
+        if v.len() != 12 && v.len() != 18 {
             continue;
         }
         let f = |k: usize| v[k].parse::<f64>().unwrap_or(f64::NAN);
@@ -175,6 +182,19 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
                 potential: f(3),
                 elastic: f(4),
                 dissipated: f(5),
+                ..if v.len() == 18 {
+                    crate::sim::Energies {
+                        rotational: f(12),
+                        tangential: f(13),
+                        rolling: f(14),
+                        friction: f(15),
+                        rolling_dissipated: f(16),
+                        removed: f(17),
+                        ..Default::default()
+                    }
+                } else {
+                    Default::default()
+                }
             },
             max_overlap: f(7),
             max_overlap_rel: f(8),

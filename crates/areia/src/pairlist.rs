@@ -11,13 +11,14 @@
 use std::ops::Range;
 
 use crate::math::{Dim, Vector};
-use crate::neighbor::{Pair, Search};
+use crate::neighbor::{NO_IMAGE, Pair, Periodicity, Search};
 use crate::particles::Particles;
 use crate::wall::Plane;
 
-/// What bounds the particles: the analytic walls and the box
+/// What bounds the particles: the analytic walls, the box
 /// `[box_min, box_max]` (the list keeps the mobile particles that may
-/// reach either before it goes stale).
+/// reach either before it goes stale) and its periodic axes (through which
+/// particles do not escape, and pairs carry an image).
 #[derive(Clone, Copy, Debug)]
 pub struct Bounds<'a, V> {
     /// The analytic walls.
@@ -26,6 +27,8 @@ pub struct Bounds<'a, V> {
     pub box_min: V,
     /// Upper corner of the box (m).
     pub box_max: V,
+    /// Periodic axes.
+    pub periodic: Periodicity<V>,
 }
 
 impl<'a, V: Vector> Bounds<'a, V> {
@@ -41,6 +44,7 @@ impl<'a, V: Vector> Bounds<'a, V> {
             walls,
             box_min,
             box_max,
+            periodic: Periodicity { lengths: V::ZERO },
         }
     }
 }
@@ -51,6 +55,12 @@ pub struct PairList<V> {
     /// the pairs `[i, j]`, `i < j`, sorted: grouped by first particle, the
     /// pairs of `i` are `first[i]..first[i + 1]` (CSR)
     found: Vec<Pair>,
+    /// the image code of each pair (empty without periodic axes)
+    images: Vec<u8>,
+    /// the pairs (indices into `found`) farther apart in slot order than
+    /// `span`, sorted by second particle then first: pairs through a
+    /// periodic face join the two ends of the cell order
+    far: Vec<u32>,
     first: Vec<u32>,
     span: usize,
     ref_pos: Vec<V>,
@@ -71,6 +81,8 @@ impl<V: Vector> PairList<V> {
     pub fn new() -> Self {
         Self {
             found: Vec::new(),
+            images: Vec::new(),
+            far: Vec::new(),
             first: Vec::new(),
             span: 0,
             ref_pos: Vec::new(),
@@ -154,11 +166,27 @@ impl<V: Vector> PairList<V> {
         self.frozen_pairs
     }
 
-    /// The largest `j − i` of the listed pairs (0 when there are none):
-    /// every pair with second particle `j` has its first in `j − span..j`.
+    /// The largest `j − i` of the listed pairs that are not
+    /// [`Self::far`] (0 when there are none): every such pair with second
+    /// particle `j` has its first in `j − span..j`.
     #[inline]
     pub fn span(&self) -> usize {
         self.span
+    }
+
+    /// The pairs whose particles are farther apart in slot order than
+    /// [`Self::span`] (indices into [`Self::pairs`]), sorted by second
+    /// particle, then first. Only pairs through periodic faces are far.
+    #[inline]
+    pub fn far(&self) -> &[u32] {
+        &self.far
+    }
+
+    /// The image code of every pair ([`crate::neighbor::Periodicity`]),
+    /// empty when no axis is periodic.
+    #[inline]
+    pub fn images(&self) -> &[u8] {
+        &self.images
     }
 
     /// The analytic walls (indices) that mobile particle `i` may touch.
@@ -176,9 +204,11 @@ impl<V: Vector> PairList<V> {
     /// [`Self::builds`] (for checkpoints): the indices are rebuilt from the
     /// pairs, the wall candidates from the reference positions, exactly as
     /// the original build made them.
+    #[allow(clippy::too_many_arguments)]
     pub fn restore<D: Dim<Vector = V>>(
         &mut self,
         pairs: Vec<Pair>,
+        images: Vec<u8>,
         ref_pos: Vec<V>,
         builds: u64,
         p: &Particles<D>,
@@ -186,6 +216,7 @@ impl<V: Vector> PairList<V> {
         skin: f64,
     ) {
         self.found = pairs;
+        self.images = images;
         self.index(p.len());
         self.bounds_from(&ref_pos, p, bounds, skin);
         self.ref_pos = ref_pos;
@@ -214,18 +245,31 @@ impl<V: Vector> PairList<V> {
         self.generation != Some(generation) || self.ref_pos.len() != pos.len()
     }
 
-    /// CSR index by first particle from the sorted `found`, and the span.
+    /// CSR index by first particle from the sorted `found`, the span of
+    /// the pairs that do not cross a periodic face, and the far pairs.
     fn index(&mut self, n: usize) {
         self.first.clear();
         self.first.resize(n + 1, 0);
         self.span = 0;
-        for &[i, j] in &self.found {
+        let imaged = |k: usize| self.images.get(k).is_some_and(|&c| c != NO_IMAGE);
+        for (k, &[i, j]) in self.found.iter().enumerate() {
             self.first[i as usize + 1] += 1;
-            self.span = self.span.max((j - i) as usize);
+            if !imaged(k) {
+                self.span = self.span.max((j - i) as usize);
+            }
         }
         for i in 0..n {
             self.first[i + 1] += self.first[i];
         }
+        self.far.clear();
+        for (k, &[i, j]) in self.found.iter().enumerate() {
+            if (j - i) as usize > self.span {
+                self.far.push(k as u32);
+            }
+        }
+        let found = &self.found;
+        self.far
+            .sort_unstable_by_key(|&k| (found[k as usize][1], found[k as usize][0]));
     }
 
     /// Wall candidates (mobile particles closer than `R + skin` to a wall
@@ -253,7 +297,10 @@ impl<V: Vector> PairList<V> {
                         self.wall_idx.push(w as u16);
                     }
                 }
-                let inside = |k| x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin;
+                let per = bounds.periodic.lengths;
+                let inside = |k| {
+                    per.get(k) > 0.0 || (x.get(k) - lo.get(k) > skin && hi.get(k) - x.get(k) > skin)
+                };
                 if !(0..V::DIM).all(inside) {
                     self.box_particles.push(i as u32);
                 }
@@ -290,8 +337,26 @@ impl<V: Vector> PairList<V> {
         bounds: Bounds<V>,
         skin: f64,
     ) {
-        search.pairs(p, skin, &mut self.found);
-        self.found.sort_unstable();
+        if bounds.periodic.any() {
+            search.pairs_periodic(p, skin, &bounds.periodic, &mut self.found, &mut self.images);
+            let mut both: Vec<(Pair, u8)> = self
+                .found
+                .iter()
+                .copied()
+                .zip(self.images.iter().copied())
+                .collect();
+            both.sort_unstable();
+            self.found.clear();
+            self.images.clear();
+            for (pair, c) in both {
+                self.found.push(pair);
+                self.images.push(c);
+            }
+        } else {
+            self.images.clear();
+            search.pairs(p, skin, &mut self.found);
+            self.found.sort_unstable();
+        }
         if self.found.capacity() > self.found.len() + self.found.len() / 4 {
             // the search grew the vector by doubling: give back the slack
             self.found.shrink_to_fit();
@@ -415,6 +480,7 @@ mod tests {
         let mut r = PairList::new();
         r.restore(
             l.pairs().to_vec(),
+            Vec::new(),
             l.ref_pos().to_vec(),
             1,
             &p,

@@ -1079,6 +1079,7 @@ fn render_dir_d<D: Dim>(
             Ok(Plane {
                 point: vec(p)?,
                 normal: vec(n)?,
+                material: crate::contact::WALL_MATERIAL,
             })
         })
         .collect::<Result<_, String>>()?;

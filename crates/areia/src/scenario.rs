@@ -858,19 +858,19 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     }
 
-    let params = SimParams {
+    let mut params = SimParams::new(
         box_min,
         box_max,
         dt,
-        integrator,
-        particle_law,
-        wall_law,
-        fields,
-        walls,
-        search,
-        skin,
-        overlap_limit,
-    };
+        crate::contact::ContactLaw::normal_only(particle_law),
+    );
+    params.laws = crate::contact::LawTable::two(particle_law.into(), wall_law.into());
+    params.integrator = integrator;
+    params.fields = fields;
+    params.walls = walls;
+    params.search = search;
+    params.skin = skin;
+    params.overlap_limit = overlap_limit;
 
     let mut tolerances = Vec::new();
     for (k, src) in raw.particles.iter().enumerate() {
@@ -1163,13 +1163,11 @@ fn source<D: Dim>(cx: &Cx, s: &S<RawSource>, field: &str) -> R<Vec<ParticleInit<
         None => None,
     };
     let make = |pos: D::Vector, radius: f64, mass: f64| ParticleInit {
-        pos,
         vel: velocity,
-        radius,
-        mass,
         charge,
         frozen,
         kind: kind_idx,
+        ..ParticleInit::new(pos, radius, mass)
     };
     // mass for a radius, with a span to blame when neither mass nor density
     let mass_for = |radius: f64| -> R<f64> {

@@ -1,7 +1,7 @@
 //! Walls: analytic planes (lines in 2D) and walls of frozen particles
 //! (SPEC §3). Both use the same contact laws as particle pairs.
 
-use crate::contact::PairGeometry;
+use crate::contact::{PairGeometry, WALL_MATERIAL};
 use crate::math::{Dim, Vector};
 use crate::particles::ParticleInit;
 
@@ -17,6 +17,14 @@ pub struct Plane<V> {
     pub point: V,
     /// Unit normal pointing into the simulated region.
     pub normal: V,
+    /// Material index into the simulation's law table (default
+    /// [`WALL_MATERIAL`]).
+    #[serde(default = "wall_material")]
+    pub material: u16,
+}
+
+fn wall_material() -> u16 {
+    WALL_MATERIAL
 }
 
 impl<V: Vector> Plane<V> {
@@ -30,6 +38,7 @@ impl<V: Vector> Plane<V> {
         Some(Self {
             point,
             normal: normal / l,
+            material: WALL_MATERIAL,
         })
     }
 
@@ -101,6 +110,7 @@ impl BoxSide {
         Plane {
             point: if self.upper { max } else { min },
             normal: n,
+            material: WALL_MATERIAL,
         }
     }
 }

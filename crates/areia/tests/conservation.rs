@@ -44,7 +44,9 @@ seed = 7
         AnyScenario::D3(s) => any_setup::<D3, D>(s),
     };
     let mut prm = setup.params.clone();
-    prm.particle_law.damping = damping;
+    let mut law = *prm.particle_law();
+    law.damping = damping;
+    prm.laws = areia::contact::LawTable::uniform(law.into());
     let mut parts = setup.particles.clone();
     let mut state = 0x9E3779B97F4A7C15u64;
     let mut rnd = || {

@@ -181,17 +181,17 @@ density = 1000.0
     assert!((min_distance(&s.particles) - 0.01).abs() < 1e-12);
     let nu2 = 1.0 - 0.25 * 0.25;
     assert_eq!(
-        s.params.particle_law.stiffness,
+        s.params.particle_law().stiffness,
         Stiffness::Hertz {
             e_star: 1e7 / (2.0 * nu2)
         }
     );
     assert_eq!(
-        s.params.wall_law.stiffness,
+        s.params.wall_law().stiffness,
         Stiffness::Hertz { e_star: 1e7 / nu2 }
     );
-    assert_eq!(s.params.particle_law.damping, Damping::Viscous(0.1));
-    assert_eq!(s.params.particle_law.beta, 1.5);
+    assert_eq!(s.params.particle_law().damping, Damping::Viscous(0.1));
+    assert_eq!(s.params.particle_law().beta, 1.5);
 }
 
 #[test]

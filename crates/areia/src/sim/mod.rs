@@ -2,280 +2,103 @@
 //!
 //! One step, top to bottom: the advance pass (integrator first half, escape
 //! and list tests, body forces) → finiteness check → removal of escaped
-//! particles → pair-list rebuild if stale → the scatter pass (pair and wall
-//! forces, integrator second half, ledger work) → overlap check. The two
-//! passes are in the private `passes` module.
+//! particles → pair-list rebuild if stale (particles wrapped through
+//! periodic faces, contact history carried over by particle ids) → the
+//! scatter pass (pair and wall forces and torques, integrator second half,
+//! ledger work) → overlap check.
+//!
+//! Modules: [`params`] (what defines a run), [`state`] (errors, escapes,
+//! checkpointed state), [`ledger`] (energies and diagnostics); the passes
+//! are private: `passes` (advance, and the frictionless scatter pass the
+//! report's smooth grains take) and `granular` (the scatter pass of the
+//! general model: friction, rotation, rolling, materials, periodicity).
 
-use crate::body::{BodyForce, BodyInput, Fields};
-use crate::contact::{LawKernel, LinearKernel, NormalLaw};
+use crate::body::{BodyForce, BodyInput};
+use crate::contact::store::{ContactStore, History};
+use crate::contact::{LawKernel, LinearKernel, NormalLaw, RollingLaw};
 use crate::integrate::{self, Integrator};
-use crate::math::{Dim, Vector};
-use crate::neighbor::{CellGrid, GridError, Pair, Search};
-use crate::pairlist::{Bounds, PairList, moved_too_far};
-use crate::particles::{Particles, permute_vec, retain_vec};
-use crate::wall::Plane;
+use crate::math::{Angular, Dim, Vector};
+use crate::neighbor::{CellGrid, Pair, Search};
+use crate::pairlist::{PairList, moved_too_far};
+use crate::particles::{FieldOp, Particles, Permute, Retain};
+use granular::HistArrays;
 use passes::TALLY_BLOCK;
 use rayon::prelude::*;
 
+mod granular;
+pub mod ledger;
+pub mod params;
 mod passes;
+pub mod state;
 
-/// Which contact search to use.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub enum SearchKind {
-    /// O(N²) test of all pairs.
-    BruteForce,
-    /// The report's cell grid; cell side `cell_size` (m), default 2 R_max.
-    CellGrid {
-        /// Requested cell side (m); must be ≥ 2 R_max.
-        cell_size: Option<f64>,
-    },
-}
+pub use ledger::{Energies, Sample};
+pub use params::{SearchKind, SimParams};
+pub use state::{Escape, EscapeRoute, SetupError, SimState, StepError, StepReport};
 
-/// Everything that defines a simulation except its particles.
+use ledger::{Partner, Tally, Worst};
+
+/// The simulation's own per-particle arrays, aligned with the particles'
+/// slots: they are reordered and filtered with the particles through the
+/// same [`FieldOp`] ([`Aux::visit`]).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 #[serde(bound = "")]
-pub struct SimParams<D: Dim> {
-    /// Lower corner of the box (m). Mobile particles whose centre leaves the
-    /// box are removed and counted as escaped.
-    pub box_min: D::Vector,
-    /// Upper corner of the box (m).
-    pub box_max: D::Vector,
-    /// Time step Δt (s).
-    pub dt: f64,
-    /// Time integrator.
-    pub integrator: Integrator,
-    /// Law between two mobile particles.
-    pub particle_law: NormalLaw,
-    /// Law between a mobile particle and an analytic wall or a frozen particle.
-    pub wall_law: NormalLaw,
-    /// Uniform body-force fields.
-    pub fields: Fields<D::Vector>,
-    /// Analytic walls.
-    pub walls: Vec<Plane<D::Vector>>,
-    /// Contact search.
-    pub search: SearchKind,
-    /// Verlet skin (m): the pair list holds pairs closer than
-    /// `R_i + R_j + skin` and is rebuilt when a particle has moved more than
-    /// `skin / 2`. 0 rebuilds it at every step (the report's scheme).
-    pub skin: f64,
-    /// A step whose largest relative overlap ξ / min(R1, R2) exceeds this
-    /// stops the run with [`StepError::RunawayOverlap`].
-    pub overlap_limit: f64,
+pub struct Aux<D: Dim> {
+    /// positions and velocities of the previous step (central difference)
+    x_prev: Vec<D::Vector>,
+    v_prev: Vec<D::Vector>,
+    w_prev: Vec<D::Angular>,
+    /// displacement and rotation over the last step (integrators other
+    /// than velocity Verlet)
+    disp: Vec<D::Vector>,
+    dtheta: Vec<D::Angular>,
+    /// scratch of the scatter passes, zero between passes
+    #[serde(skip)]
+    f_damp: Vec<D::Vector>,
+    #[serde(skip)]
+    f_tan: Vec<D::Vector>,
+    #[serde(skip)]
+    t_tan: Vec<D::Angular>,
 }
 
-impl<D: Dim> SimParams<D> {
-    /// The walls and the box, as the pair list keeps them.
-    pub fn bounds(&self) -> Bounds<'_, D::Vector> {
-        Bounds {
-            walls: &self.walls,
-            box_min: self.box_min,
-            box_max: self.box_max,
+impl<D: Dim> Default for Aux<D> {
+    fn default() -> Self {
+        Self {
+            x_prev: Vec::new(),
+            v_prev: Vec::new(),
+            w_prev: Vec::new(),
+            disp: Vec::new(),
+            dtheta: Vec::new(),
+            f_damp: Vec::new(),
+            f_tan: Vec::new(),
+            t_tan: Vec::new(),
         }
     }
 }
 
-/// A mobile particle that left the box or tunnelled through a wall.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Escape<V> {
-    /// Stable particle id.
-    pub id: u64,
-    /// Step at which it was removed.
-    pub step: u64,
-    /// Time at which it was removed (s).
-    pub time: f64,
-    /// Its position when removed (m).
-    pub pos: V,
-    /// Its velocity when removed (m/s).
-    pub vel: V,
-    /// Why: `"box"` (left the box) or `"wall N"` (crossed analytic wall N).
-    pub through: EscapeRoute,
-}
-
-/// How a particle escaped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum EscapeRoute {
-    /// Its centre left the box.
-    Box,
-    /// Its centre crossed analytic wall number `n` (0-based).
-    Wall(usize),
-}
-
-/// The energy ledger (J), SPEC §1.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Energies {
-    /// Σ ½ m v² over mobile particles.
-    pub kinetic: f64,
-    /// Σ (−m g·x − q E·x) + user potentials, over mobile particles.
-    pub potential: f64,
-    /// Σ k_r ξ^{β+1}/(β+1) over contacts.
-    pub elastic: f64,
-    /// Energy removed by the dashpots since the start.
-    pub dissipated: f64,
-}
-
-impl Energies {
-    /// kinetic + potential + elastic + dissipated: conserved by the exact
-    /// dynamics.
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.potential + self.elastic + self.dissipated
+impl<D: Dim> Aux<D> {
+    fn visit(&mut self, op: &mut impl FieldOp) {
+        op.apply(&mut self.x_prev);
+        op.apply(&mut self.v_prev);
+        op.apply(&mut self.w_prev);
+        op.apply(&mut self.disp);
+        op.apply(&mut self.dtheta);
+        op.apply(&mut self.f_damp);
+        op.apply(&mut self.f_tan);
+        op.apply(&mut self.t_tan);
     }
 }
 
-/// One row of diagnostics (the CSV columns of `diagnostics.csv`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Sample {
-    /// Step number.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: f64,
-    /// Energies.
-    pub energies: Energies,
-    /// Largest overlap ξ seen in any step since the previous sample (m).
-    pub max_overlap: f64,
-    /// Largest ξ / min(R1, R2) since the previous sample; against a wall or
-    /// a frozen (wall) particle, ξ / R of the mobile particle.
-    pub max_overlap_rel: f64,
-    /// Contacts (pair and wall) at this step.
-    pub contacts: usize,
-    /// Mobile particles in the simulation.
-    pub particles: usize,
-    /// Mobile particles removed so far.
-    pub escaped: usize,
-}
-
-/// Why a simulation could not be set up.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum SetupError {
-    /// The cell grid cannot be built.
-    #[error("cell grid: {0}")]
-    Grid(#[from] GridError),
-    /// The grid's cells are smaller than a particle diameter.
-    #[error(
-        "grid cell size {cell} m is smaller than 2 R_max + skin = {two_r} m: contacts would be missed"
-    )]
-    CellTooSmall {
-        /// Requested cell side (m).
-        cell: f64,
-        /// Largest particle diameter plus the skin (m).
-        two_r: f64,
+/// Which scatter pass the current particles and laws take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kernel {
+    /// The report's smooth grains: one particle law, one wall law (against
+    /// analytic walls and frozen particles), no periodic axis.
+    Normal {
+        particle: NormalLaw,
+        wall: NormalLaw,
     },
-    /// The skin is negative or not finite.
-    #[error("the Verlet skin must be >= 0 and finite, got {0}")]
-    BadSkin(f64),
-    /// The box is not finite or has no volume.
-    #[error("the box must be finite with max > min along every axis")]
-    BadBox,
-    /// Δt is not positive and finite.
-    #[error("time step must be positive and finite, got {0}")]
-    BadTimeStep(f64),
-}
-
-/// Why a step failed. The state is left as it was after the failing step.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum StepError {
-    /// A position or velocity became NaN or infinite.
-    #[error(
-        "non-finite state at step {step} (t = {time:.6e} s), particle id {id}: the time step is \
-         too large for the stiffest contact, or a force is unbounded; try dt <= {suggested_dt:.3e} s"
-    )]
-    NonFinite {
-        /// Step number.
-        step: u64,
-        /// Time (s).
-        time: f64,
-        /// Id of the first offending particle.
-        id: u64,
-        /// Suggested Δt (s): t_c / 50.
-        suggested_dt: f64,
-    },
-    /// A relative overlap exceeded the configured limit.
-    #[error(
-        "runaway overlap at step {step} (t = {time:.6e} s): particle id {id} overlaps {other} by \
-         {rel:.3} of its radius (limit {limit}); the time step is too large or the contact too \
-         soft for the impact speeds; try dt <= {suggested_dt:.3e} s or a stiffer k_r"
-    )]
-    RunawayOverlap {
-        /// Step number.
-        step: u64,
-        /// Time (s).
-        time: f64,
-        /// Id of one particle of the pair.
-        id: u64,
-        /// The other partner ("particle id N" or "wall N").
-        other: String,
-        /// The relative overlap reached.
-        rel: f64,
-        /// The configured limit.
-        limit: f64,
-        /// Suggested Δt (s): t_c / 50.
-        suggested_dt: f64,
-    },
-}
-
-/// What one step did.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct StepReport {
-    /// Number of particles removed in this step.
-    pub escaped: usize,
-}
-
-/// The complete mutable state of a [`Simulation`], for checkpoints: with
-/// the same parameters, [`Simulation::from_state`] continues bit for bit.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-#[serde(bound = "")]
-pub struct SimState<D: Dim> {
-    particles: Particles<D>,
-    pairs: Vec<Pair>,
-    list_ref_pos: Vec<D::Vector>,
-    list_builds: u64,
-    x_prev: Vec<D::Vector>,
-    v_prev: Vec<D::Vector>,
-    disp: Vec<D::Vector>,
-    work_next: f64,
-    work_generation: u64,
-    started: bool,
-    step: u64,
-    time: f64,
-    elastic: f64,
-    dissipated: f64,
-    contacts: usize,
-    worst_step: Worst,
-    interval_overlap: f64,
-    interval_rel: f64,
-    escapes: Vec<Escape<D::Vector>>,
-    suggested_dt: f64,
-    /// the cell side resolved when the run started (2 R_max + skin of the
-    /// particles then): later escapes change R_max, the grid must not
-    cell_size: Option<f64>,
-}
-
-impl<D: Dim> SimState<D> {
-    /// Step number of the state.
-    pub fn step(&self) -> u64 {
-        self.step
-    }
-
-    /// The particles of the state.
-    pub fn particles(&self) -> &Particles<D> {
-        &self.particles
-    }
-}
-
-#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
-struct Worst {
-    overlap: f64,
-    rel: f64,
-    /// slot of a particle in the worst (relative) contact, and its partner
-    slot: usize,
-    partner: Partner,
-}
-
-#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
-enum Partner {
-    #[default]
-    None,
-    Particle(usize),
-    Wall(usize),
+    /// The general model.
+    Granular,
 }
 
 /// A DEM simulation in `D` dimensions.
@@ -288,25 +111,31 @@ pub struct Simulation<D: Dim> {
     cell_size: Option<f64>,
     list: PairList<D::Vector>,
     custom: Vec<Box<dyn BodyForce<D>>>,
-    x_prev: Vec<D::Vector>,
-    v_prev: Vec<D::Vector>,
-    /// displacement of each particle over the last step (integrators
-    /// other than velocity Verlet)
-    disp: Vec<D::Vector>,
-    /// scratch of the scatter pass: dashpot part of each particle's contact
-    /// force, all zero between passes
-    f_damp: Vec<D::Vector>,
-    /// work of the current dashpot forces along the next step's
-    /// displacement, predicted at the end of the scatter pass
-    work_next: f64,
+    aux: Aux<D>,
+    kernel: Kernel,
+    /// history of the listed pairs (granular kernel), by list slot
+    hist: HistArrays<D::Vector>,
+    /// scratch: the new pair histories of the parallel pass
+    hist_next: HistArrays<D::Vector>,
+    /// history of the wall candidates, by candidate slot
+    wall_hist: HistArrays<D::Vector>,
+    /// work of the current non-conservative forces along the next step's
+    /// displacement (normal dashpot, tangential, rolling), predicted at the
+    /// end of the scatter pass
+    work_next: [f64; 3],
     /// particle generation at that prediction
     work_generation: u64,
     started: bool,
     step: u64,
     time: f64,
     elastic: f64,
-    dissipated: f64,
-    contacts: usize,
+    /// tangential and rolling spring energies
+    springs: [f64; 2],
+    /// dissipated by the normal dashpots, friction, rolling resistance
+    dissipated: [f64; 3],
+    /// energy of the particles removed
+    removed: f64,
+    contact_count: usize,
     worst_step: Worst,
     interval_overlap: f64,
     interval_rel: f64,
@@ -319,6 +148,7 @@ pub struct Simulation<D: Dim> {
     active: usize,
     /// scratch: end-of-step velocities of the parallel scatter pass
     vel_next: Vec<D::Vector>,
+    omega_next: Vec<D::Angular>,
     /// scratch: per tally block sums of the scatter pass
     tallies: Vec<Tally>,
 }
@@ -328,26 +158,43 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
+        Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
-        let mut sim = Self {
+        let mut sim = Self::assemble(params, particles, search, cell_size);
+        sim.suggested_dt = sim.estimate_contact_time() / 50.0;
+        sim.remove_escaped();
+        sim.compute_forces();
+        Ok(sim)
+    }
+
+    fn assemble(
+        params: SimParams<D>,
+        particles: Particles<D>,
+        search: Search<D>,
+        cell_size: Option<f64>,
+    ) -> Self {
+        Self {
             particles,
             params,
             search,
             cell_size,
             list: PairList::new(),
             custom: Vec::new(),
-            x_prev: Vec::new(),
-            v_prev: Vec::new(),
-            disp: Vec::new(),
-            f_damp: Vec::new(),
-            work_next: 0.0,
+            aux: Aux::default(),
+            kernel: Kernel::Granular,
+            hist: HistArrays::default(),
+            hist_next: HistArrays::default(),
+            wall_hist: HistArrays::default(),
+            work_next: [0.0; 3],
             work_generation: 0,
             started: false,
             step: 0,
             time: 0.0,
             elastic: 0.0,
-            dissipated: 0.0,
-            contacts: 0,
+            springs: [0.0; 2],
+            dissipated: [0.0; 3],
+            removed: 0.0,
+            contact_count: 0,
             worst_step: Worst::default(),
             interval_overlap: 0.0,
             interval_rel: 0.0,
@@ -356,32 +203,52 @@ impl<D: Dim> Simulation<D> {
             suggested_dt: f64::INFINITY,
             active: 0,
             vel_next: Vec::new(),
+            omega_next: Vec::new(),
             tallies: Vec::new(),
-        };
-        sim.suggested_dt = sim.estimate_contact_time() / 50.0;
-        sim.remove_escaped();
-        sim.compute_forces();
-        Ok(sim)
+        }
+    }
+
+    fn check_materials(params: &SimParams<D>, p: &Particles<D>) -> Result<(), SetupError> {
+        let n = params.laws.materials();
+        if let Some(i) = p.material.iter().position(|&m| m as usize >= n) {
+            return Err(SetupError::BadMaterial {
+                material: p.material[i],
+                what: format!("particle id {}", p.id[i]),
+                materials: n,
+            });
+        }
+        if let Some(w) = params.walls.iter().position(|w| w.material as usize >= n) {
+            return Err(SetupError::BadMaterial {
+                material: params.walls[w].material,
+                what: format!("wall {w}"),
+                materials: n,
+            });
+        }
+        Ok(())
     }
 
     /// The state, for a checkpoint.
     pub fn state(&self) -> SimState<D> {
+        let mut contacts = self.stash();
+        contacts.sort();
         SimState {
             particles: self.particles.clone(),
             pairs: self.list.pairs().to_vec(),
+            images: self.list.images().to_vec(),
             list_ref_pos: self.list.ref_pos().to_vec(),
             list_builds: self.list.builds(),
-            x_prev: self.x_prev.clone(),
-            v_prev: self.v_prev.clone(),
-            disp: self.disp.clone(),
+            contacts,
+            aux: self.aux.clone(),
             work_next: self.work_next,
             work_generation: self.work_generation,
             started: self.started,
             step: self.step,
             time: self.time,
             elastic: self.elastic,
+            springs: self.springs,
             dissipated: self.dissipated,
-            contacts: self.contacts,
+            removed: self.removed,
+            contact_count: self.contact_count,
             worst_step: self.worst_step,
             interval_overlap: self.interval_overlap,
             interval_rel: self.interval_rel,
@@ -395,47 +262,105 @@ impl<D: Dim> Simulation<D> {
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
     pub fn from_state(params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
+        Self::check_state(&params, &s)?;
+        Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
         let mut list = PairList::new();
         list.restore(
             s.pairs,
+            s.images,
             s.list_ref_pos,
             s.list_builds,
             &s.particles,
             params.bounds(),
             params.skin,
         );
-        let mut sim = Self {
-            particles: s.particles,
-            params,
-            search,
-            cell_size,
-            list,
-            custom: Vec::new(),
-            x_prev: s.x_prev,
-            v_prev: s.v_prev,
-            disp: s.disp,
-            f_damp: Vec::new(),
-            work_next: s.work_next,
-            work_generation: s.work_generation,
-            started: s.started,
-            step: s.step,
-            time: s.time,
-            elastic: s.elastic,
-            dissipated: s.dissipated,
-            contacts: s.contacts,
-            worst_step: s.worst_step,
-            interval_overlap: s.interval_overlap,
-            interval_rel: s.interval_rel,
-            escapes: s.escapes,
-            keep: Vec::new(),
-            suggested_dt: s.suggested_dt,
-            active: 0,
-            vel_next: Vec::new(),
-            tallies: Vec::new(),
-        };
+        let mut sim = Self::assemble(params, s.particles, search, cell_size);
+        sim.list = list;
+        sim.aux = s.aux;
+        sim.work_next = s.work_next;
+        sim.work_generation = s.work_generation;
+        sim.started = s.started;
+        sim.step = s.step;
+        sim.time = s.time;
+        sim.elastic = s.elastic;
+        sim.springs = s.springs;
+        sim.dissipated = s.dissipated;
+        sim.removed = s.removed;
+        sim.contact_count = s.contact_count;
+        sim.worst_step = s.worst_step;
+        sim.interval_overlap = s.interval_overlap;
+        sim.interval_rel = s.interval_rel;
+        sim.escapes = s.escapes;
+        sim.suggested_dt = s.suggested_dt;
         sim.active = active_len(&sim.particles);
+        sim.kernel = sim.choose_kernel();
+        sim.unstash(&s.contacts);
         Ok(sim)
+    }
+
+    /// Refuses a state that cannot belong to these parameters: every
+    /// length, index and slot checked (a checkpoint is input).
+    fn check_state(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
+        let bad = |m: String| Err(SetupError::BadState(m));
+        let p = &s.particles;
+        let n = p.len();
+        if let Some(why) = p.inconsistency() {
+            return bad(why);
+        }
+        if s.list_ref_pos.len() != n {
+            return bad(format!(
+                "the pair list has {} reference positions for {n} particles",
+                s.list_ref_pos.len()
+            ));
+        }
+        if !(s.images.is_empty() || s.images.len() == s.pairs.len()) {
+            return bad("pair images do not match the pairs".into());
+        }
+        if s.images.iter().any(|&c| c > 26) {
+            return bad("a pair image code beyond 26".into());
+        }
+        let mut last = None;
+        for &[i, j] in &s.pairs {
+            if i >= j || j as usize >= n || last.is_some_and(|l| l >= [i, j]) {
+                return bad(format!("pair [{i}, {j}] of {n} particles, or out of order"));
+            }
+            last = Some([i, j]);
+        }
+        let aux = &s.aux;
+        for (name, len) in [
+            ("x_prev", aux.x_prev.len()),
+            ("v_prev", aux.v_prev.len()),
+            ("w_prev", aux.w_prev.len()),
+            ("disp", aux.disp.len()),
+            ("dtheta", aux.dtheta.len()),
+        ] {
+            if len != 0 && len != n {
+                return bad(format!("{name} has {len} entries for {n} particles"));
+            }
+        }
+        if let Some(why) = s.contacts.inconsistency(&p.id, params.walls.len()) {
+            return bad(why);
+        }
+        let finite = p.pos.iter().all(|x| x.is_finite())
+            && p.vel.iter().all(|x| x.is_finite())
+            && p.omega.iter().all(|x| x.is_finite())
+            && p.radius.iter().all(|r| *r > 0.0 && r.is_finite())
+            && p.mass
+                .iter()
+                .all(|m| *m > 0.0 && m.is_finite() || *m == 0.0);
+        if !finite {
+            return bad("a non-finite position, velocity, radius or mass".into());
+        }
+        if !(s.time.is_finite() && s.suggested_dt > 0.0) {
+            return bad("time or suggested time step".into());
+        }
+        if let Some(c) = s.cell_size
+            && !(c > 0.0 && c.is_finite())
+        {
+            return bad(format!("cell size {c}"));
+        }
+        Ok(())
     }
 
     /// The contact search and its grid's cell side: `resolved` when
@@ -472,7 +397,8 @@ impl<D: Dim> Simulation<D> {
                     // no particles: any cell size will do
                     (params.box_max - params.box_min).length()
                 };
-                let grid = CellGrid::new(params.box_min, params.box_max, cell)?;
+                let grid =
+                    CellGrid::with_periodic(params.box_min, params.box_max, cell, params.periodic)?;
                 (Search::CellGrid(Box::new(grid)), Some(cell))
             }
         };
@@ -485,7 +411,8 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Re-evaluates forces and energies of the current state (after the
-    /// state or the body forces were changed through the API).
+    /// state or the body forces were changed through the API). The contact
+    /// histories are not advanced.
     pub fn refresh(&mut self) {
         self.compute_forces();
     }
@@ -516,9 +443,23 @@ impl<D: Dim> Simulation<D> {
         self.list.pairs().iter().copied()
     }
 
+    /// The contact history of every contact that has one, keyed by
+    /// particle ids (as in a checkpoint).
+    pub fn contact_history(&self) -> ContactStore<D::Vector> {
+        let mut s = self.stash();
+        s.sort();
+        s
+    }
+
     /// How many times the pair list has been built.
     pub fn list_builds(&self) -> u64 {
         self.list.builds()
+    }
+
+    /// True when the general contact model (friction, rotation, materials,
+    /// periodic axes) is in use; false for the report's smooth grains.
+    pub fn is_granular(&self) -> bool {
+        self.kernel == Kernel::Granular
     }
 
     /// Suggested time step t_c / 50 (s), from [`Self::estimate_contact_time`].
@@ -549,10 +490,31 @@ impl<D: Dim> Simulation<D> {
             energies: self.energies(),
             max_overlap: self.interval_overlap,
             max_overlap_rel: self.interval_rel,
-            contacts: self.contacts,
+            contacts: self.contact_count,
             particles: self.particles.mobile_count(),
             escaped: self.escapes.len(),
         }
+    }
+
+    /// Kinetic (translational and rotational) and potential energy of the
+    /// mobile particle in slot `i`, with velocity `v` (J).
+    fn particle_energy(&self, i: usize, v: D::Vector) -> (f64, f64, f64) {
+        let p = &self.particles;
+        let (g, e) = (self.params.fields.gravity, self.params.fields.electric);
+        let kinetic = 0.5 * p.mass[i] * v.length_squared();
+        let w = p.omega[i];
+        let rotational = if p.inv_inertia[i] > 0.0 {
+            0.5 * w.dot(w) / p.inv_inertia[i]
+        } else {
+            0.0
+        };
+        let x = p.pos[i] + p.unwrap[i];
+        let mut potential = -(p.mass[i] * g.dot(x) + p.charge[i] * e.dot(x));
+        if !self.custom.is_empty() {
+            let input = self.body_input(i);
+            potential += self.custom.iter().map(|f| f.potential(&input)).sum::<f64>();
+        }
+        (kinetic, rotational, potential)
     }
 
     /// The energy ledger of the current state.
@@ -561,22 +523,35 @@ impl<D: Dim> Simulation<D> {
         let (g, e) = (self.params.fields.gravity, self.params.fields.electric);
         let mut kinetic = 0.0;
         let mut potential = 0.0;
+        let mut rotational = 0.0;
+        let rot = self.kernel == Kernel::Granular || p.omega.iter().any(|w| *w != D::Angular::ZERO);
         for i in 0..p.len() {
             if p.frozen[i] {
                 continue;
             }
-            kinetic += 0.5 * p.mass[i] * p.vel[i].length_squared();
-            potential -= p.mass[i] * g.dot(p.pos[i]) + p.charge[i] * e.dot(p.pos[i]);
-            if !self.custom.is_empty() {
-                let input = self.body_input(i);
-                potential += self.custom.iter().map(|f| f.potential(&input)).sum::<f64>();
+            if rot || !self.custom.is_empty() {
+                let (k, r, u) = self.particle_energy(i, p.vel[i]);
+                kinetic += k;
+                rotational += r;
+                potential += u;
+            } else {
+                // the report's ledger, summed as it always was
+                kinetic += 0.5 * p.mass[i] * p.vel[i].length_squared();
+                let x = p.pos[i] + p.unwrap[i];
+                potential -= p.mass[i] * g.dot(x) + p.charge[i] * e.dot(x);
             }
         }
         Energies {
             kinetic,
             potential,
             elastic: self.elastic,
-            dissipated: self.dissipated,
+            dissipated: self.dissipated[0],
+            rotational,
+            tangential: self.springs[0],
+            rolling: self.springs[1],
+            friction: self.dissipated[1],
+            rolling_dissipated: self.dissipated[2],
+            removed: self.removed,
         }
     }
 
@@ -599,22 +574,27 @@ impl<D: Dim> Simulation<D> {
         // velocity Verlet moves the particles inside the advance pass, and
         // its displacement is v_half Δt, known there: it needs no array
         let vv = integrator == Integrator::VelocityVerlet;
+        let rot = self.kernel == Kernel::Granular;
         let n = self.particles.len();
         // particles added or removed through the API since the last force
         // evaluation: the predicted work does not apply, the ledger skips it
         let fresh = self.work_generation != self.particles.generation();
         let work_old = self.work_next;
-        self.f_damp.resize(n, D::Vector::ZERO);
-        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
+        let springs_old = self.springs;
+        self.resize_aux(n, vv, rot);
         let p = &mut self.particles;
-        let disp = &mut self.disp;
+        let aux = &mut self.aux;
         if integrator == Integrator::CentralDifference && !self.started {
             // start-up: one velocity-Verlet step, remembering the state
-            self.x_prev.clone_from(&p.pos);
-            self.v_prev.clone_from(&p.vel);
+            aux.x_prev.clone_from(&p.pos);
+            aux.v_prev.clone_from(&p.vel);
+            if rot {
+                aux.w_prev.clone_from(&p.omega);
+            }
         }
         let verlet = vv || (integrator == Integrator::CentralDifference && !self.started);
         self.started = true;
+        let disp = &mut aux.disp;
         let mut finite = if vv {
             true
         } else if verlet {
@@ -625,14 +605,17 @@ impl<D: Dim> Simulation<D> {
             integrate::central_difference_step(
                 &mut p.pos,
                 &mut p.vel,
-                &mut self.x_prev,
-                &mut self.v_prev,
+                &mut aux.x_prev,
+                &mut aux.v_prev,
                 disp,
                 &p.force,
                 &p.inv_mass,
                 dt,
             )
         };
+        if rot {
+            finite &= self.rotate_first(integrator, verlet);
+        }
         self.step += 1;
         self.time = self.step as f64 * dt;
         let advanced = self.advance(vv);
@@ -641,16 +624,7 @@ impl<D: Dim> Simulation<D> {
             finite = self.particles.pos.iter().all(|x| x.is_finite());
         }
         if !finite {
-            let p = &self.particles;
-            let i = (0..p.len())
-                .find(|&i| !(p.pos[i].is_finite() && p.vel[i].is_finite()))
-                .unwrap_or(0);
-            return Err(StepError::NonFinite {
-                step: self.step,
-                time: self.time,
-                id: p.id.get(i).copied().unwrap_or(0),
-                suggested_dt: self.suggested_dt,
-            });
+            return Err(self.non_finite());
         }
         let generation = self.particles.generation();
         let mut stale = self.list.changed(&self.particles.pos, generation)
@@ -658,19 +632,25 @@ impl<D: Dim> Simulation<D> {
         // the advance pass tests only each particle's candidate walls: a
         // particle can cross another one only by moving farther than the
         // skin allows, which makes the list stale, and then all are tested
-        let escaped = if advanced.escaped || stale {
-            self.remove_escaped()
-        } else {
-            0
-        };
+        let mut escaped = 0;
+        let mut store = None;
+        if advanced.escaped || stale {
+            // the histories by id, before slots move
+            store = Some(self.stash());
+            escaped = self.remove_escaped();
+        }
         stale |= escaped > 0;
         if stale {
-            self.rebuild_list();
+            self.rebuild_list(store.as_ref());
         }
         // velocity Verlet's closing half-kick happens inside the scatter pass
-        let work_new = self.scatter(verlet.then_some(0.5 * dt));
+        let work_new = self.scatter(verlet.then_some(0.5 * dt), true);
         if !fresh {
-            self.dissipated -= 0.5 * (work_old + work_new);
+            self.dissipated[0] -= 0.5 * (work_old[0] + work_new[0]);
+            self.dissipated[1] -=
+                0.5 * (work_old[1] + work_new[1]) + (self.springs[0] - springs_old[0]);
+            self.dissipated[2] -=
+                0.5 * (work_old[2] + work_new[2]) + (self.springs[1] - springs_old[1]);
         }
         let w = self.worst_step;
         self.interval_overlap = self.interval_overlap.max(w.overlap);
@@ -685,7 +665,7 @@ impl<D: Dim> Simulation<D> {
             return Err(StepError::RunawayOverlap {
                 step: self.step,
                 time: self.time,
-                id: p.id[w.slot],
+                id: p.id.get(w.slot).copied().unwrap_or(0),
                 other,
                 rel: w.rel,
                 limit: self.params.overlap_limit,
@@ -693,6 +673,66 @@ impl<D: Dim> Simulation<D> {
             });
         }
         Ok(StepReport { escaped })
+    }
+
+    /// The error for a non-finite state.
+    fn non_finite(&self) -> StepError {
+        let p = &self.particles;
+        let i = (0..p.len())
+            .find(|&i| !(p.pos[i].is_finite() && p.vel[i].is_finite() && p.omega[i].is_finite()))
+            .unwrap_or(0);
+        StepError::NonFinite {
+            step: self.step,
+            time: self.time,
+            id: p.id.get(i).copied().unwrap_or(0),
+            suggested_dt: self.suggested_dt,
+        }
+    }
+
+    /// The per-particle arrays the step needs, at length `n`.
+    fn resize_aux(&mut self, n: usize, vv: bool, rot: bool) {
+        let a = &mut self.aux;
+        a.f_damp.resize(n, D::Vector::ZERO);
+        a.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
+        let g = if rot { n } else { 0 };
+        a.f_tan.resize(g, D::Vector::ZERO);
+        a.t_tan.resize(g, D::Angular::ZERO);
+        a.dtheta
+            .resize(if vv || !rot { 0 } else { n }, D::Angular::ZERO);
+    }
+
+    /// The rotational part of the integrator's first half (velocity
+    /// Verlet: `ω += T/I Δt/2`; Euler: `θ += ω Δt, ω += T/I Δt`; central
+    /// difference: `ω(t+Δt) = ω(t−Δt) + 2 T/I Δt`), and the torque reset.
+    /// Returns whether every ω is finite.
+    fn rotate_first(&mut self, integrator: Integrator, verlet: bool) -> bool {
+        let dt = self.params.dt;
+        let p = &mut self.particles;
+        let aux = &mut self.aux;
+        let mut finite = true;
+        for i in 0..p.len() {
+            let ii = p.inv_inertia[i];
+            let w = p.omega[i];
+            let t = p.torque[i];
+            if verlet {
+                let wh = w + t * (0.5 * dt * ii);
+                p.omega[i] = wh;
+                if !aux.dtheta.is_empty() {
+                    aux.dtheta[i] = wh * dt;
+                }
+            } else if integrator == Integrator::Euler {
+                aux.dtheta[i] = w * dt;
+                p.omega[i] = w + t * (dt * ii);
+            } else {
+                let wn = aux.w_prev[i] + t * (2.0 * dt * ii);
+                aux.dtheta[i] = w * (2.0 * dt) - aux.dtheta[i];
+                aux.w_prev[i] = w;
+                p.omega[i] = wn;
+            }
+            p.torque[i] = D::Angular::ZERO;
+            finite &= p.omega[i].is_finite();
+        }
+        finite
     }
 
     /// Runs `n` steps, stopping at the first error.
@@ -704,11 +744,20 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// How a mobile particle at `x` has escaped, if it has: its centre is
-    /// outside the box, or behind an analytic wall.
+    /// outside the box (through a non-periodic face), or behind an analytic
+    /// wall.
     #[inline]
     fn escape_route(&self, x: D::Vector) -> Option<EscapeRoute> {
         let (lo, hi) = (self.params.box_min, self.params.box_max);
-        if (0..D::DIM).any(|k| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k))) {
+        let out = |k: usize| !(x.get(k) >= lo.get(k) && x.get(k) <= hi.get(k));
+        let finite = |k: usize| x.get(k).is_finite();
+        if (0..D::DIM).any(|k| {
+            if self.params.periodic[k] {
+                !finite(k)
+            } else {
+                out(k)
+            }
+        }) {
             return Some(EscapeRoute::Box);
         }
         self.params
@@ -718,11 +767,14 @@ impl<D: Dim> Simulation<D> {
             .map(EscapeRoute::Wall)
     }
 
-    /// Removes mobile particles outside the box or behind an analytic wall.
+    /// Removes mobile particles outside the box or behind an analytic wall;
+    /// their energy goes to the ledger's `removed` term.
     fn remove_escaped(&mut self) -> usize {
         let p = &self.particles;
         self.keep.clear();
         let mut removed = 0;
+        let vv = self.params.integrator == Integrator::VelocityVerlet && self.started;
+        let mut energy = 0.0;
         for i in 0..p.len() {
             let route = if p.frozen[i] {
                 None
@@ -731,6 +783,16 @@ impl<D: Dim> Simulation<D> {
             };
             if let Some(through) = route {
                 removed += 1;
+                // the velocity the step would end with (velocity Verlet: the
+                // half-step one kicked by the body force, set in the advance
+                // pass; the escaped particle touches nothing)
+                let v = if vv {
+                    p.vel[i] + p.force[i] * (0.5 * self.params.dt * p.inv_mass[i])
+                } else {
+                    p.vel[i]
+                };
+                let (k, r, u) = self.particle_energy(i, v);
+                energy += k + r + u;
                 self.escapes.push(Escape {
                     id: p.id[i],
                     step: self.step,
@@ -743,32 +805,75 @@ impl<D: Dim> Simulation<D> {
             self.keep.push(route.is_none());
         }
         if removed > 0 {
+            self.removed += energy;
             self.particles.retain(&self.keep);
-            retain_vec(&mut self.disp, &self.keep);
-            retain_vec(&mut self.f_damp, &self.keep);
-            if !self.x_prev.is_empty() {
-                retain_vec(&mut self.x_prev, &self.keep);
-                retain_vec(&mut self.v_prev, &self.keep);
-            }
+            self.aux.visit(&mut Retain(&self.keep));
         }
         removed
     }
 
+    /// Which scatter pass the particles and laws take.
+    fn choose_kernel(&self) -> Kernel {
+        let prm = &self.params;
+        let laws = &prm.laws;
+        let p = &self.particles;
+        let legacy_materials = laws.materials() == 2
+            && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
+            && prm.walls.iter().all(|w| w.material == 1);
+        if laws.is_frictionless() && legacy_materials && !prm.periodic.iter().any(|&x| x) {
+            Kernel::Normal {
+                particle: laws.get(0, 0).normal,
+                wall: laws.get(0, 1).normal,
+            }
+        } else {
+            Kernel::Granular
+        }
+    }
+
+    /// Moves particles that left through a periodic face back in (their
+    /// `unwrap` records the shift).
+    fn wrap(&mut self) {
+        let per = self.params.periodicity();
+        if !per.any() {
+            return;
+        }
+        let lo = self.params.box_min;
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            for k in 0..D::DIM {
+                let l = per.lengths.get(k);
+                if l > 0.0 {
+                    let x = p.pos[i].get(k);
+                    let shift = ((x - lo.get(k)) / l).floor();
+                    if shift != 0.0 {
+                        let s = shift * l;
+                        p.pos[i].set(k, x - s);
+                        let u = p.unwrap[i].get(k);
+                        p.unwrap[i].set(k, u + s);
+                        if let Some(xp) = self.aux.x_prev.get_mut(i) {
+                            let v = xp.get(k);
+                            xp.set(k, v - s);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// Reorders the particles by cell (with a skin: rebuilds are rare, and
     /// neighbours in space become neighbours in memory), then rebuilds the
-    /// pair list.
-    fn rebuild_list(&mut self) {
+    /// pair list, and hands the contact histories of `store` (by ids) to the
+    /// new slots.
+    fn rebuild_list(&mut self, store: Option<&ContactStore<D::Vector>>) {
         let skin = self.params.skin;
+        self.wrap();
         if let Search::CellGrid(grid) = &self.search
             && skin > 0.0
         {
             let order = grid.spatial_order(&self.particles);
             if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
                 self.particles.permute(&order);
-                permute_vec(&mut self.f_damp, &order);
-                permute_vec(&mut self.disp, &order);
-                permute_vec(&mut self.x_prev, &order);
-                permute_vec(&mut self.v_prev, &order);
+                self.aux.visit(&mut Permute(&order));
             }
         }
         self.list.rebuild(
@@ -778,6 +883,74 @@ impl<D: Dim> Simulation<D> {
             skin,
         );
         self.active = active_len(&self.particles);
+        self.kernel = self.choose_kernel();
+        match store {
+            Some(s) => self.unstash(s),
+            None => self.unstash(&ContactStore::new()),
+        }
+    }
+
+    /// The current contact histories, keyed by particle ids.
+    fn stash(&self) -> ContactStore<D::Vector> {
+        let mut s = ContactStore::new();
+        if self.hist.t.len() != self.list.len() {
+            return s;
+        }
+        let id = &self.particles.id;
+        if id.len() < self.list.ref_pos().len() {
+            return s;
+        }
+        for (k, &[i, j]) in self.list.pairs().iter().enumerate() {
+            s.push_pair(id[i as usize], id[j as usize], self.hist.get(k));
+        }
+        if self.wall_hist.t.len() == self.list.wall_indices().len() {
+            let (wo, wi) = (self.list.wall_offsets(), self.list.wall_indices());
+            for (i, w) in wo.windows(2).enumerate() {
+                let (q0, q1) = (w[0] as usize, w[1] as usize);
+                for (q, &wall) in (q0..q1).zip(&wi[q0..q1]) {
+                    s.push_wall(id[i], wall as u32, self.wall_hist.get(q));
+                }
+            }
+        }
+        s
+    }
+
+    /// Sizes the history arrays for the current list and fills them from
+    /// `store` (zero for contacts it does not hold).
+    fn unstash(&mut self, store: &ContactStore<D::Vector>) {
+        if self.kernel != Kernel::Granular {
+            self.hist = HistArrays::default();
+            self.wall_hist = HistArrays::default();
+            return;
+        }
+        let laws = self.params.laws.laws();
+        let rolling = laws.iter().any(|l| l.rolling.has_history());
+        let twisting = D::DIM == 3 && laws.iter().any(|l| l.twisting.is_active());
+        let _ = RollingLaw::None;
+        self.hist.reset(self.list.len(), rolling, twisting);
+        self.wall_hist
+            .reset(self.list.wall_indices().len(), rolling, twisting);
+        if store.is_empty() {
+            return;
+        }
+        let look = store.lookup();
+        let id = &self.particles.id;
+        for (k, &[i, j]) in self.list.pairs().iter().enumerate() {
+            let h = look.pair(id[i as usize], id[j as usize]);
+            if !h.is_zero() {
+                self.hist.set(k, h);
+            }
+        }
+        let (wo, wi) = (self.list.wall_offsets(), self.list.wall_indices());
+        for (i, w) in wo.windows(2).enumerate() {
+            let (q0, q1) = (w[0] as usize, w[1] as usize);
+            for (q, &wall) in (q0..q1).zip(&wi[q0..q1]) {
+                let h = look.wall(id[i], wall as u32);
+                if !h.is_zero() {
+                    self.wall_hist.set(q, h);
+                }
+            }
+        }
     }
 
     /// The advance pass ([`passes`]) over every particle.
@@ -791,6 +964,7 @@ impl<D: Dim> Simulation<D> {
         } else {
             self.particles.len()
         };
+        let (box_min, box_max) = self.params.escape_box();
         let Particles {
             pos,
             vel,
@@ -813,8 +987,8 @@ impl<D: Dim> Simulation<D> {
             inv_mass,
             list: unchanged.then_some(&self.list),
             walls: &self.params.walls,
-            box_min: self.params.box_min,
-            box_max: self.params.box_max,
+            box_min,
+            box_max,
             dt: self.params.dt,
             vv,
         };
@@ -832,7 +1006,7 @@ impl<D: Dim> Simulation<D> {
 
     /// Forces and energies of the current state without a step: brings the
     /// pair list up to date, sets every force to its body force, then runs
-    /// the scatter pass (no kick, no ledger work).
+    /// the scatter pass (no kick, no ledger work, no history update).
     fn compute_forces(&mut self) {
         let skin = self.params.skin;
         let p = &self.particles;
@@ -842,12 +1016,16 @@ impl<D: Dim> Simulation<D> {
             self.list.stale(&p.pos, p.generation(), skin)
         };
         if stale {
-            self.rebuild_list();
+            let store = self.stash();
+            self.rebuild_list(Some(&store));
+        } else if self.kernel != self.choose_kernel() {
+            self.kernel = self.choose_kernel();
+            self.unstash(&ContactStore::new());
         }
         let n = self.particles.len();
-        self.f_damp.resize(n, D::Vector::ZERO);
         let vv = self.params.integrator == Integrator::VelocityVerlet;
-        self.disp.resize(if vv { 0 } else { n }, D::Vector::ZERO);
+        let rot = self.kernel == Kernel::Granular;
+        self.resize_aux(n, vv, rot);
         let p = &mut self.particles;
         let body = passes::Body {
             fields: self.params.fields,
@@ -863,38 +1041,45 @@ impl<D: Dim> Simulation<D> {
             } else {
                 body.force(i, p.pos[i], p.vel[i])
             };
+            p.torque[i] = D::Angular::ZERO;
         }
-        self.scatter(None);
+        self.scatter(None, false);
         if self.step == 0 {
             self.interval_overlap = self.worst_step.overlap;
             self.interval_rel = self.worst_step.rel;
         }
     }
 
-    /// The scatter pass ([`passes`]): pair and wall forces added to the body
-    /// forces already in `force`, then, with `kick = Some(h)`, velocity
-    /// Verlet's closing half-kick `v += F/m h`. Sets the elastic energy, the
-    /// contact count and the step's worst overlap; returns the work of the
-    /// new dashpot forces along the step's displacements and keeps their
-    /// work along the next step's displacements (predicted from the state:
-    /// `(v + F/m Δt/2) Δt` for velocity Verlet, `v Δt` for Euler,
-    /// `x_prev + 2 v Δt − x` for the central difference, the same
+    /// The scatter pass: pair and wall forces added to the body forces
+    /// already in `force`, then, with `kick = Some(h)`, velocity Verlet's
+    /// closing half-kick `v += F/m h` (and `ω += T/I h`). Sets the elastic
+    /// and spring energies, the contact count and the step's worst overlap;
+    /// returns the work of the new non-conservative forces along the step's
+    /// displacements and keeps their work along the next step's (predicted
+    /// from the state: `(v + F/m Δt/2) Δt` for velocity Verlet, `v Δt` for
+    /// Euler, `x_prev + 2 v Δt − x` for the central difference, the same
     /// arithmetic as the step will do) for the next step's ledger.
     ///
-    /// The dissipated energy is the work of the dashpot forces along the
-    /// step's displacements, by the trapezoidal rule:
-    /// `ΔW = −½ Σ_i (F_d,i(t) + F_d,i(t+Δt))·Δx_i`. With velocity Verlet this
-    /// matches the discrete change of kinetic energy up to a bounded term
-    /// (no drift), so the ledger closes to O(Δt²).
-    fn scatter(&mut self, kick: Option<f64>) -> f64 {
-        let (pl, wl) = (self.params.particle_law, self.params.wall_law);
-        match (LinearKernel::new(&pl), LinearKernel::new(&wl)) {
-            (Some(p), Some(w)) => self.scatter_with(p, w, kick),
-            _ => self.scatter_with(pl, wl, kick),
+    /// The dissipated energy is the work of the non-conservative forces
+    /// along the step's displacements, by the trapezoidal rule:
+    /// `ΔW = −½ Σ_i (F_d,i(t) + F_d,i(t+Δt))·Δx_i` (and `T·Δθ` for torques).
+    /// With velocity Verlet this matches the discrete change of kinetic
+    /// energy up to a bounded term (no drift), so the ledger closes to
+    /// O(Δt²).
+    fn scatter(&mut self, kick: Option<f64>, update: bool) -> [f64; 3] {
+        match self.kernel {
+            Kernel::Normal { particle, wall } => {
+                let w = match (LinearKernel::new(&particle), LinearKernel::new(&wall)) {
+                    (Some(p), Some(w)) => self.scatter_with(p, w, kick),
+                    _ => self.scatter_with(particle, wall, kick),
+                };
+                [w, 0.0, 0.0]
+            }
+            Kernel::Granular => self.scatter_granular(kick, update),
         }
     }
 
-    /// [`Self::scatter`] with the laws' kernels.
+    /// The frictionless scatter pass with the laws' kernels.
     fn scatter_with<L: LawKernel>(
         &mut self,
         particle_law: L,
@@ -903,6 +1088,7 @@ impl<D: Dim> Simulation<D> {
     ) -> f64 {
         // the list is up to date here, and so is `active`
         let n = self.active;
+        let next = self.next_kind();
         self.tallies
             .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
         let Particles {
@@ -926,17 +1112,14 @@ impl<D: Dim> Simulation<D> {
             kick,
             vv: self.params.integrator == Integrator::VelocityVerlet,
             dt: self.params.dt,
-            disp: &self.disp,
-            next: match self.params.integrator {
-                Integrator::Euler => passes::Next::Euler,
-                Integrator::CentralDifference if self.started => passes::Next::Central,
-                _ => passes::Next::Verlet,
-            },
-            x_prev: &self.x_prev,
+            disp: &self.aux.disp,
+            next,
+            x_prev: &self.aux.x_prev,
         };
-        let damped = [&self.params.particle_law, &self.params.wall_law]
+        let damped = [self.params.particle_law(), self.params.wall_law()]
             .iter()
             .any(|l| l.is_damped() || l.repulsive_only);
+        let f_damp = &mut self.aux.f_damp;
         if parallel(n) {
             let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
             // the frozen tail is not visited: it keeps its (zero) velocities
@@ -945,7 +1128,7 @@ impl<D: Dim> Simulation<D> {
             let read = &*vel;
             let ff = force[..n]
                 .par_chunks_mut(len)
-                .zip(self.f_damp[..n].par_chunks_mut(len));
+                .zip(f_damp[..n].par_chunks_mut(len));
             ff.zip(self.vel_next[..n].par_chunks_mut(len))
                 .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
                 .enumerate()
@@ -962,24 +1145,212 @@ impl<D: Dim> Simulation<D> {
             std::mem::swap(vel, &mut self.vel_next);
         } else {
             let mut v = passes::InPlace(&mut vel[..]);
-            let (fd, t) = (&mut self.f_damp, &mut self.tallies);
+            let t = &mut self.tallies;
             if damped {
-                s.range::<_, true>(0, n, force, fd, &mut v, t);
+                s.range::<_, true>(0, n, force, f_damp, &mut v, t);
             } else {
-                s.range::<_, false>(0, n, force, fd, &mut v, t);
+                s.range::<_, false>(0, n, force, f_damp, &mut v, t);
             }
         }
+        let t = self.merge_tallies();
+        t.work_new
+    }
+
+    /// The next step's integrator, for its predicted displacement.
+    fn next_kind(&self) -> passes::Next {
+        match self.params.integrator {
+            Integrator::Euler => passes::Next::Euler,
+            Integrator::CentralDifference if self.started => passes::Next::Central,
+            _ => passes::Next::Verlet,
+        }
+    }
+
+    /// Adds the blocks' sums in order and keeps the step's totals.
+    fn merge_tallies(&mut self) -> Tally {
         let mut t = Tally::default();
         for b in &self.tallies {
             t.merge(b);
         }
         self.elastic = t.elastic;
-        self.contacts = t.contacts;
+        self.springs = [t.tangential, t.rolling];
+        self.contact_count = t.contacts;
         self.worst_step = t.worst;
-        self.work_next = t.work_next;
+        self.work_next = [t.work_next, t.work_t_next, t.work_r_next];
         self.work_generation = self.particles.generation();
-        t.work_new
+        t
     }
+
+    /// The general scatter pass ([`granular`]).
+    fn scatter_granular(&mut self, kick: Option<f64>, update: bool) -> [f64; 3] {
+        let n = self.active;
+        let nb = n.div_ceil(TALLY_BLOCK);
+        self.tallies.resize(nb, Tally::default());
+        let shifts = self.params.periodicity().shifts();
+        let next = self.next_kind();
+        let Aux {
+            x_prev,
+            disp,
+            dtheta,
+            f_damp,
+            f_tan,
+            t_tan,
+            ..
+        } = &mut self.aux;
+        let Particles {
+            pos,
+            vel,
+            omega,
+            force,
+            torque,
+            radius,
+            mass,
+            inv_mass,
+            inv_inertia,
+            material,
+            ..
+        } = &mut self.particles;
+        let g = granular::Granular {
+            pos,
+            radius,
+            mass,
+            inv_mass,
+            inv_inertia,
+            material,
+            list: &self.list,
+            laws: &self.params.laws,
+            walls: &self.params.walls,
+            shifts,
+            kick,
+            vv: self.params.integrator == Integrator::VelocityVerlet,
+            dt: self.params.dt,
+            disp,
+            dtheta,
+            next,
+            x_prev,
+            update,
+        };
+        let (wo, list) = (self.list.wall_offsets(), &self.list);
+        if parallel(n) {
+            let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
+            let ranges = n.div_ceil(len);
+            self.vel_next.resize(vel.len(), D::Vector::ZERO);
+            self.vel_next[n..].copy_from_slice(&vel[n..]);
+            self.omega_next.resize(omega.len(), D::Angular::ZERO);
+            self.omega_next[n..].copy_from_slice(&omega[n..]);
+            self.hist_next.shape_like(&self.hist);
+            // each range's own pairs and wall candidates, contiguous
+            let bounds: Vec<(usize, usize)> = (0..ranges)
+                .map(|r| (r * len, ((r + 1) * len).min(n)))
+                .collect();
+            let mut hist_out = split_hist(&mut self.hist_next, list.offsets(), &bounds);
+            let mut wall_out = split_hist(&mut self.wall_hist, wo, &bounds);
+            let (rv, rw) = (&*vel, &*omega);
+            let read = &self.hist;
+            let chunks = force[..n]
+                .par_chunks_mut(len)
+                .zip(torque[..n].par_chunks_mut(len))
+                .zip(f_damp[..n].par_chunks_mut(len))
+                .zip(f_tan[..n].par_chunks_mut(len))
+                .zip(t_tan[..n].par_chunks_mut(len))
+                .zip(self.vel_next[..n].par_chunks_mut(len))
+                .zip(self.omega_next[..n].par_chunks_mut(len))
+                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
+                .zip(hist_out.par_iter_mut())
+                .zip(wall_out.par_iter_mut());
+            chunks.enumerate().for_each(
+                |(r, (((((((((f, t), fd), ft), tt), ov), ow), tl), ho), wh))| {
+                    let lo = r * len;
+                    let hi = lo + f.len();
+                    let acc = granular::Acc { f, t, fd, ft, tt };
+                    let mut mot = granular::Split { rv, rw, ov, ow, lo };
+                    let out = std::mem::replace(
+                        ho,
+                        granular::HistMut {
+                            t: &mut [],
+                            r: &mut [],
+                            tw: &mut [],
+                            k0: 0,
+                        },
+                    );
+                    let mut h = granular::HistSplit { read, out };
+                    g.range(lo, hi, acc, &mut mot, &mut h, wh, tl);
+                },
+            );
+            std::mem::swap(vel, &mut self.vel_next);
+            std::mem::swap(omega, &mut self.omega_next);
+            if update {
+                std::mem::swap(&mut self.hist, &mut self.hist_next);
+            }
+        } else {
+            let acc = granular::Acc {
+                f: &mut force[..n],
+                t: &mut torque[..n],
+                fd: &mut f_damp[..n],
+                ft: &mut f_tan[..n],
+                tt: &mut t_tan[..n],
+            };
+            let mut mot = granular::InPlace {
+                v: &mut vel[..],
+                w: &mut omega[..],
+            };
+            let HistArrays { t, r, tw } = &mut self.hist;
+            let mut h = granular::HistInPlace(granular::HistMut { t, r, tw, k0: 0 });
+            let HistArrays { t, r, tw } = &mut self.wall_hist;
+            let mut wh = granular::HistMut { t, r, tw, k0: 0 };
+            g.range(0, n, acc, &mut mot, &mut h, &mut wh, &mut self.tallies);
+        }
+        // the frozen tail: no force, no torque
+        for i in n..self.particles.len() {
+            self.particles.force[i] = D::Vector::ZERO;
+            self.particles.torque[i] = D::Angular::ZERO;
+        }
+        let t = self.merge_tallies();
+        [t.work_new, t.work_t_new, t.work_r_new]
+    }
+}
+
+/// Mutable views of `h` cut at `offsets[lo]..offsets[hi]` for each range
+/// `(lo, hi)` (contiguous, in order).
+fn split_hist<'a, V: Vector>(
+    h: &'a mut HistArrays<V>,
+    offsets: &[u32],
+    bounds: &[(usize, usize)],
+) -> Vec<granular::HistMut<'a, V>> {
+    let (mut t, mut r, mut tw) = (&mut h.t[..], &mut h.r[..], &mut h.tw[..]);
+    let mut out = Vec::with_capacity(bounds.len());
+    let mut start = 0usize;
+    for &(lo, hi) in bounds {
+        debug_assert_eq!(offsets[lo] as usize, start);
+        let end = offsets[hi] as usize;
+        let len = end - start;
+        let (a, rest) = std::mem::take(&mut t).split_at_mut(len);
+        t = rest;
+        let take = |v: &mut &'a mut [V]| {
+            if v.is_empty() {
+                &mut [][..]
+            } else {
+                let (a, rest) = std::mem::take(v).split_at_mut(len);
+                *v = rest;
+                a
+            }
+        };
+        let b = take(&mut r);
+        let c = if tw.is_empty() {
+            &mut [][..]
+        } else {
+            let (c, rest) = std::mem::take(&mut tw).split_at_mut(len);
+            tw = rest;
+            c
+        };
+        out.push(granular::HistMut {
+            t: a,
+            r: b,
+            tw: c,
+            k0: start,
+        });
+        start = end;
+    }
+    out
 }
 
 /// One past the last mobile particle: beyond it all particles are frozen.
@@ -1002,38 +1373,11 @@ fn parallel(n: usize) -> bool {
 /// so that a thread that wakes late finds work left to take.
 const RANGES_PER_THREAD: usize = 8;
 
-/// Sums over one tally block of the scatter pass.
-#[derive(Clone, Copy, Debug, Default)]
-struct Tally {
-    elastic: f64,
-    contacts: usize,
-    worst: Worst,
-    /// work of the dashpot forces along the step's displacement
-    work_new: f64,
-    /// work of the dashpot forces along the next step's displacement
-    work_next: f64,
-}
-
-impl Tally {
-    /// Adds `o`, a later block: ties in the worst overlap keep the earlier.
-    fn merge(&mut self, o: &Tally) {
-        self.elastic += o.elastic;
-        self.contacts += o.contacts;
-        self.work_new += o.work_new;
-        self.work_next += o.work_next;
-        self.worst.overlap = self.worst.overlap.max(o.worst.overlap);
-        if o.worst.rel > self.worst.rel {
-            self.worst.rel = o.worst.rel;
-            self.worst.slot = o.worst.slot;
-            self.worst.partner = o.worst.partner;
-        }
-    }
-}
 /// Shortest contact duration expected (s): the head-on collision
 /// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
-/// lightest mobile particle with a wall, at a speed scale
-/// `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box diagonal.
-/// Infinite when there is no mobile particle.
+/// lightest mobile particle with a wall, under every law of the table, at
+/// a speed scale `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box
+/// diagonal. Infinite when there is no mobile particle.
 pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) -> f64 {
     let mut m_min = f64::INFINITY;
     let mut r_min = f64::INFINITY;
@@ -1052,39 +1396,50 @@ pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) ->
     let v = vmax
         .max((2.0 * params.fields.gravity.length() * h).sqrt())
         .max(1e-3);
-    let pp = params.particle_law.collision(m_min / 2.0, r_min / 2.0, v);
-    let pw = params.wall_law.collision(m_min, r_min, v);
-    [pp.duration, pw.duration]
-        .into_iter()
-        .filter(|t| t.is_finite() && *t > 0.0)
-        .fold(f64::INFINITY, f64::min)
+    let mut laws: Vec<NormalLaw> = Vec::new();
+    for l in params.laws.laws() {
+        if !laws.contains(&l.normal) {
+            laws.push(l.normal);
+        }
+    }
+    let mut tc = f64::INFINITY;
+    for law in laws {
+        let pp = law.collision(m_min / 2.0, r_min / 2.0, v);
+        let pw = law.collision(m_min, r_min, v);
+        for t in [pp.duration, pw.duration] {
+            if t.is_finite() && t > 0.0 {
+                tc = tc.min(t);
+            }
+        }
+    }
+    tc
+}
+
+/// The history of a contact that touches nothing.
+#[allow(dead_code)]
+fn no_history<V: Vector>() -> History<V> {
+    History::default()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::Fields;
     use crate::contact::Damping;
     use crate::math::D2;
     use crate::particles::ParticleInit;
+    use crate::wall::Plane;
     use glam::DVec2;
 
     fn params(walls: Vec<Plane<DVec2>>) -> SimParams<D2> {
-        SimParams {
-            box_min: DVec2::ZERO,
-            box_max: DVec2::splat(1.0),
-            dt: 1e-4,
-            integrator: Integrator::VelocityVerlet,
-            particle_law: NormalLaw::linear(1e3, Damping::None),
-            wall_law: NormalLaw::linear(1e3, Damping::None),
-            fields: Fields {
-                gravity: DVec2::ZERO,
-                electric: DVec2::ZERO,
-            },
-            walls,
-            search: SearchKind::CellGrid { cell_size: None },
-            skin: 0.0,
-            overlap_limit: 0.5,
-        }
+        let law = NormalLaw::linear(1e3, Damping::None);
+        let mut p = SimParams::new(DVec2::ZERO, DVec2::splat(1.0), 1e-4, law.into());
+        p.fields = Fields {
+            gravity: DVec2::ZERO,
+            electric: DVec2::ZERO,
+        };
+        p.walls = walls;
+        p
     }
 
     #[test]

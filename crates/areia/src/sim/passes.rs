@@ -38,7 +38,8 @@
 //! still read `v_i`, so the kicked velocities go to a second array
 //! ([`Split`]) swapped in after the pass.
 
-use super::{Partner, Tally};
+use super::Tally;
+use super::ledger::Partner;
 use crate::body::{BodyForce, BodyInput, Fields};
 use crate::contact::{LawKernel, pair_geometry};
 use crate::math::{Dim, Vector};

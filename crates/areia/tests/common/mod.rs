@@ -6,22 +6,14 @@ use areia::prelude::*;
 /// Parameters with no walls, no fields, the given laws and a cubic box of
 /// side `l` centred on the origin.
 pub fn params<D: Dim>(l: f64, dt: f64, law: NormalLaw) -> SimParams<D> {
-    SimParams {
-        box_min: D::Vector::splat(-l / 2.0),
-        box_max: D::Vector::splat(l / 2.0),
+    let mut p = SimParams::new(
+        D::Vector::splat(-l / 2.0),
+        D::Vector::splat(l / 2.0),
         dt,
-        integrator: Integrator::VelocityVerlet,
-        particle_law: law,
-        wall_law: law,
-        fields: Fields {
-            gravity: D::Vector::ZERO,
-            electric: D::Vector::ZERO,
-        },
-        walls: vec![],
-        search: SearchKind::CellGrid { cell_size: None },
-        skin: 0.0,
-        overlap_limit: 0.9,
-    }
+        law.into(),
+    );
+    p.overlap_limit = 0.9;
+    p
 }
 
 /// A vector along the first axis.

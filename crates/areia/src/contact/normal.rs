@@ -1,86 +1,14 @@
-//! Contact geometry and the report's generalized normal contact law.
+//! The report's generalized normal contact law
+//! `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)` (SPEC §1), its stiffness and damping
+//! variants, closed forms and a numerical head-on collision.
 //!
-//! Geometry is computed once per touching pair ([`PairGeometry`]); the law
-//! ([`NormalLaw`]) is a small value type evaluated on it. Sign convention of
-//! the report (SPEC §1): the normal `N` points from particle 1 to particle 2,
-//! `ξ̇ = (v1 − v2)·N` is positive while the particles approach, and the scalar
-//! force `f_n` acts on particle 1 along `N` (particle 2 gets `−f_n N`), so a
-//! repulsive force has `f_n < 0`.
+//! Sign convention of the report: the normal `N` points from particle 1 to
+//! particle 2, `ξ̇ = (v1 − v2)·N` is positive while the particles approach,
+//! and the scalar force `f_n` acts on particle 1 along `N` (particle 2 gets
+//! `−f_n N`), so a repulsive force has `f_n < 0`.
 
-use crate::math::{Vector, pow};
-
-/// Geometry of one touching pair (or of a particle and a wall), computed once
-/// and shared by every sub-model.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairGeometry<V> {
-    /// Overlap ξ = R1 + R2 − |x2 − x1| (m), > 0.
-    pub overlap: f64,
-    /// Unit normal N from particle 1 towards particle 2 (towards the wall).
-    pub normal: V,
-    /// Normal approach velocity ξ̇ = (v1 − v2)·N (m/s), > 0 while approaching.
-    pub normal_velocity: f64,
-    /// Reduced mass m1 m2 / (m1 + m2) (kg); the mobile particle's mass against
-    /// a wall or a frozen particle.
-    pub m_eff: f64,
-    /// Reduced radius R1 R2 / (R1 + R2) (m); R1 against a wall.
-    pub r_eff: f64,
-}
-
-/// Geometry of particles 1 and 2, or `None` if they do not overlap
-/// (ξ ≤ 0) or both are immobile (`inv_m1 + inv_m2 == 0`).
-///
-/// Coincident centres (no defined normal) get the zero normal, so no force
-/// (LAMMPS divides by the distance and gets NaN); the overlap check of the
-/// simulation reports such a state as a blow-up.
-///
-/// ```
-/// use glam::DVec2;
-/// let g = areia::contact::pair_geometry(
-///     DVec2::new(0.0, 0.0), DVec2::new(1.5, 0.0), 1.0, 1.0,
-///     DVec2::new(1.0, 0.0), DVec2::ZERO, 1.0, 1.0).unwrap();
-/// assert_eq!(g.overlap, 0.5);
-/// assert_eq!(g.normal_velocity, 1.0);
-/// assert_eq!(g.m_eff, 0.5);
-/// ```
-#[allow(clippy::too_many_arguments)]
-#[inline]
-pub fn pair_geometry<V: Vector>(
-    x1: V,
-    x2: V,
-    r1: f64,
-    r2: f64,
-    v1: V,
-    v2: V,
-    inv_m1: f64,
-    inv_m2: f64,
-) -> Option<PairGeometry<V>> {
-    let d = x2 - x1;
-    let rsum = r1 + r2;
-    let d2 = d.length_squared();
-    if d2 >= rsum * rsum {
-        return None;
-    }
-    let inv_sum = inv_m1 + inv_m2;
-    if inv_sum == 0.0 {
-        return None;
-    }
-    let dist = d2.sqrt();
-    // coincident centres (dist = 0, so d = 0) get the zero normal; a
-    // compare-and-set (one maxsd), no branch and no select per pair
-    let den = if dist > f64::MIN_POSITIVE {
-        dist
-    } else {
-        f64::MIN_POSITIVE
-    };
-    let normal = d / den;
-    Some(PairGeometry {
-        overlap: rsum - dist,
-        normal,
-        normal_velocity: (v1 - v2).dot(normal),
-        m_eff: 1.0 / inv_sum,
-        r_eff: r1 * r2 / rsum,
-    })
-}
+use super::PairGeometry;
+use crate::math::pow;
 
 /// How the elastic constant `k_r` of a pair is obtained.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -110,6 +38,25 @@ pub enum Damping {
     /// `k_v = 2 ζ √(k_r m_eff)`. Obtained from a restitution coefficient with
     /// [`damping_ratio_from_restitution`].
     Ratio(f64),
+    /// `k_v = c √(k_r m_eff)` (dimensionless `c`): for the linear law
+    /// (`c = 2ζ`) and for Hertz with `α = 1/4` (the Tsuji / LIGGGHTS
+    /// `hertz` damping, `γ_n = 2√(5/6)|β|√(S_n m*)` with `S_n = 2E*√(R*ξ)`,
+    /// is `c = √5 |β|`) the restitution does not depend on the impact
+    /// speed. [`restitution_coefficient`] finds the `c` that gives a
+    /// requested restitution exactly.
+    Sqrt(f64),
+    /// The damping that gives restitution `e` at the impact speed `v_ref`
+    /// for any `α, β`: `k_v = Γ k_r ξ₀^{β−α} / v_ref` with
+    /// `ξ₀ = (m_eff v_ref² / k_r)^{1/(β+1)}`, `Γ` the dimensionless damping
+    /// of `X'' = −X^β − Γ X^α X'` found by [`restitution_coefficient`]. For
+    /// Kuwabara–Kono (α = ½) the restitution then varies with the speed as
+    /// the law says, and equals `e` at `v_ref`.
+    Restitution {
+        /// Dimensionless damping Γ.
+        gamma: f64,
+        /// Reference impact speed (m/s).
+        v_ref: f64,
+    },
 }
 
 /// The report's normal law `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)` (SPEC §1, eq. 2).
@@ -214,6 +161,12 @@ impl NormalLaw {
             Damping::Viscous(kv) => kv,
             Damping::MassScaled(g) => g * m_eff,
             Damping::Ratio(z) => 2.0 * z * (k_r * m_eff).sqrt(),
+            Damping::Sqrt(c) => c * (k_r * m_eff).sqrt(),
+            Damping::Restitution { gamma, v_ref } => {
+                let b1 = self.beta + 1.0;
+                let xi0 = (m_eff * v_ref * v_ref / k_r).powf(1.0 / b1);
+                gamma * k_r * xi0.powf(self.beta - self.alpha) / v_ref
+            }
         }
     }
 
@@ -221,7 +174,11 @@ impl NormalLaw {
     pub fn is_damped(&self) -> bool {
         match self.damping {
             Damping::None => false,
-            Damping::Viscous(v) | Damping::MassScaled(v) | Damping::Ratio(v) => v > 0.0,
+            Damping::Viscous(v)
+            | Damping::MassScaled(v)
+            | Damping::Ratio(v)
+            | Damping::Sqrt(v)
+            | Damping::Restitution { gamma: v, .. } => v > 0.0,
         }
     }
 
@@ -384,6 +341,8 @@ impl LinearKernel {
             Damping::Viscous(kv) => (kv, 0.0, false),
             Damping::MassScaled(g) => (0.0, g, false),
             Damping::Ratio(z) => (2.0 * z, 0.0, true),
+            Damping::Sqrt(c) => (c, 0.0, true),
+            Damping::Restitution { .. } => return None,
         };
         match law.stiffness {
             Stiffness::Constant(k_r) if law.is_linear() => Some(Self {
@@ -441,6 +400,63 @@ pub fn damping_ratio_from_restitution(e: f64) -> f64 {
     -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
 }
 
+/// The dimensionless damping Γ of `X'' = −X^β − Γ X^α X'` (unit mass,
+/// stiffness and impact speed) whose head-on collision
+/// ([`NormalLaw::collision`]) rebounds with restitution `e` (0 < e ≤ 1),
+/// found by bisection to 1e-10 in e; `None` if no Γ below 100 gives `e`
+/// (the contact sticks first). With `k_v = Γ √(k_r m_eff)` it is the
+/// [`Damping::Sqrt`] coefficient of the laws whose restitution does not
+/// depend on the speed (linear: `Γ = 2ζ`; Hertz with α = 1/4).
+///
+/// ```
+/// use areia::contact::{restitution_coefficient, damping_ratio_from_restitution};
+/// let g = restitution_coefficient(0.0, 1.0, 0.5, false).unwrap();
+/// assert!((g - 2.0 * damping_ratio_from_restitution(0.5)).abs() < 1e-8);
+/// ```
+pub fn restitution_coefficient(alpha: f64, beta: f64, e: f64, repulsive_only: bool) -> Option<f64> {
+    if !(e > 0.0 && e <= 1.0) {
+        return None;
+    }
+    if e == 1.0 {
+        return Some(0.0);
+    }
+    let e_of = |g: f64| {
+        let law = NormalLaw {
+            stiffness: Stiffness::Constant(1.0),
+            alpha,
+            beta,
+            damping: Damping::Viscous(g),
+            repulsive_only,
+        };
+        let c = law.collision(1.0, 1.0, 1.0);
+        if c.duration.is_finite() {
+            c.restitution
+        } else {
+            0.0
+        }
+    };
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    while e_of(hi) > e {
+        hi *= 2.0;
+        if hi > 100.0 {
+            return None;
+        }
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        let em = e_of(mid);
+        if (em - e).abs() < 1e-10 {
+            return Some(mid);
+        }
+        if em > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
 /// Closed forms of the linear spring-dashpot (unclamped) for reduced mass
 /// `m_eff`, stiffness `k_r`, viscous constant `k_v`: `(ζ, t_c, e)` with
 /// `ω₀ = √(k_r/m_eff)`, `ζ = k_v / (2√(k_r m_eff))`,
@@ -474,6 +490,7 @@ pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::pair_geometry;
     use glam::{DVec2, DVec3};
 
     #[test]

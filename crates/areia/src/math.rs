@@ -35,6 +35,8 @@ pub trait Angular:
     fn is_finite(self) -> bool;
     /// As a 3-vector (2D: `[0, 0, ω]`), for output.
     fn to_array3(self) -> [f64; 3];
+    /// From a 3-vector (2D: its z component).
+    fn from_array3(a: [f64; 3]) -> Self;
 }
 
 impl Angular for f64 {
@@ -50,6 +52,9 @@ impl Angular for f64 {
     fn to_array3(self) -> [f64; 3] {
         [0.0, 0.0, self]
     }
+    fn from_array3(a: [f64; 3]) -> Self {
+        a[2]
+    }
 }
 
 impl Angular for glam::DVec3 {
@@ -64,6 +69,9 @@ impl Angular for glam::DVec3 {
     }
     fn to_array3(self) -> [f64; 3] {
         [self.x, self.y, self.z]
+    }
+    fn from_array3(a: [f64; 3]) -> Self {
+        glam::DVec3::from_array(a)
     }
 }
 

@@ -277,13 +277,21 @@ impl NormalLaw {
                     ended = true;
                     break;
                 }
-                // a clamped law can stop the pair inside the overlap
-                if nu <= 0.0 && self.eval(nx, nu, m_eff, r_eff).f_n == 0.0 && nx > 0.0 {
+                // a clamped law gives no force to a separating pair: it
+                // leaves the overlap in free flight
+                if nu < 0.0 && nx > 0.0 && self.eval(nx, nu, m_eff, r_eff).f_n == 0.0 {
+                    out.duration = t + h + nx / -nu;
+                    out.restitution = -nu / v;
+                    ended = true;
+                    max_x = max_x.max(nx);
+                    break;
+                }
+                // or stop it inside the overlap
+                if nu == 0.0 && nx > 0.0 && self.eval(nx, nu, m_eff, r_eff).f_n == 0.0 {
                     out.duration = f64::INFINITY;
                     out.restitution = 0.0;
                     ended = true;
-                    x = nx;
-                    max_x = max_x.max(x);
+                    max_x = max_x.max(nx);
                     break;
                 }
                 x = nx;
@@ -435,6 +443,9 @@ pub fn restitution_coefficient(alpha: f64, beta: f64, e: f64, repulsive_only: bo
             0.0
         }
     };
+    if e_of(0.0) < e {
+        return None;
+    }
     let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
     while e_of(hi) > e {
         hi *= 2.0;

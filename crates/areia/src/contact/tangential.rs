@@ -61,7 +61,8 @@ pub enum Lever {
 pub enum SlipRule {
     /// LAMMPS `gran/*/history`: the dashpot is inside the limit; when
     /// sliding, `F_t ← F_t μ|F_n|/|F_t|` and
-    /// `s ← (μ|F_n|/|F_t|)(s + c_t v_t/k_t) − c_t v_t/k_t`.
+    /// `s ← (μ|F_n|/|F_t|)(s + c_t v_t/k_t) − c_t v_t/k_t` (also when
+    /// `s = 0`, where LAMMPS drops the force).
     Lammps,
     /// LIGGGHTS `tangential history`: the limit acts on the spring force
     /// alone; when sliding, `F_t = −μ|F_n| s/|s|` and `s = −F_t/k_t` (no
@@ -183,14 +184,14 @@ impl TangentialLaw {
                 let mut f = -(sh * k_t + vt * c_t);
                 let fs = f.length();
                 if fs > limit {
-                    if sh != V::ZERO {
-                        let ratio = limit / fs;
-                        let d = vt * (c_t / k_t);
-                        sh = (sh + d) * ratio - d;
-                        f *= ratio;
-                    } else {
-                        f = V::ZERO;
-                    }
+                    // (LAMMPS sets the force to zero when the spring is
+                    // zero, as at the first evaluation of a contact whose
+                    // dashpot alone exceeds the limit; the rescale below
+                    // needs no such exception: fs > limit ≥ 0)
+                    let ratio = limit / fs;
+                    let d = vt * (c_t / k_t);
+                    sh = (sh + d) * ratio - d;
+                    f *= ratio;
                 }
                 f
             }

@@ -1,0 +1,579 @@
+//! Frictional, rotating grains against closed forms: slip to roll on a
+//! plane (sphere and disc), rolling down an incline, oblique impacts in
+//! gross sliding, angular momentum of a frictional gas, no energy gained
+//! in grazing impacts, and rolling resistance stopping a rolling sphere.
+
+use areia::contact::{
+    ContactLaw, Damping, LawTable, Lever, NormalLaw, RollingLaw, TangentialDamping, TangentialLaw,
+    TwistingLaw,
+};
+use areia::math::{Angular, D2, D3, Dim, Vector};
+use areia::particles::{DISC_INERTIA, ParticleInit, Particles, SPHERE_INERTIA};
+use areia::sim::{SimParams, Simulation};
+use areia::wall::Plane;
+
+const R: f64 = 0.01;
+const RHO: f64 = 2500.0;
+const KN: f64 = 1e5;
+const G: f64 = 9.81;
+
+fn mass() -> f64 {
+    RHO * 4.0 / 3.0 * std::f64::consts::PI * R * R * R
+}
+
+/// A frictional law: linear normal spring with restitution 0.5, linear
+/// tangential spring k_t = 2/7 k_n with a tangential dashpot, friction μ.
+fn law(mu: f64) -> ContactLaw {
+    let z = areia::contact::damping_ratio_from_restitution(0.5);
+    ContactLaw {
+        normal: NormalLaw::linear(KN, Damping::Ratio(z)),
+        tangential: TangentialLaw {
+            damping: TangentialDamping::MassScaled(2000.0),
+            ..TangentialLaw::linear(2.0 / 7.0 * KN, mu)
+        },
+        rolling: RollingLaw::None,
+        twisting: TwistingLaw::None,
+    }
+}
+
+/// One particle resting on a floor (the plane through the origin, normal
+/// along axis 1), at its static overlap m g / k_n, moving at `v0` along
+/// axis 0, in a large box; gravity `g` (a vector).
+fn on_floor<D: Dim>(law: ContactLaw, kappa: f64, v0: f64, g: D::Vector, dt: f64) -> Simulation<D> {
+    let mut lo = D::Vector::splat(-1.0);
+    lo.set(1, -0.5);
+    let hi = D::Vector::splat(1.0);
+    let mut prm = SimParams::<D>::new(lo, hi, dt, law);
+    prm.laws = LawTable::uniform(law);
+    prm.fields.gravity = g;
+    let mut up = D::Vector::ZERO;
+    up.set(1, 1.0);
+    prm.walls = vec![Plane::new(D::Vector::ZERO, up).unwrap()];
+    prm.skin = 0.002;
+    let m = mass();
+    let fn0 = -g.get(1) * m;
+    let mut x = D::Vector::ZERO;
+    x.set(1, R - fn0 / KN);
+    let mut v = D::Vector::ZERO;
+    v.set(0, v0);
+    let mut p = Particles::new();
+    let mut init = ParticleInit::new(x, R, m).with_vel(v);
+    init.inertia = kappa * m * R * R;
+    p.push(init);
+    Simulation::new(prm, p).unwrap()
+}
+
+/// The angular velocity about the axis of rolling along 0 on a floor with
+/// normal along 1 (z in 2D, −z in 3D: ω × (−R e_1) = +v e_0 needs ω = −v/R e_2).
+fn roll_rate<D: Dim>(w: D::Angular) -> f64 {
+    let a = w.to_array3();
+    -a[2]
+}
+
+/// Slip to roll: the contact slides (a = −μ g, and the angular
+/// acceleration μ g / (κ R)) until v − ωR = 0 at t* = κ v0 / ((1+κ) μ g),
+/// then rolls at v_f = v0 / (1+κ). Returns the relative errors of v and ωR
+/// at t*/2 (sliding), of v_f, and of ωR/v at 2 t* (rolling).
+fn slip_to_roll<D: Dim>(kappa: f64) -> [f64; 4] {
+    let (mu, v0, dt) = (0.3, 1.0, 1e-5);
+    let mut g = D::Vector::ZERO;
+    g.set(1, -G);
+    let mut sim = on_floor::<D>(law(mu), kappa, v0, g, dt);
+    assert!(sim.is_granular());
+    let t_star = kappa * v0 / ((1.0 + kappa) * mu * G);
+    let half = (0.5 * t_star / dt).round() as u64;
+    sim.run(half).unwrap();
+    let t = half as f64 * dt;
+    let v = sim.particles.vel[0].get(0);
+    let wr = roll_rate::<D>(sim.particles.omega[0]) * R;
+    let dv_half = v / (v0 - mu * G * t) - 1.0;
+    let dw_half = wr / (mu * G * t / kappa) - 1.0;
+    sim.run(3 * half).unwrap();
+    let v_end = sim.particles.vel[0].get(0);
+    let w_end = roll_rate::<D>(sim.particles.omega[0]) * R;
+    [
+        dv_half,
+        dw_half,
+        v_end * (1.0 + kappa) / v0 - 1.0,
+        w_end / v_end - 1.0,
+    ]
+}
+
+#[test]
+fn slip_to_roll_sphere_and_disc() {
+    for (name, kappa, dim3) in [
+        ("sphere 3D", SPHERE_INERTIA, true),
+        ("sphere 2D", SPHERE_INERTIA, false),
+        ("disc 2D", DISC_INERTIA, false),
+    ] {
+        let e = if dim3 {
+            slip_to_roll::<D3>(kappa)
+        } else {
+            slip_to_roll::<D2>(kappa)
+        };
+        println!(
+            "{name}: sliding v {:.2e}, omega R {:.2e}; rolling v_f {:.2e}, omega R / v {:.2e}",
+            e[0], e[1], e[2], e[3]
+        );
+        // measured: 7e-13, 2e-13 (sliding), 1.1e-12 (v_f), 2e-16 (rolling)
+        assert!(
+            e[0].abs() < 5e-12 && e[1].abs() < 5e-12,
+            "{name}: sliding {e:?}"
+        );
+        assert!(e[2].abs() < 5e-12, "{name}: v_f off by {}", e[2]);
+        assert!(e[3].abs() < 1e-14, "{name}: not rolling: {}", e[3]);
+    }
+}
+
+/// Down an incline of angle θ: rolls with a = g sinθ / (1+κ) while
+/// tanθ < (1+κ)/κ μ, slides with a = g (sinθ − μ cosθ) beyond. Returns the
+/// measured / expected acceleration − 1 and whether the contact slipped at
+/// the end.
+fn incline<D: Dim>(theta_deg: f64, mu: f64) -> (f64, f64) {
+    let th = theta_deg.to_radians();
+    let dt = 1e-5;
+    let mut g = D::Vector::ZERO;
+    g.set(0, G * th.sin());
+    g.set(1, -G * th.cos());
+    let mut sim = on_floor::<D>(law(mu), SPHERE_INERTIA, 0.0, g, dt);
+    // the tangential spring loads from zero: let its transient decay
+    sim.run(2000).unwrap();
+    let (t1, v1) = (sim.time(), sim.particles.vel[0].get(0));
+    sim.run(4000).unwrap();
+    let (t2, v2) = (sim.time(), sim.particles.vel[0].get(0));
+    let a = (v2 - v1) / (t2 - t1);
+    let k = SPHERE_INERTIA;
+    let rolls = th.tan() < (1.0 + k) / k * mu;
+    let expect = if rolls {
+        G * th.sin() / (1.0 + k)
+    } else {
+        G * (th.sin() - mu * th.cos())
+    };
+    let slip = v2 - roll_rate::<D>(sim.particles.omega[0]) * R;
+    (a / expect - 1.0, slip)
+}
+
+#[test]
+fn incline_rolls_below_and_slides_above_the_threshold() {
+    // (7/2) mu = 1.05 for mu = 0.3: 46.4 degrees
+    for (theta, rolls) in [(20.0, true), (40.0, true), (50.0, false), (60.0, false)] {
+        let (e3, s3) = incline::<D3>(theta, 0.3);
+        let (e2, s2) = incline::<D2>(theta, 0.3);
+        println!("theta {theta}: a error 3D {e3:.2e} 2D {e2:.2e}, slip {s3:.2e} {s2:.2e}");
+        // measured: 9e-14 rolling, 2e-13 sliding
+        assert!(
+            e3.abs() < 1e-12 && e2.abs() < 1e-12,
+            "theta {theta}: {e3} {e2}"
+        );
+        assert_eq!(s3.abs() > 1e-3, !rolls, "theta {theta}: slip {s3}");
+        assert_eq!(s2.abs() > 1e-3, !rolls, "theta {theta}: slip {s2}");
+    }
+}
+
+/// Chung & Ooi (2011) test 4: an Al₂O₃ sphere (R = 2.5 mm, E = 380 GPa,
+/// ν = 0.23, ρ = 4000 kg/m³) hits a flat wall of the same material at
+/// 3.9 m/s and angle ψ from the normal; Hertz–Mindlin with μ = 0.092 and
+/// e = 0.98. Returns (tan ψ, measured normal restitution, tangential
+/// restitution v_t'/v_t, ω'R / v_n).
+fn oblique_impact(psi_deg: f64, lever: Lever) -> (f64, f64, f64, f64) {
+    let (r, e, nu, rho, v, mu) = (2.5e-3, 3.8e11, 0.23, 4000.0, 3.9, 0.092);
+    let mat = areia::contact::Material {
+        youngs_modulus: e,
+        poisson_ratio: nu,
+        restitution: 0.98,
+        friction: mu,
+        rolling_friction: 0.0,
+    };
+    let e_star = mat.effective_modulus(&mat);
+    let g_star = mat.effective_shear_modulus(&mat);
+    // clamped to repulsive, so that the normal impulse is the integral of
+    // |F_n| (an attractive tail would still carry friction)
+    let c = areia::contact::restitution_coefficient(0.25, 1.5, 0.98, true).unwrap();
+    let law = ContactLaw {
+        normal: NormalLaw {
+            stiffness: areia::contact::Stiffness::Hertz { e_star },
+            alpha: 0.25,
+            beta: 1.5,
+            damping: Damping::Sqrt(c),
+            repulsive_only: true,
+        },
+        tangential: TangentialLaw {
+            model: areia::contact::TangentialModel::Mindlin { g_star },
+            lever,
+            ..TangentialLaw::linear(0.0, mu)
+        },
+        rolling: RollingLaw::None,
+        twisting: TwistingLaw::None,
+    };
+    let psi = psi_deg.to_radians();
+    let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let mut prm = SimParams::<D3>::new(
+        glam::DVec3::splat(-0.01),
+        glam::DVec3::splat(0.01),
+        2e-8,
+        law,
+    );
+    prm.walls = vec![Plane::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
+    prm.skin = 1e-4;
+    let mut p = Particles::new();
+    let (vt, vn) = (v * psi.sin(), v * psi.cos());
+    p.push(
+        ParticleInit::new(glam::DVec3::new(0.0, r + 1e-7, 0.0), r, m)
+            .with_vel(glam::DVec3::new(vt, -vn, 0.0)),
+    );
+    let mut sim = Simulation::new(prm, p).unwrap();
+    // the contact lasts about 8 µs: 400 steps; stop well after it
+    for _ in 0..2000 {
+        sim.step().unwrap();
+    }
+    assert_eq!(sim.sample().contacts, 0, "bounced off");
+    let vel = sim.particles.vel[0];
+    let w = sim.particles.omega[0];
+    // rolling along +x on a floor of normal +y: omega along -z
+    (psi.tan(), vel.y / vn, vel.x / vt, -w.z * r / vn)
+}
+
+#[test]
+fn oblique_impacts_in_gross_sliding_follow_coulomb() {
+    let (mu, kappa) = (0.092, SPHERE_INERTIA);
+    for psi in [35.0, 45.0, 60.0, 75.0, 85.0] {
+        let (tan, en, et, wr) = oblique_impact(psi, Lever::Radius);
+        // sliding throughout: tan psi > (1+k)/k mu (1+e) (= 0.638, 32.5 deg)
+        assert!(tan > (1.0 + kappa) / kappa * mu * (1.0 + en));
+        let et_expect = 1.0 - mu * (1.0 + en) / tan;
+        let wr_expect = mu * (1.0 + en) / kappa;
+        println!(
+            "psi {psi}: e_n {en:.6}, e_t {et:.6} (Coulomb {et_expect:.6}, diff {:.1e}), wR/v_n {wr:.6} ({wr_expect:.6}, diff {:.1e})",
+            et - et_expect,
+            wr - wr_expect
+        );
+        // measured 0.979994 .. 0.979997 at dt = t_c/400
+        assert!((en - 0.98).abs() < 2e-5, "normal restitution {en}");
+        assert!(
+            (et - et_expect).abs() < 1e-13,
+            "psi {psi}: e_t {et} vs {et_expect}"
+        );
+        assert!(
+            (wr - wr_expect).abs() < 1e-13,
+            "psi {psi}: wR {wr} vs {wr_expect}"
+        );
+    }
+    // below the threshold the contact sticks before it ends: less spin
+    // than the sliding formula gives
+    for psi in [5.0, 15.0, 25.0] {
+        let (_, en, _, wr) = oblique_impact(psi, Lever::Radius);
+        assert!(wr < mu * (1.0 + en) / kappa, "psi {psi}: wR {wr}");
+    }
+}
+
+/// A cluster of frictional, spinning, rolling-resisting grains colliding in
+/// free space: total angular momentum Σ (x × m v + I ω) about the origin.
+fn gas<D: Dim>(lever: Lever, steps: u64) -> (f64, f64, usize) {
+    use rand_xoshiro::rand_core::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut u = |a: f64, b: f64| a + (b - a) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut law = law(0.5);
+    law.tangential.lever = lever;
+    law.rolling = RollingLaw::Sds {
+        k: 2e3,
+        gamma: 0.5,
+        mu: 0.1,
+    };
+    law.twisting = TwistingLaw::Marshall;
+    let mut prm = SimParams::<D>::new(D::Vector::splat(-1.0), D::Vector::splat(1.0), 2e-6, law);
+    prm.skin = 0.002;
+    let mut p = Particles::<D>::new();
+    let n_side = if D::DIM == 2 { 15 } else { 6 };
+    for a in 0..n_side {
+        for b in 0..n_side {
+            for c in 0..(if D::DIM == 2 { 1 } else { n_side }) {
+                let mut x = D::Vector::ZERO;
+                x.set(0, (a as f64 - 7.0) * 0.021 + u(-0.002, 0.002));
+                x.set(1, (b as f64 - 7.0) * 0.021 + u(-0.002, 0.002));
+                if D::DIM == 3 {
+                    x.set(2, (c as f64 - 3.0) * 0.021);
+                }
+                let mut v = D::Vector::ZERO;
+                for d in 0..D::DIM {
+                    v.set(d, u(-1.0, 1.0) - 0.5 * x.get(d) * 20.0);
+                }
+                let r = u(0.008, 0.0104);
+                // a spin of up to 100 rad/s
+                let w =
+                    D::Angular::from_array3([u(-100.0, 100.0), u(-100.0, 100.0), u(-100.0, 100.0)]);
+                p.push(
+                    ParticleInit::new(x, r, RHO * 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+                        .with_vel(v)
+                        .with_omega(w),
+                );
+            }
+        }
+    }
+    let mut sim = Simulation::new(prm, p).unwrap();
+    let l = |sim: &Simulation<D>| {
+        let p = &sim.particles;
+        let mut total = [0.0; 3];
+        let mut scale = 0.0;
+        for i in 0..p.len() {
+            let lin = p.pos[i].cross(p.vel[i] * p.mass[i]).to_array3();
+            let spin = (p.omega[i] * (1.0 / p.inv_inertia[i])).to_array3();
+            for d in 0..3 {
+                total[d] += lin[d] + spin[d];
+                scale += lin[d].abs() + spin[d].abs();
+            }
+        }
+        (total, scale)
+    };
+    let (l0, scale) = l(&sim);
+    let mut contacts = 0;
+    for _ in 0..steps {
+        sim.step().unwrap();
+        contacts = contacts.max(sim.peek_sample().contacts);
+    }
+    let (l1, _) = l(&sim);
+    let dl = (0..3).map(|d| (l1[d] - l0[d]).abs()).fold(0.0, f64::max);
+    assert_eq!(sim.escapes().len(), 0);
+    (dl / scale, sim.energies().friction, contacts)
+}
+
+#[test]
+fn angular_momentum_of_a_frictional_gas() {
+    // with the contact point as lever (R − ξ/2 each, adding up to the
+    // distance) the torques and x × F cancel pair by pair: conserved to
+    // round-off; LAMMPS's lever R leaves (R₁ + R₂ − d) N × F_t = ξ N × F_t
+    for (name, lever, dim3) in [
+        ("2D contact point", Lever::ContactPoint, false),
+        ("3D contact point", Lever::ContactPoint, true),
+        ("2D radius", Lever::Radius, false),
+        ("3D radius", Lever::Radius, true),
+    ] {
+        let (dl, friction, contacts) = if dim3 {
+            gas::<D3>(lever, 3000)
+        } else {
+            gas::<D2>(lever, 3000)
+        };
+        println!(
+            "{name}: |dL| / scale = {dl:.2e}, friction dissipated {friction:.3e} J, up to {contacts} contacts"
+        );
+        assert!(
+            contacts > 20 && friction > 0.0,
+            "{name}: frictional contacts happen"
+        );
+        if lever == Lever::ContactPoint {
+            // measured 1.4e-15 .. 3.7e-15
+            assert!(dl < 2e-14, "{name}: {dl}");
+        } else {
+            assert!(dl > 1e-9, "{name}: the lever R breaks the balance ({dl})");
+        }
+    }
+}
+
+/// Energy is never gained at a wall: an undamped normal spring (e = 1)
+/// and an undamped tangential spring with Coulomb friction, impacts from
+/// the normal to grazing, with and without backspin (LAMMPS's
+/// `fix wall/gran hooke/history` gained up to 34 % at μ = 0.5 and 76°,
+/// PR #5007).
+#[test]
+fn no_energy_gained_in_grazing_wall_impacts() {
+    // the frictionless impacts (mu = 0) give the integrator's own error of
+    // the discrete contact: a gain of up to 5.5e-7 at dt = t_c/1000; with
+    // friction the largest is 1.6e-6 (lever R) and none with the contact
+    // point as lever
+    let mut worst: f64 = -1.0;
+    let mut worst_ledger: f64 = 0.0;
+    for mu in [0.0, 0.1, 0.5, 1.0] {
+        for psi in [10.0, 45.0, 60.0, 70.0, 76.0, 80.0, 85.0, 88.0, 89.5] {
+            for spin in [0.0, -50.0, 50.0] {
+                for lever in [Lever::Radius, Lever::ContactPoint] {
+                    let law = ContactLaw {
+                        normal: NormalLaw::linear(KN, Damping::None),
+                        tangential: TangentialLaw {
+                            lever,
+                            ..TangentialLaw::linear(2.0 / 7.0 * KN, mu)
+                        },
+                        rolling: RollingLaw::None,
+                        twisting: TwistingLaw::None,
+                    };
+                    let psi_r: f64 = f64::to_radians(psi);
+                    let mut prm = SimParams::<D3>::new(
+                        glam::DVec3::splat(-1.0),
+                        glam::DVec3::splat(1.0),
+                        1e-6,
+                        law,
+                    );
+                    prm.walls = vec![Plane::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
+                    prm.skin = 0.002;
+                    let m = mass();
+                    let v = glam::DVec3::new(psi_r.sin(), -psi_r.cos(), 0.0);
+                    let mut p = Particles::new();
+                    p.push(
+                        ParticleInit::new(glam::DVec3::new(0.0, R + 1e-5, 0.0), R, m)
+                            .with_vel(v)
+                            .with_omega(glam::DVec3::new(0.0, 0.0, spin)),
+                    );
+                    let mut sim = Simulation::new(prm, p).unwrap();
+                    let e0 = sim.energies();
+                    let k0 = e0.kinetic + e0.rotational;
+                    let mut n = 0;
+                    while n < 200_000 {
+                        sim.step().unwrap();
+                        n += 1;
+                        if sim.particles.pos[0].y > R + 2e-5 && sim.particles.vel[0].y > 0.0 {
+                            break;
+                        }
+                    }
+                    let e1 = sim.energies();
+                    let k1 = e1.kinetic + e1.rotational;
+                    let gain = (k1 - k0) / k0;
+                    worst = worst.max(gain);
+                    assert!(
+                        gain < 5e-6,
+                        "mu {mu} psi {psi} spin {spin} {lever:?}: kinetic energy gained {gain:e}"
+                    );
+                    // the ledger accounts for the loss
+                    let total = (e1.total() - e0.total()) / k0;
+                    worst_ledger = worst_ledger.max(total.abs());
+                }
+            }
+        }
+    }
+    println!(
+        "largest relative gain of kinetic energy: {worst:.2e}; ledger error {worst_ledger:.2e}"
+    );
+    // measured 5.5e-7
+    assert!(worst_ledger < 2e-6, "ledger {worst_ledger:e}");
+}
+
+/// Rolling resistance stops a sphere rolling on a plane after
+/// d = (1+κ) v0² / (2 μ_r g), at t = (1+κ) v0 / (μ_r g) (the rolling torque
+/// μ_r R F_n dissipates μ_r m g v).
+fn rolling_stop<D: Dim>(rolling: RollingLaw, mu_r: f64) -> (f64, f64) {
+    let (v0, dt, kappa) = (0.2, 1e-5, SPHERE_INERTIA);
+    let mut law = law(0.5);
+    law.rolling = rolling;
+    let mut g = D::Vector::ZERO;
+    g.set(1, -G);
+    let mut sim = on_floor::<D>(law, kappa, v0, g, dt);
+    // start rolling: ω = v0 / R about the rolling axis (−z)
+    sim.particles.omega[0] = D::Angular::from_array3([0.0, 0.0, -v0 / R]);
+    sim.refresh();
+    let x0 = sim.particles.pos[0].get(0);
+    let t_stop = (1.0 + kappa) * v0 / (mu_r * G);
+    sim.run((1.5 * t_stop / dt) as u64).unwrap();
+    let d = sim.particles.pos[0].get(0) - x0;
+    let d_expect = (1.0 + kappa) * v0 * v0 / (2.0 * mu_r * G);
+    (d / d_expect - 1.0, sim.particles.vel[0].get(0).abs())
+}
+
+#[test]
+fn rolling_resistance_stops_a_rolling_sphere() {
+    let mu_r = 0.05;
+    for (name, law) in [
+        (
+            "sds",
+            RollingLaw::Sds {
+                k: 1e4,
+                gamma: 1.0,
+                mu: mu_r,
+            },
+        ),
+        ("constant torque", RollingLaw::ConstantTorque { mu: mu_r }),
+    ] {
+        let (e3, v3) = rolling_stop::<D3>(law, mu_r);
+        let (e2, v2) = rolling_stop::<D2>(law, mu_r);
+        println!("{name}: distance error 3D {e3:.2e}, 2D {e2:.2e}; final speed {v3:.1e} {v2:.1e}");
+        // measured 7e-6 (sds), 9e-6 (constant torque)
+        assert!(e3.abs() < 3e-5 && e2.abs() < 3e-5, "{name}: {e3} {e2}");
+        assert!(v3 < 1e-3 && v2 < 1e-3, "{name}: stopped");
+    }
+}
+
+/// A damped, frictional, rolling-resisting pile poured into a box of
+/// analytic walls settles; the ledger (kinetic, rotational, potential,
+/// elastic, spring energies, and what the dashpots, friction and rolling
+/// resistance dissipated) closes.
+fn pile<D: Dim>(steps: u64, rolling: bool) -> (f64, [f64; 3], f64) {
+    use rand_xoshiro::rand_core::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+    let mut u = |a: f64, b: f64| a + (b - a) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut law = law(0.4);
+    if rolling {
+        law.rolling = RollingLaw::Sds {
+            k: 3e3,
+            gamma: 0.2,
+            mu: 0.1,
+        };
+        law.twisting = TwistingLaw::Marshall;
+    }
+    let l = 0.2;
+    // dt = t_c/50 for the lightest pair (t_c = 4.2e-4 s)
+    let mut prm = SimParams::<D>::new(D::Vector::ZERO, D::Vector::splat(l), 8e-6, law);
+    prm.skin = 0.002;
+    let mut g = D::Vector::ZERO;
+    g.set(1, -G);
+    prm.fields.gravity = g;
+    prm.walls = areia::wall::BoxSide::all::<D>()
+        .iter()
+        .map(|s| s.plane(D::Vector::ZERO, D::Vector::splat(l)))
+        .collect();
+    let mut p = Particles::<D>::new();
+    let (nx, nz) = if D::DIM == 2 { (8, 1) } else { (4, 4) };
+    for a in 0..nx {
+        for b in 0..10 {
+            for c in 0..nz {
+                let mut x = D::Vector::ZERO;
+                x.set(0, 0.03 + a as f64 * 0.02 + u(-0.004, 0.004));
+                x.set(1, 0.03 + b as f64 * 0.0165);
+                if D::DIM == 3 {
+                    x.set(2, 0.05 + c as f64 * 0.02 + u(-0.004, 0.004));
+                }
+                let mut v = D::Vector::ZERO;
+                v.set(0, u(-0.3, 0.3));
+                let r = u(0.006, 0.008);
+                p.push(
+                    ParticleInit::new(x, r, RHO * 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
+                        .with_vel(v),
+                );
+            }
+        }
+    }
+    let mut sim = Simulation::new(prm, p).unwrap();
+    let e0 = sim.energies().total();
+    let mut peak: f64 = 0.0;
+    for _ in 0..steps {
+        sim.step().unwrap();
+        peak = peak.max(sim.energies().kinetic);
+    }
+    let e = sim.energies();
+    assert_eq!(sim.escapes().len(), 0);
+    let residual = (e.total() - e0) / e.all_dissipated();
+    (
+        residual,
+        [e.dissipated, e.friction, e.rolling_dissipated],
+        e.kinetic / peak,
+    )
+}
+
+#[test]
+fn ledger_closes_for_a_damped_frictional_pile() {
+    for (name, rolling, dim3) in [
+        ("2D friction", false, false),
+        ("2D friction + rolling", true, false),
+        ("3D friction", false, true),
+        ("3D friction + rolling + twisting", true, true),
+    ] {
+        let (res, d, settled) = if dim3 {
+            pile::<D3>(60_000, rolling)
+        } else {
+            pile::<D2>(60_000, rolling)
+        };
+        println!(
+            "{name}: residual {res:.2e} of the dissipated energy; dashpot {:.3e} J, friction {:.3e} J, rolling {:.3e} J; KE / peak {settled:.1e}",
+            d[0], d[1], d[2]
+        );
+        assert!(d[1] > 0.0, "friction dissipates");
+        assert!(!rolling || d[2] > 0.0, "rolling resistance dissipates");
+        assert!(settled < 1e-2, "{name}: settled ({settled})");
+        assert!(res.abs() < 1e-3, "{name}: residual {res}");
+    }
+}

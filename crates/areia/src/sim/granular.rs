@@ -24,8 +24,8 @@
 use super::Tally;
 use super::ledger::Partner;
 use super::passes::{Next, TALLY_BLOCK};
+use crate::contact::ContactLaw;
 use crate::contact::store::History;
-use crate::contact::{ContactLaw, LawTable};
 use crate::math::{Angular, Vector};
 use crate::pairlist::PairList;
 use crate::wall::Plane;
@@ -40,6 +40,9 @@ pub(super) trait MotionAccess<V: Vector> {
     fn put(&mut self, i: usize, v: V, w: V::Angular);
     /// Particle `i` keeps its velocities.
     fn keep(&mut self, i: usize, v: V, w: V::Angular);
+    /// Number of particles read (the per-particle arrays are cut to it,
+    /// so that one bounds check on an index covers all of them).
+    fn len(&self) -> usize;
 }
 
 /// One range: velocities updated in place.
@@ -64,6 +67,10 @@ impl<V: Vector> MotionAccess<V> for InPlace<'_, V> {
     }
     #[inline(always)]
     fn keep(&mut self, _: usize, _: V, _: V::Angular) {}
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.v.len()
+    }
 }
 
 /// One of several ranges: reads all half-step velocities, writes its own
@@ -93,6 +100,10 @@ impl<V: Vector> MotionAccess<V> for Split<'_, V> {
     #[inline(always)]
     fn keep(&mut self, i: usize, v: V, w: V::Angular) {
         self.put(i, v, w);
+    }
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.rv.len()
     }
 }
 
@@ -181,6 +192,10 @@ pub(super) trait HistAccess<V: Vector> {
     fn get(&self, k: usize) -> History<V>;
     /// The new history of pair `k` (of this range).
     fn put(&mut self, k: usize, h: History<V>);
+    /// The tangential spring alone (no rolling or twisting history kept).
+    fn get_t(&self, k: usize) -> V;
+    /// Sets the tangential spring alone.
+    fn put_t(&mut self, k: usize, t: V);
 }
 
 /// One range: in place.
@@ -194,6 +209,14 @@ impl<V: Vector> HistAccess<V> for HistInPlace<'_, V> {
     #[inline(always)]
     fn put(&mut self, k: usize, h: History<V>) {
         self.0.put(k, h);
+    }
+    #[inline(always)]
+    fn get_t(&self, k: usize) -> V {
+        self.0.t[k - self.0.k0]
+    }
+    #[inline(always)]
+    fn put_t(&mut self, k: usize, t: V) {
+        self.0.t[k - self.0.k0] = t;
     }
 }
 
@@ -211,6 +234,14 @@ impl<V: Vector> HistAccess<V> for HistSplit<'_, V> {
     #[inline(always)]
     fn put(&mut self, k: usize, h: History<V>) {
         self.out.put(k, h);
+    }
+    #[inline(always)]
+    fn get_t(&self, k: usize) -> V {
+        self.read.t[k]
+    }
+    #[inline(always)]
+    fn put_t(&mut self, k: usize, t: V) {
+        self.out.t[k - self.out.k0] = t;
     }
 }
 
@@ -238,7 +269,11 @@ pub(super) struct Granular<'a, V: Vector> {
     pub inv_inertia: &'a [f64],
     pub material: &'a [u16],
     pub list: &'a PairList<V>,
-    pub laws: &'a LawTable,
+    /// the compiled law table by material pair (`materials²` entries)
+    pub laws: &'a [Compiled],
+    pub materials: usize,
+    /// one law for every pair: no per-pair look-up
+    pub uniform: bool,
     pub walls: &'a [Plane<V>],
     /// image shift vectors by code (periodic runs; unused otherwise)
     pub shifts: [V; 27],
@@ -254,6 +289,9 @@ pub(super) struct Granular<'a, V: Vector> {
     pub x_prev: &'a [V],
     /// update the histories (false for a force evaluation between steps)
     pub update: bool,
+    /// some law has rolling or twisting resistance: the histories have
+    /// those parts, and the torques of the tangential forces are kept apart
+    pub roll: bool,
 }
 
 /// One touching contact: force on particle 1, torques on both, the
@@ -272,12 +310,117 @@ struct Out<V: Vector> {
     overlap: f64,
 }
 
-/// The contact of two bodies: geometry given, the law's sub-models
-/// evaluated, the history `h` updated.
+/// The normal law's shape, fixed per copy of the loop: the linear law with
+/// a constant `k_r`, Hertz (`β = 3/2`, `k_r = k √R*`, `α = 0` or `1/4`),
+/// or any other (the general [`crate::contact::NormalLaw::eval`]).
+pub(super) const SHAPE_LINEAR: u8 = 0;
+/// See [`SHAPE_LINEAR`].
+pub(super) const SHAPE_HERTZ: u8 = 1;
+/// See [`SHAPE_LINEAR`].
+pub(super) const SHAPE_ANY: u8 = 2;
+
+/// A contact law compiled for the pair loop: the numbers of its sub-models
+/// in the form the loop uses, and the full law for the general paths.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Compiled {
+    pub law: ContactLaw,
+    /// which [`SHAPE_LINEAR`], [`SHAPE_HERTZ`] or [`SHAPE_ANY`] fits
+    pub shape: u8,
+    /// linear: `k_r`; Hertz: `k` of `k_r = k √R*` (4/3 E*)
+    k: f64,
+    /// Hertz: the dashpot goes with ξ^{1/4}
+    quarter: bool,
+    /// `k_v = kv0 + kvm m_eff + kvs √(k_r m_eff)`
+    kv0: f64,
+    kvm: f64,
+    kvs: f64,
+    /// the largest `f_n` (0: repulsive only)
+    cap: f64,
+    /// tangential: on, Mindlin, `k_t` (linear) or `8 G*` (Mindlin),
+    /// `c_t = ctm m_eff + cts √(k_t m_eff)`, μ, lever `R − half ξ`
+    tan: bool,
+    mindlin: bool,
+    kt: f64,
+    ctm: f64,
+    cts: f64,
+    mu: f64,
+    half: f64,
+    liggghts: bool,
+    rolling: bool,
+    twisting: bool,
+}
+
+impl Compiled {
+    /// The compiled form of `law`.
+    pub fn new(law: &ContactLaw) -> Self {
+        use crate::contact::{
+            Damping, Lever, SlipRule, Stiffness, TangentialDamping, TangentialModel,
+        };
+        let n = &law.normal;
+        let (kv0, kvm, kvs, dash_ok) = match n.damping {
+            Damping::None => (0.0, 0.0, 0.0, true),
+            Damping::Viscous(v) => (v, 0.0, 0.0, true),
+            Damping::MassScaled(g) => (0.0, g, 0.0, true),
+            Damping::Ratio(z) => (0.0, 0.0, 2.0 * z, true),
+            Damping::Sqrt(c) => (0.0, 0.0, c, true),
+            Damping::Restitution { .. } => (0.0, 0.0, 0.0, false),
+        };
+        let (shape, k) = match n.stiffness {
+            Stiffness::Constant(k) if n.alpha == 0.0 && n.beta == 1.0 && dash_ok => {
+                (SHAPE_LINEAR, k)
+            }
+            Stiffness::Hertz { e_star }
+                if n.beta == 1.5 && (n.alpha == 0.0 || n.alpha == 0.25) && dash_ok =>
+            {
+                (SHAPE_HERTZ, 4.0 / 3.0 * e_star)
+            }
+            _ => (SHAPE_ANY, 0.0),
+        };
+        let t = &law.tangential;
+        let (mindlin, kt) = match t.model {
+            TangentialModel::None => (false, 0.0),
+            TangentialModel::Linear { k_t } => (false, k_t),
+            TangentialModel::Mindlin { g_star } => (true, 8.0 * g_star),
+        };
+        let (ctm, cts) = match t.damping {
+            TangentialDamping::None => (0.0, 0.0),
+            TangentialDamping::MassScaled(g) => (g, 0.0),
+            TangentialDamping::Sqrt(c) => (0.0, c),
+        };
+        Self {
+            law: *law,
+            shape,
+            k,
+            quarter: n.alpha == 0.25,
+            kv0,
+            kvm,
+            kvs,
+            cap: if n.repulsive_only { 0.0 } else { f64::INFINITY },
+            tan: t.is_active(),
+            mindlin,
+            kt,
+            ctm,
+            cts,
+            mu: t.friction,
+            half: if t.lever == Lever::ContactPoint {
+                0.5
+            } else {
+                0.0
+            },
+            liggghts: t.slip == SlipRule::Liggghts,
+            rolling: law.rolling.is_active(),
+            twisting: law.twisting.is_active(),
+        }
+    }
+}
+
+/// The contact of two bodies (1, 2) with normal `n` (from 1 to 2) and
+/// overlap `xi`, under law `c` evaluated in shape `SHAPE`; the history `h`
+/// updated. `ROT`: some law has rolling or twisting resistance.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn contact<V: Vector>(
-    law: &ContactLaw,
+fn contact<V: Vector, const SHAPE: u8>(
+    c: &Compiled,
     n: V,
     xi: f64,
     m_eff: f64,
@@ -290,43 +433,149 @@ fn contact<V: Vector>(
 ) -> Out<V> {
     let vrel = vi - vj;
     let xi_dot = vrel.dot(n);
-    let nf = law.normal.eval(xi, xi_dot, m_eff, r_eff);
-    let fn_abs = nf.f_n.abs();
+    // the normal force: f_n = -(k_v xi^alpha xi_dot + k_r xi^beta)
+    let (f_n, f_el, elastic, sr) = match SHAPE {
+        SHAPE_LINEAR => {
+            let k_r = c.k;
+            let mut k_v = c.kv0 + c.kvm * m_eff;
+            if c.kvs != 0.0 {
+                k_v += c.kvs * (k_r * m_eff).sqrt();
+            }
+            let f_el = -k_r * xi;
+            let mut f_n = f_el - k_v * xi_dot;
+            if f_n > c.cap {
+                f_n = c.cap;
+            }
+            (f_n, f_el, 0.5 * k_r * xi * xi, 0.0)
+        }
+        SHAPE_HERTZ => {
+            // k_r xi^{3/2} = k xi sqrt(R* xi)
+            let sr = (r_eff * xi).sqrt();
+            let f_el = -c.k * xi * sr;
+            let k_r = c.k * r_eff.sqrt();
+            let mut k_v = c.kv0 + c.kvm * m_eff;
+            if c.kvs != 0.0 {
+                k_v += c.kvs * (k_r * m_eff).sqrt();
+            }
+            let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
+            let mut f_n = f_el - k_v * xa * xi_dot;
+            if f_n > c.cap {
+                f_n = c.cap;
+            }
+            (f_n, f_el, -0.4 * f_el * xi, sr)
+        }
+        _ => {
+            let nf = c.law.normal.eval(xi, xi_dot, m_eff, r_eff);
+            (nf.f_n, nf.f_n - nf.f_damp, nf.elastic_energy, 0.0)
+        }
+    };
+    let fn_abs = f_n.abs();
     let mut out = Out {
-        force: n * nf.f_n,
-        damp: n * nf.f_damp,
+        force: n * f_n,
+        damp: n * (f_n - f_el),
         ft: V::ZERO,
         ti: V::Angular::ZERO,
         tj: V::Angular::ZERO,
         tti: V::Angular::ZERO,
         ttj: V::Angular::ZERO,
-        elastic: nf.elastic_energy,
+        elastic,
         ut: 0.0,
         ur: 0.0,
         overlap: xi,
     };
-    let tl = &law.tangential;
-    if tl.is_active() {
-        let (ai, aj) = (tl.lever(ri, xi), tl.lever(rj, xi));
+    if c.tan {
+        let (ai, aj) = (ri - c.half * xi, rj - c.half * xi);
         // velocity of 1 relative to 2 at the contact, tangential part
         let vt = vrel - n * xi_dot + V::ang_cross(wi * ai + wj * aj, n);
-        let t = tl.eval(n, xi, m_eff, r_eff, vt, fn_abs, &mut h.t, dt);
-        out.force += t.force;
-        out.ft = t.force;
-        let nxf = n.cross(t.force);
+        let k_t = if c.mindlin {
+            let sr = if SHAPE == SHAPE_HERTZ {
+                sr
+            } else {
+                (r_eff * xi).sqrt()
+            };
+            c.kt * sr
+        } else {
+            c.kt
+        };
+        let c_t = c.ctm * m_eff
+            + if c.cts > 0.0 {
+                c.cts * (k_t * m_eff).sqrt()
+            } else {
+                0.0
+            };
+        // accumulate, then project onto the current tangent plane
+        let mut sh = h.t + vt * dt;
+        sh -= n * sh.dot(n);
+        let limit = c.mu * fn_abs;
+        let f = if c.liggghts {
+            let s2 = sh.length_squared();
+            let fe2 = k_t * k_t * s2;
+            if fe2 > limit * limit {
+                if s2 > 0.0 {
+                    let f = sh * (-limit / s2.sqrt());
+                    sh = f * (-1.0 / k_t);
+                    f
+                } else {
+                    V::ZERO
+                }
+            } else {
+                -(sh * k_t) - vt * c_t
+            }
+        } else {
+            let mut f = -(sh * k_t + vt * c_t);
+            let fs2 = f.length_squared();
+            if fs2 > limit * limit {
+                let ratio = limit / fs2.sqrt();
+                if c_t > 0.0 {
+                    let d = vt * (c_t / k_t);
+                    sh = (sh + d) * ratio - d;
+                } else {
+                    sh *= ratio;
+                }
+                f *= ratio;
+            }
+            f
+        };
+        h.t = sh;
+        out.force += f;
+        out.ft = f;
+        let nxf = n.cross(f);
         out.tti = nxf * ai;
         out.ttj = nxf * aj;
-        out.ut = t.energy;
+        out.ut = 0.5 * k_t * sh.length_squared();
     }
     out.ti = out.tti;
     out.tj = out.ttj;
-    if law.rolling.is_active() {
-        let r = law.rolling.eval(n, r_eff, wi - wj, fn_abs, &mut h.r, dt);
+    if c.rolling || c.twisting {
+        rolling_twisting(c, n, xi, m_eff, r_eff, wi - wj, fn_abs, h, dt, &mut out);
+    }
+    out
+}
+
+/// The rolling and twisting torques of a contact (out of the hot path).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn rolling_twisting<V: Vector>(
+    c: &Compiled,
+    n: V,
+    xi: f64,
+    m_eff: f64,
+    r_eff: f64,
+    w_rel: V::Angular,
+    fn_abs: f64,
+    h: &mut History<V>,
+    dt: f64,
+    out: &mut Out<V>,
+) {
+    let law = &c.law;
+    if c.rolling {
+        let r = law.rolling.eval(n, r_eff, w_rel, fn_abs, &mut h.r, dt);
         out.ti += r.torque;
         out.tj -= r.torque;
         out.ur += r.energy;
     }
-    if V::DIM == 3 && law.twisting.is_active() {
+    if V::DIM == 3 && c.twisting {
+        let tl = &law.tangential;
         let k_t = tl.k_t(xi, r_eff);
         let c_t = match tl.damping {
             crate::contact::TangentialDamping::None => 0.0,
@@ -334,25 +583,54 @@ fn contact<V: Vector>(
             crate::contact::TangentialDamping::Sqrt(c) => c * (k_t * m_eff).sqrt(),
         };
         let a = (r_eff * xi).sqrt();
-        let tw = law.twisting.eval(
-            n,
-            wi - wj,
-            fn_abs,
-            (k_t, c_t, tl.friction, a),
-            &mut h.tw,
-            dt,
-        );
+        let tw = law
+            .twisting
+            .eval(n, w_rel, fn_abs, (k_t, c_t, tl.friction, a), &mut h.tw, dt);
         out.ti += tw.torque;
         out.tj -= tw.torque;
         out.ur += tw.energy;
     }
-    out
 }
 
 impl<V: Vector> Granular<'_, V> {
+    /// The history of pair `k` (the tangential spring alone when no law
+    /// keeps more).
+    #[inline(always)]
+    fn hist_get<H: HistAccess<V>>(&self, hist: &H, k: usize) -> History<V> {
+        if self.roll {
+            hist.get(k)
+        } else {
+            History {
+                t: hist.get_t(k),
+                r: V::ZERO,
+                tw: 0.0,
+            }
+        }
+    }
+
+    /// Sets the history of pair `k`.
+    #[inline(always)]
+    fn hist_put<H: HistAccess<V>>(&self, hist: &mut H, k: usize, h: History<V>) {
+        if self.roll {
+            hist.put(k, h);
+        } else {
+            hist.put_t(k, h.t);
+        }
+    }
+
+    /// The compiled law of particles (slots) `i` and `j`.
+    #[inline(always)]
+    fn law(&self, i: usize, j: usize) -> &Compiled {
+        if self.uniform {
+            &self.laws[0]
+        } else {
+            &self.laws[self.material[i] as usize * self.materials + self.material[j] as usize]
+        }
+    }
+
     /// Pair `k` = `(i, j)`: `None` when apart (the history is then zero).
     #[inline(always)]
-    fn pair<A: MotionAccess<V>>(
+    fn pair<A: MotionAccess<V>, const SHAPE: u8>(
         &self,
         k: usize,
         i: usize,
@@ -360,13 +638,16 @@ impl<V: Vector> Granular<'_, V> {
         mot: &A,
         h: &mut History<V>,
     ) -> Option<Out<V>> {
-        let xi_ = self.pos[i];
-        let xj = if self.list.images().is_empty() {
-            self.pos[j]
-        } else {
-            self.pos[j] + self.shifts[self.list.images()[k] as usize]
-        };
-        let d = xj - xi_;
+        let images = self.list.images();
+        let mut xj = self.pos[j];
+        if !images.is_empty() {
+            let c = images[k];
+            // most pairs do not cross a periodic face
+            if c != crate::neighbor::NO_IMAGE {
+                xj += self.shifts[c as usize];
+            }
+        }
+        let d = xj - self.pos[i];
         let (ri, rj) = (self.radius[i], self.radius[j]);
         let rsum = ri + rj;
         let d2 = d.length_squared();
@@ -383,11 +664,10 @@ impl<V: Vector> Granular<'_, V> {
         } else {
             f64::MIN_POSITIVE
         };
-        let n = d / den;
-        let law = self.laws.get(self.material[i], self.material[j]);
+        let n = d * (1.0 / den);
         let dt = if self.update { self.dt } else { 0.0 };
-        Some(contact(
-            law,
+        Some(contact::<V, SHAPE>(
+            self.law(i, j),
             n,
             rsum - dist,
             1.0 / inv_sum,
@@ -400,11 +680,35 @@ impl<V: Vector> Granular<'_, V> {
         ))
     }
 
+    /// [`Self::range_with`] in the shape of the laws.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn range<A: MotionAccess<V>, H: HistAccess<V>>(
+        &self,
+        shape: u8,
+        lo: usize,
+        hi: usize,
+        acc: Acc<'_, V>,
+        mot: &mut A,
+        hist: &mut H,
+        walls: &mut HistMut<'_, V>,
+        tallies: &mut [Tally],
+    ) {
+        match shape {
+            SHAPE_LINEAR => {
+                self.range_with::<A, H, SHAPE_LINEAR>(lo, hi, acc, mot, hist, walls, tallies)
+            }
+            SHAPE_HERTZ => {
+                self.range_with::<A, H, SHAPE_HERTZ>(lo, hi, acc, mot, hist, walls, tallies)
+            }
+            _ => self.range_with::<A, H, SHAPE_ANY>(lo, hi, acc, mot, hist, walls, tallies),
+        }
+    }
+
     /// The pass over particles `lo..hi`; `acc` holds the range's
     /// accumulators, `walls` the histories of the range's wall candidates
     /// (from the range's first candidate on), `tallies` one entry per block.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn range<A: MotionAccess<V>, H: HistAccess<V>>(
+    fn range_with<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8>(
         &self,
         lo: usize,
         hi: usize,
@@ -414,7 +718,20 @@ impl<V: Vector> Granular<'_, V> {
         walls: &mut HistMut<'_, V>,
         tallies: &mut [Tally],
     ) {
-        let list = self.list;
+        // the per-particle arrays cut to one length, so that one bounds
+        // check on a pair's index covers all of them (and the velocities)
+        let n_all = mot.len();
+        let this = Granular {
+            pos: &self.pos[..n_all],
+            radius: &self.radius[..n_all],
+            mass: &self.mass[..n_all],
+            inv_mass: &self.inv_mass[..n_all],
+            inv_inertia: &self.inv_inertia[..n_all],
+            material: &self.material[..n_all],
+            ..*self
+        };
+        let s = &this;
+        let list = s.list;
         let Acc { f, t, fd, ft, tt } = acc;
         // incoming pairs of earlier ranges that end in this one, each
         // particle's in list order: the far ones (smaller first particle)
@@ -432,14 +749,16 @@ impl<V: Vector> Granular<'_, V> {
                 if a >= near_start {
                     continue;
                 }
-                let mut h = hist.get(k as usize);
-                if let Some(o) = self.pair(k as usize, a, j, mot, &mut h) {
+                let mut h = s.hist_get(hist, k as usize);
+                if let Some(o) = s.pair::<A, SHAPE>(k as usize, a, j, mot, &mut h) {
                     let q = j - lo;
                     f[q] -= o.force;
                     t[q] += o.tj;
                     fd[q] -= o.damp;
                     ft[q] -= o.ft;
-                    tt[q] += o.ttj;
+                    if s.roll {
+                        tt[q] += o.ttj;
+                    }
                 }
             }
             for a in near_start..lo {
@@ -448,14 +767,16 @@ impl<V: Vector> Granular<'_, V> {
                     if j < lo || j >= hi {
                         continue;
                     }
-                    let mut h = hist.get(k);
-                    if let Some(o) = self.pair(k, a, j, mot, &mut h) {
+                    let mut h = s.hist_get(hist, k);
+                    if let Some(o) = s.pair::<A, SHAPE>(k, a, j, mot, &mut h) {
                         let q = j - lo;
                         f[q] -= o.force;
                         t[q] += o.tj;
                         fd[q] -= o.damp;
                         ft[q] -= o.ft;
-                        tt[q] += o.ttj;
+                        if s.roll {
+                            tt[q] += o.ttj;
+                        }
                     }
                 }
             }
@@ -466,8 +787,8 @@ impl<V: Vector> Granular<'_, V> {
         let (wall_offsets, wall_indices) = (list.wall_offsets(), list.wall_indices());
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
-        let dt = self.dt;
-        let (kick, vv, next) = (self.kick, self.vv, self.next);
+        let dt = s.dt;
+        let (kick, vv, next) = (s.kick, s.vv, s.next);
         for (b, tally) in tallies.iter_mut().enumerate() {
             let mut tl = Tally::default();
             let start = b * TALLY_BLOCK;
@@ -475,36 +796,40 @@ impl<V: Vector> Granular<'_, V> {
             let (k0, k1) = (offsets[start] as usize, offsets[end] as usize);
             for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
                 let (i, j) = (i as usize, j as usize);
-                let mut h = hist.get(k);
-                let Some(o) = self.pair(k, i, j, mot, &mut h) else {
-                    if self.update {
-                        hist.put(k, History::default());
+                let mut h = s.hist_get(hist, k);
+                let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
+                    if s.update {
+                        s.hist_put(hist, k, History::default());
                     }
                     continue;
                 };
-                if self.update {
-                    hist.put(k, h);
+                if s.update {
+                    s.hist_put(hist, k, h);
                 }
                 let q = i - lo;
                 f[q] += o.force;
                 t[q] += o.ti;
                 fd[q] += o.damp;
                 ft[q] += o.ft;
-                tt[q] += o.tti;
+                if s.roll {
+                    tt[q] += o.tti;
+                }
                 if j < hi {
                     let q = j - lo;
                     f[q] -= o.force;
                     t[q] += o.tj;
                     fd[q] -= o.damp;
                     ft[q] -= o.ft;
-                    tt[q] += o.ttj;
+                    if s.roll {
+                        tt[q] += o.ttj;
+                    }
                 }
-                self.tally_pair(&mut tl, i, j, &o);
+                s.tally_pair(&mut tl, i, j, &o);
             }
             for li in start..end {
                 let i = lo + li;
                 let (vi, wi) = (mot.v(i), mot.w(i));
-                let im = self.inv_mass[i];
+                let im = s.inv_mass[i];
                 if im == 0.0 {
                     f[li] = V::ZERO;
                     t[li] = V::Angular::ZERO;
@@ -519,10 +844,10 @@ impl<V: Vector> Granular<'_, V> {
                     let (q0, q1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
                     for (q, &w) in (q0..q1).zip(&wall_indices[q0..q1]) {
                         let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-                        self.wall(i, w as usize, q, (vi, wi), walls, acc, li, &mut tl);
+                        s.wall::<SHAPE>(i, w as usize, q, (vi, wi), walls, acc, li, &mut tl);
                     }
                 }
-                let ii = self.inv_inertia[i];
+                let ii = s.inv_inertia[i];
                 let (fi, ti) = (f[li], t[li]);
                 let (v_end, w_end) = match kick {
                     Some(h) => {
@@ -539,7 +864,7 @@ impl<V: Vector> Granular<'_, V> {
                 let (dx, dth) = if vv {
                     (vi * dt, wi * dt)
                 } else {
-                    (self.disp[i], self.dtheta[i])
+                    (s.disp[i], s.dtheta[i])
                 };
                 let (dx_next, dth_next) = match next {
                     Next::Verlet => (
@@ -548,11 +873,13 @@ impl<V: Vector> Granular<'_, V> {
                     ),
                     Next::Euler => (v_end * dt, w_end * dt),
                     Next::Central => (
-                        self.x_prev[i] + v_end * (2.0 * dt) - self.pos[i],
-                        w_end * (2.0 * dt) - self.dtheta[i],
+                        s.x_prev[i] + v_end * (2.0 * dt) - s.pos[i],
+                        w_end * (2.0 * dt) - s.dtheta[i],
                     ),
                 };
-                let (fdi, fti, tti) = (fd[li], ft[li], tt[li]);
+                // without rolling or twisting every torque is tangential
+                let (fdi, fti) = (fd[li], ft[li]);
+                let tti = if s.roll { tt[li] } else { ti };
                 let tri = ti - tti;
                 tl.work_new += fdi.dot(dx);
                 tl.work_next += fdi.dot(dx_next);
@@ -562,7 +889,9 @@ impl<V: Vector> Granular<'_, V> {
                 tl.work_r_next += tri.dot(dth_next);
                 fd[li] = V::ZERO;
                 ft[li] = V::ZERO;
-                tt[li] = V::Angular::ZERO;
+                if s.roll {
+                    tt[li] = V::Angular::ZERO;
+                }
             }
             *tally = tl;
         }
@@ -572,7 +901,7 @@ impl<V: Vector> Granular<'_, V> {
     /// `q`), added to the accumulators at `li`.
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
     #[inline(never)]
-    fn wall(
+    fn wall<const SHAPE: u8>(
         &self,
         i: usize,
         w: usize,
@@ -598,10 +927,10 @@ impl<V: Vector> Granular<'_, V> {
             }
             return;
         }
-        let law = self.laws.get(self.material[i], plane.material);
+        let law = &self.laws[self.material[i] as usize * self.materials + plane.material as usize];
         let mut h = hist.get(q);
         let dt = if self.update { self.dt } else { 0.0 };
-        let o = contact(
+        let o = contact::<V, SHAPE>(
             law,
             -plane.normal,
             ri - s,
@@ -620,7 +949,9 @@ impl<V: Vector> Granular<'_, V> {
         t[li] += o.ti;
         fd[li] += o.damp;
         ft[li] += o.ft;
-        tt[li] += o.tti;
+        if self.roll {
+            tt[li] += o.tti;
+        }
         tl.elastic += o.elastic;
         tl.tangential += o.ut;
         tl.rolling += o.ur;

@@ -15,7 +15,7 @@
 
 use crate::body::{BodyForce, BodyInput};
 use crate::contact::store::{ContactStore, History};
-use crate::contact::{LawKernel, LinearKernel, NormalLaw, RollingLaw};
+use crate::contact::{LawKernel, LinearKernel, NormalLaw};
 use crate::integrate::{self, Integrator};
 use crate::math::{Angular, Dim, Vector};
 use crate::neighbor::{CellGrid, Pair, Search};
@@ -119,6 +119,11 @@ pub struct Simulation<D: Dim> {
     hist_next: HistArrays<D::Vector>,
     /// history of the wall candidates, by candidate slot
     wall_hist: HistArrays<D::Vector>,
+    /// the law table compiled for the general pass, its shape, and
+    /// whether every particle and wall has the same material pair law
+    compiled: Vec<granular::Compiled>,
+    shape: u8,
+    uniform_law: bool,
     /// work of the current non-conservative forces along the next step's
     /// displacement (normal dashpot, tangential, rolling), predicted at the
     /// end of the scatter pass
@@ -185,6 +190,9 @@ impl<D: Dim> Simulation<D> {
             hist: HistArrays::default(),
             hist_next: HistArrays::default(),
             wall_hist: HistArrays::default(),
+            compiled: Vec::new(),
+            shape: granular::SHAPE_ANY,
+            uniform_law: false,
             work_next: [0.0; 3],
             work_generation: 0,
             started: false,
@@ -295,6 +303,7 @@ impl<D: Dim> Simulation<D> {
         sim.suggested_dt = s.suggested_dt;
         sim.active = active_len(&sim.particles);
         sim.kernel = sim.choose_kernel();
+        sim.compile_laws();
         sim.unstash(&s.contacts);
         Ok(sim)
     }
@@ -812,6 +821,43 @@ impl<D: Dim> Simulation<D> {
         removed
     }
 
+    /// Compiles the law table for the general pass: its shape, and whether
+    /// one law serves every contact the particles and walls can have.
+    fn compile_laws(&mut self) {
+        let laws = self.params.laws.laws();
+        self.compiled = laws.iter().map(granular::Compiled::new).collect();
+        let shapes: Vec<u8> = self.compiled.iter().map(|c| c.shape).collect();
+        self.shape = if shapes.iter().all(|&s| s == granular::SHAPE_LINEAR) {
+            granular::SHAPE_LINEAR
+        } else if shapes.iter().all(|&s| s == granular::SHAPE_HERTZ) {
+            granular::SHAPE_HERTZ
+        } else {
+            granular::SHAPE_ANY
+        };
+        let first = laws.first();
+        let n = self.params.laws.materials() as u16;
+        // the laws of the material pairs that can meet (mobile with
+        // anything, walls with mobile)
+        let mut used = vec![false; (n as usize).max(1)];
+        for (i, &m) in self.particles.material.iter().enumerate() {
+            let _ = i;
+            used[m as usize] = true;
+        }
+        for w in &self.params.walls {
+            used[w.material as usize] = true;
+        }
+        let mut uniform = true;
+        for a in 0..n {
+            for b in 0..n {
+                if used[a as usize] && used[b as usize] && Some(self.params.laws.get(a, b)) != first
+                {
+                    uniform = false;
+                }
+            }
+        }
+        self.uniform_law = uniform;
+    }
+
     /// Which scatter pass the particles and laws take.
     fn choose_kernel(&self) -> Kernel {
         let prm = &self.params;
@@ -884,6 +930,7 @@ impl<D: Dim> Simulation<D> {
         );
         self.active = active_len(&self.particles);
         self.kernel = self.choose_kernel();
+        self.compile_laws();
         match store {
             Some(s) => self.unstash(s),
             None => self.unstash(&ContactStore::new()),
@@ -926,7 +973,6 @@ impl<D: Dim> Simulation<D> {
         let laws = self.params.laws.laws();
         let rolling = laws.iter().any(|l| l.rolling.has_history());
         let twisting = D::DIM == 3 && laws.iter().any(|l| l.twisting.is_active());
-        let _ = RollingLaw::None;
         self.hist.reset(self.list.len(), rolling, twisting);
         self.wall_hist
             .reset(self.list.wall_indices().len(), rolling, twisting);
@@ -1020,6 +1066,7 @@ impl<D: Dim> Simulation<D> {
             self.rebuild_list(Some(&store));
         } else if self.kernel != self.choose_kernel() {
             self.kernel = self.choose_kernel();
+            self.compile_laws();
             self.unstash(&ContactStore::new());
         }
         let n = self.particles.len();
@@ -1187,6 +1234,7 @@ impl<D: Dim> Simulation<D> {
         self.tallies.resize(nb, Tally::default());
         let shifts = self.params.periodicity().shifts();
         let next = self.next_kind();
+        let shape = self.shape;
         let Aux {
             x_prev,
             disp,
@@ -1217,7 +1265,9 @@ impl<D: Dim> Simulation<D> {
             inv_inertia,
             material,
             list: &self.list,
-            laws: &self.params.laws,
+            laws: &self.compiled,
+            materials: self.params.laws.materials(),
+            uniform: self.uniform_law,
             walls: &self.params.walls,
             shifts,
             kick,
@@ -1228,6 +1278,12 @@ impl<D: Dim> Simulation<D> {
             next,
             x_prev,
             update,
+            roll: self
+                .params
+                .laws
+                .laws()
+                .iter()
+                .any(|l| l.rolling.is_active() || (D::DIM == 3 && l.twisting.is_active())),
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
@@ -1273,7 +1329,7 @@ impl<D: Dim> Simulation<D> {
                         },
                     );
                     let mut h = granular::HistSplit { read, out };
-                    g.range(lo, hi, acc, &mut mot, &mut h, wh, tl);
+                    g.range(shape, lo, hi, acc, &mut mot, &mut h, wh, tl);
                 },
             );
             std::mem::swap(vel, &mut self.vel_next);
@@ -1289,15 +1345,25 @@ impl<D: Dim> Simulation<D> {
                 ft: &mut f_tan[..n],
                 tt: &mut t_tan[..n],
             };
+            let nv = vel.len();
             let mut mot = granular::InPlace {
                 v: &mut vel[..],
-                w: &mut omega[..],
+                w: &mut omega[..nv],
             };
             let HistArrays { t, r, tw } = &mut self.hist;
             let mut h = granular::HistInPlace(granular::HistMut { t, r, tw, k0: 0 });
             let HistArrays { t, r, tw } = &mut self.wall_hist;
             let mut wh = granular::HistMut { t, r, tw, k0: 0 };
-            g.range(0, n, acc, &mut mot, &mut h, &mut wh, &mut self.tallies);
+            g.range(
+                shape,
+                0,
+                n,
+                acc,
+                &mut mot,
+                &mut h,
+                &mut wh,
+                &mut self.tallies,
+            );
         }
         // the frozen tail: no force, no torque
         for i in n..self.particles.len() {

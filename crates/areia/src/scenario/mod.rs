@@ -1,0 +1,549 @@
+//! Scenario files (TOML): parsing, validation and construction of a
+//! [`Simulation`]. Every field is documented in `docs/scenario.md`.
+//!
+//! The core never imports this module. Errors carry the file, line, column
+//! and the dotted field name ([`ScenarioError`]); warnings (valid but
+//! doubtful choices) are returned with the setup.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use crate::body::Fields;
+use crate::integrate::Integrator;
+use crate::math::{D2, D3, Dim, Vector};
+use crate::particles::Particles;
+use crate::sim::{SearchKind, SimParams, Simulation};
+
+/// An invalid scenario: where and why.
+///
+/// Displays as `file:line:col: field `name`: message`.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{file}:{line}:{col}: field `{field}`: {message}")]
+pub struct ScenarioError {
+    /// The scenario file (as given).
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub col: usize,
+    /// Dotted field name, e.g. `contact.particle.k_r`.
+    pub field: String,
+    /// What is wrong, and what would be right.
+    pub message: String,
+}
+
+mod laws;
+mod output;
+mod raw;
+mod sources;
+mod walls;
+
+use raw::*;
+use sources::{check_initial_overlaps, source};
+
+// ---------------------------------------------------------------- results
+
+/// A validated scenario ready to run, in `D` dimensions.
+pub struct Setup<D: Dim> {
+    /// Simulation parameters.
+    pub params: SimParams<D>,
+    /// Initial particles (sources, then wall particles).
+    pub particles: Particles<D>,
+    /// Number of steps to run.
+    pub steps: u64,
+    /// Write a diagnostics row every this many steps.
+    pub output_every: u64,
+    /// Particle-state files and checkpoints.
+    pub files: crate::output::FileOutputs,
+    /// Valid but doubtful choices (printed by the CLI).
+    pub warnings: Vec<String>,
+}
+
+impl<D: Dim> Setup<D> {
+    /// Builds the simulation (the setup keeps its copy of the particles).
+    pub fn simulation(&self) -> Result<Simulation<D>, crate::sim::SetupError> {
+        Simulation::new(self.params.clone(), self.particles.clone())
+    }
+
+    /// Builds the simulation, moving the particles into it (no copy).
+    pub fn into_simulation(self) -> Result<Simulation<D>, crate::sim::SetupError> {
+        Simulation::new(self.params, self.particles)
+    }
+}
+
+/// A scenario in whichever dimension it declares.
+pub enum AnyScenario {
+    /// `dimension = 2`.
+    D2(Setup<D2>),
+    /// `dimension = 3`.
+    D3(Setup<D3>),
+}
+
+/// Reads and validates a scenario file. Relative paths inside it (CSV
+/// particle files) are resolved against the file's folder.
+pub fn load_file(path: &Path) -> Result<AnyScenario, ScenarioError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        file: name.clone(),
+        line: 0,
+        col: 0,
+        field: "-".into(),
+        message: format!("cannot read the scenario: {e}"),
+    })?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    load_str(&text, &name, &base)
+}
+
+/// Validates scenario text; `name` is used in messages, `base` resolves
+/// relative file paths.
+pub fn load_str(text: &str, name: &str, base: &Path) -> Result<AnyScenario, ScenarioError> {
+    let cx = Cx {
+        file: name,
+        text,
+        base: base.to_path_buf(),
+    };
+    let raw: Raw = toml::from_str(text).map_err(|e| cx.toml_error(&e))?;
+    match *raw.dimension.get_ref() {
+        2 => Ok(AnyScenario::D2(build::<D2>(&cx, &raw)?)),
+        3 => Ok(AnyScenario::D3(build::<D3>(&cx, &raw)?)),
+        d => Err(cx.err(
+            raw.dimension.span(),
+            "dimension",
+            format!("must be 2 or 3, got {d}"),
+        )),
+    }
+}
+
+// ---------------------------------------------------------------- context
+
+struct Cx<'a> {
+    file: &'a str,
+    text: &'a str,
+    base: PathBuf,
+}
+
+type R<T> = Result<T, ScenarioError>;
+
+impl Cx<'_> {
+    fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let col = before.rfind('\n').map_or(offset, |p| offset - p - 1) + 1;
+        (line, col)
+    }
+
+    fn err(&self, span: Range<usize>, field: &str, msg: impl Into<String>) -> ScenarioError {
+        let (line, col) = self.line_col(span.start);
+        ScenarioError {
+            file: self.file.to_string(),
+            line,
+            col,
+            field: field.to_string(),
+            message: msg.into(),
+        }
+    }
+
+    fn toml_error(&self, e: &toml::de::Error) -> ScenarioError {
+        let span = e.span().unwrap_or(0..0);
+        // the key at the error: the text before '=' on its line, or the
+        // quoted name in serde's message
+        let msg = e.message().trim().to_string();
+        let serde_names_field = msg.starts_with("unknown field")
+            || msg.starts_with("missing field")
+            || msg.starts_with("duplicate field");
+        let field = quoted(&msg)
+            .filter(|_| serde_names_field)
+            .unwrap_or_else(|| {
+                let start = self.text[..span.start.min(self.text.len())]
+                    .rfind('\n')
+                    .map_or(0, |p| p + 1);
+                let line = self.text[start..].lines().next().unwrap_or("");
+                line.split('=')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches(['[', ']'])
+                    .to_string()
+            });
+        self.err(span, if field.is_empty() { "-" } else { &field }, msg)
+    }
+
+    fn positive(&self, v: &S<f64>, field: &str) -> R<f64> {
+        let x = *v.get_ref();
+        if x > 0.0 && x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(
+                v.span(),
+                field,
+                format!("must be positive and finite, got {x}"),
+            ))
+        }
+    }
+
+    fn non_negative(&self, v: &S<f64>, field: &str) -> R<f64> {
+        let x = *v.get_ref();
+        if x >= 0.0 && x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), field, format!("must be >= 0 and finite, got {x}")))
+        }
+    }
+
+    fn vector<V: Vector>(&self, v: &S<Vec<f64>>, field: &str) -> R<V> {
+        let s = v.get_ref();
+        let out = V::from_slice(s).ok_or_else(|| {
+            self.err(
+                v.span(),
+                field,
+                format!(
+                    "needs {} components in a {}D scenario, got {}",
+                    V::DIM,
+                    V::DIM,
+                    s.len()
+                ),
+            )
+        })?;
+        if !out.is_finite() {
+            return Err(self.err(v.span(), field, "components must be finite"));
+        }
+        Ok(out)
+    }
+
+    fn count(&self, v: &S<i64>, field: &str) -> R<usize> {
+        let x = *v.get_ref();
+        if x >= 1 {
+            Ok(x as usize)
+        } else {
+            Err(self.err(v.span(), field, format!("must be at least 1, got {x}")))
+        }
+    }
+
+    fn choice<'s>(&self, v: &'s S<String>, field: &str, allowed: &[&str]) -> R<&'s str> {
+        let s = v.get_ref().as_str();
+        if allowed.contains(&s) {
+            Ok(s)
+        } else {
+            Err(self.err(
+                v.span(),
+                field,
+                format!(
+                    "unknown value \"{s}\", expected one of: {}",
+                    allowed.join(", ")
+                ),
+            ))
+        }
+    }
+
+    /// Error if the field is present (not meaningful for this kind).
+    fn absent<T>(&self, v: &Option<S<T>>, field: &str, why: &str) -> R<()> {
+        match v {
+            Some(s) => Err(self.err(s.span(), field, format!("not allowed here: {why}"))),
+            None => Ok(()),
+        }
+    }
+}
+
+fn quoted(msg: &str) -> Option<String> {
+    let a = msg.find('`')?;
+    let b = msg[a + 1..].find('`')?;
+    Some(msg[a + 1..a + 1 + b].to_string())
+}
+
+// ---------------------------------------------------------------- building
+
+fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
+    let mut warnings = Vec::new();
+    let box_min: D::Vector = cx.vector(&raw.box_.get_ref().min, "box.min")?;
+    let box_max: D::Vector = cx.vector(&raw.box_.get_ref().max, "box.max")?;
+    for k in 0..D::DIM {
+        if box_max.get(k) <= box_min.get(k) {
+            return Err(cx.err(
+                raw.box_.get_ref().max.span(),
+                "box.max",
+                format!("must exceed box.min along every axis (axis {k})"),
+            ));
+        }
+    }
+
+    // time
+    let t = raw.time.get_ref();
+    let dt = cx.positive(&t.dt, "time.dt")?;
+    let steps = match (&t.duration, &t.steps) {
+        (Some(d), None) => {
+            let d = cx.positive(d, "time.duration")?;
+            (d / dt).round() as u64
+        }
+        (None, Some(s)) => cx.count(s, "time.steps")? as u64,
+        (Some(_), Some(s)) => {
+            return Err(cx.err(
+                s.span(),
+                "time.steps",
+                "give either time.duration or time.steps, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(cx.err(
+                raw.time.span(),
+                "time",
+                "needs time.duration (s) or time.steps",
+            ));
+        }
+    };
+    let integrator = match &t.integrator {
+        None => Integrator::VelocityVerlet,
+        Some(s) => match cx.choice(
+            s,
+            "time.integrator",
+            &["velocity-verlet", "euler", "central-difference"],
+        )? {
+            "euler" => Integrator::Euler,
+            "central-difference" => Integrator::CentralDifference,
+            _ => Integrator::VelocityVerlet,
+        },
+    };
+
+    // periodic axes
+    let mut periodic = [false; 3];
+    if let Some(p) = &raw.box_.get_ref().periodic {
+        for name in p.get_ref() {
+            let axis = match name.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" if D::DIM == 3 => 2,
+                _ => {
+                    return Err(cx.err(
+                        p.span(),
+                        "box.periodic",
+                        format!(
+                            "unknown axis \"{name}\", expected any of: x, y{}",
+                            if D::DIM == 3 { ", z" } else { "" }
+                        ),
+                    ));
+                }
+            };
+            if periodic[axis] {
+                return Err(cx.err(
+                    p.span(),
+                    "box.periodic",
+                    format!("axis \"{name}\" is listed twice"),
+                ));
+            }
+            periodic[axis] = true;
+        }
+    }
+
+    // body forces
+    let mut fields = Fields {
+        gravity: D::Vector::ZERO,
+        electric: D::Vector::ZERO,
+    };
+    if let Some(b) = &raw.body_forces {
+        if let Some(g) = &b.gravity {
+            fields.gravity = cx.vector(g, "body_forces.gravity")?;
+        }
+        if let Some(e) = &b.electric_field {
+            fields.electric = cx.vector(e, "body_forces.electric_field")?;
+        }
+    }
+
+    // contact laws; a speed-dependent restitution is matched at the speed
+    // a fall across the box gives (at least 0.1 m/s)
+    let v_ref = (2.0 * fields.gravity.length() * (box_max - box_min).length())
+        .sqrt()
+        .max(0.1);
+    let laws = laws::laws(cx, raw, v_ref)?;
+    warnings.extend(laws.warnings.iter().cloned());
+    if integrator == Integrator::CentralDifference
+        && laws
+            .table
+            .laws()
+            .iter()
+            .any(|l| l.normal.is_damped() || l.tangential.is_active())
+    {
+        warnings.push(
+            "the central-difference integrator is unstable with damping (its parasitic mode grows \
+             like e^(gamma t)); use velocity-verlet"
+                .into(),
+        );
+    }
+
+    // particles
+    if raw.particles.is_empty() {
+        return Err(cx.err(
+            0..0,
+            "particles",
+            "no particle source: add a [[particles]] table",
+        ));
+    }
+    let mut particles = Particles::<D>::new();
+    let mut source_ends = Vec::new();
+    for (k, src) in raw.particles.iter().enumerate() {
+        let field = format!("particles[{k}]");
+        for mut p in source::<D>(cx, src, &field, &laws)? {
+            if laws.names.is_empty() {
+                // without materials: grains 0, frozen particles the walls' 1
+                p.material = u16::from(p.frozen);
+            }
+            particles.push(p);
+        }
+        source_ends.push(particles.len());
+    }
+    let n_source = particles.len();
+    let source_of = |i: usize| source_ends.partition_point(|&e| e <= i);
+    // every source particle inside the box
+    for i in 0..n_source {
+        let x = particles.pos[i];
+        if (0..D::DIM).any(|k| x.get(k) < box_min.get(k) || x.get(k) > box_max.get(k)) {
+            let k = source_of(i);
+            return Err(cx.err(
+                raw.particles[k].span(),
+                &format!("particles[{k}]"),
+                format!("particle at {:?} lies outside the box", x.to_array3()),
+            ));
+        }
+    }
+
+    // walls
+    let walls = walls::walls::<D>(cx, raw, box_min, box_max, &laws, periodic, &mut particles)?;
+
+    // search
+    let max_r = particles.max_radius();
+    let mut skin = 0.2 * max_r;
+    let search = match &raw.search {
+        None => SearchKind::CellGrid { cell_size: None },
+        Some(s) => {
+            let s = s.get_ref();
+            let method = match &s.method {
+                None => "cell-grid",
+                Some(m) => cx.choice(m, "search.method", &["cell-grid", "brute-force"])?,
+            };
+            if let Some(k) = &s.skin {
+                skin = cx.non_negative(k, "search.skin")?;
+            }
+            let cell_size = match &s.cell_size {
+                None => None,
+                Some(c) => {
+                    let v = cx.positive(c, "search.cell_size")?;
+                    if method == "brute-force" {
+                        return Err(cx.err(
+                            c.span(),
+                            "search.cell_size",
+                            "only the cell grid has a cell size",
+                        ));
+                    }
+                    if v < 2.0 * max_r + skin {
+                        return Err(cx.err(
+                            c.span(),
+                            "search.cell_size",
+                            format!(
+                                "{v} m is smaller than 2 R_max + skin = {} m: contacts would be missed",
+                                2.0 * max_r + skin
+                            ),
+                        ));
+                    }
+                    Some(v)
+                }
+            };
+            if method == "brute-force" {
+                SearchKind::BruteForce
+            } else {
+                SearchKind::CellGrid { cell_size }
+            }
+        }
+    };
+    if let SearchKind::CellGrid { cell_size } = search {
+        let cell = cell_size.unwrap_or(2.0 * max_r + skin);
+        let mut ncell = 1.0;
+        for k in 0..D::DIM {
+            ncell *= ((box_max.get(k) - box_min.get(k)) / cell).floor().max(1.0);
+        }
+        if ncell > (1u64 << 28) as f64 {
+            return Err(cx.err(
+                raw.box_.span(),
+                "box",
+                format!("the cell grid would need {ncell:.0} cells; shrink the box or set a larger search.cell_size"),
+            ));
+        }
+    }
+
+    // output
+    let (output_every, overlap_limit, files) = output::output(cx, raw, dt, steps)?;
+
+    let mut params = SimParams::new(box_min, box_max, dt, laws.table.laws()[0]);
+    params.laws = laws.table;
+    params.periodic = periodic;
+    params.integrator = integrator;
+    params.fields = fields;
+    params.walls = walls;
+    params.search = search;
+    params.skin = skin;
+    params.overlap_limit = overlap_limit;
+
+    let mut tolerances = Vec::new();
+    for (k, src) in raw.particles.iter().enumerate() {
+        tolerances.push(match &src.get_ref().overlap_tolerance {
+            Some(t) => cx.non_negative(t, &format!("particles[{k}].overlap_tolerance"))?,
+            None => 1e-9,
+        });
+    }
+    let tolerance = |i: usize| {
+        if i < n_source {
+            tolerances[source_of(i)]
+        } else {
+            1e-9
+        }
+    };
+    check_initial_overlaps(
+        cx,
+        raw,
+        &params,
+        &particles,
+        &|i| {
+            if i < n_source {
+                let k = source_of(i);
+                (format!("particles[{k}]"), raw.particles[k].span())
+            } else {
+                (
+                    "walls".to_string(),
+                    raw.walls.first().map_or(0..0, |w| w.span()),
+                )
+            }
+        },
+        &tolerance,
+    )?;
+
+    // time step against the contact time
+    let tc = crate::sim::estimate_contact_time(&params, &particles);
+    if tc.is_finite() {
+        if dt > tc / 3.0 {
+            return Err(cx.err(
+                t.dt.span(),
+                "time.dt",
+                format!(
+                    "{dt:e} s is far above the contact time t_c = {tc:.3e} s (fewer than 3 steps per \
+                     contact); use dt <= t_c/50 = {:.3e} s",
+                    tc / 50.0
+                ),
+            ));
+        }
+        if dt > tc / 50.0 {
+            warnings.push(format!(
+                "time.dt = {dt:e} s resolves the shortest contact (t_c = {tc:.3e} s) in only {:.0} steps; \
+                 t_c/50 = {:.3e} s is recommended",
+                tc / dt,
+                tc / 50.0
+            ));
+        }
+    }
+
+    Ok(Setup {
+        params,
+        particles,
+        steps,
+        output_every,
+        files,
+        warnings,
+    })
+}

@@ -1,0 +1,135 @@
+//! The `[output]` table: diagnostics interval, overlap limit, state files,
+//! checkpoints, frames and video.
+
+use super::raw::*;
+use super::{Cx, R};
+
+/// The diagnostics interval (steps), the overlap limit and the file
+/// outputs.
+pub(super) fn output(
+    cx: &Cx,
+    raw: &Raw,
+    dt: f64,
+    steps: u64,
+) -> R<(u64, f64, crate::output::FileOutputs)> {
+    let mut output_every = (steps / 100).max(1);
+    let mut overlap_limit = 0.5;
+    let mut files = crate::output::FileOutputs {
+        fps: 25,
+        ..Default::default()
+    };
+    if let Some(o) = &raw.output {
+        match (&o.interval, &o.every) {
+            (Some(i), None) => {
+                output_every = ((cx.positive(i, "output.interval")? / dt).round() as u64).max(1)
+            }
+            (None, Some(e)) => output_every = cx.count(e, "output.every")? as u64,
+            (Some(_), Some(e)) => {
+                return Err(cx.err(
+                    e.span(),
+                    "output.every",
+                    "give output.interval or output.every, not both",
+                ));
+            }
+            (None, None) => {}
+        }
+        if let Some(l) = &o.overlap_limit {
+            overlap_limit = cx.positive(l, "output.overlap_limit")?;
+        }
+        if let Some(f) = &o.formats {
+            for name in f.get_ref() {
+                match name.as_str() {
+                    "vtk" => files.vtk = true,
+                    "dump" => files.dump = Some(false),
+                    "dump.gz" => files.dump = Some(true),
+                    "csv" => files.csv = true,
+                    other => {
+                        return Err(cx.err(
+                            f.span(),
+                            "output.formats",
+                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv"),
+                        ));
+                    }
+                }
+            }
+        }
+        let every = |i: &Option<S<f64>>, e: &Option<S<i64>>, name: &str| -> R<Option<u64>> {
+            match (i, e) {
+                (Some(i), None) => Ok(Some(
+                    ((cx.positive(i, &format!("output.{name}_interval"))? / dt).round() as u64)
+                        .max(1),
+                )),
+                (None, Some(e)) => Ok(Some(cx.count(e, &format!("output.{name}_every"))? as u64)),
+                (Some(_), Some(e)) => Err(cx.err(
+                    e.span(),
+                    &format!("output.{name}_every"),
+                    format!("give output.{name}_interval or output.{name}_every, not both"),
+                )),
+                (None, None) => Ok(None),
+            }
+        };
+        files.every = every(&o.files_interval, &o.files_every, "files")?;
+        if let Some(f) = &o.frames {
+            for name in f.get_ref() {
+                if !["png", "svg", "ps"].contains(&name.as_str()) {
+                    return Err(cx.err(
+                        f.span(),
+                        "output.frames",
+                        format!("unknown frame format \"{name}\", expected any of: png, svg, ps"),
+                    ));
+                }
+                files.frames.push(name.clone());
+            }
+        }
+        if let Some(v) = &o.video {
+            files.video = match cx.choice(v, "output.video", &["mp4", "gif", "none"])? {
+                "mp4" => Some(false),
+                "gif" => Some(true),
+                _ => None,
+            };
+        }
+        files.frames_every = every(&o.frames_interval, &o.frames_every, "frames")?;
+        if files.any_picture() && files.frames_every.is_none() {
+            files.frames_every = Some(output_every);
+        }
+        if let Some(r) = &o.video_fps {
+            files.fps = cx.count(r, "output.video_fps")? as u32;
+        }
+        if let Some(c) = &o.color_by {
+            let name = cx.choice(
+                c,
+                "output.color_by",
+                &["speed", "force", "type", "id", "overlap"],
+            )?;
+            files.style.color_by = crate::render::ColorBy::parse(name).expect("listed");
+        }
+        if let Some(w) = &o.image_width {
+            let v = cx.count(w, "output.image_width")?;
+            if !(100..=8000).contains(&v) {
+                return Err(cx.err(
+                    w.span(),
+                    "output.image_width",
+                    format!("must lie in 100..=8000 px, got {v}"),
+                ));
+            }
+            files.style.width = v as u32;
+        }
+        if let Some(v) = &o.view {
+            let d = v.get_ref();
+            if d.len() != 3 || d.iter().all(|x| *x == 0.0) || d.iter().any(|x| !x.is_finite()) {
+                return Err(cx.err(
+                    v.span(),
+                    "output.view",
+                    "needs a non-zero direction [x, y, z]",
+                ));
+            }
+            files.style.view = [d[0], d[1], d[2]];
+        }
+        files.checkpoint_every = every(&o.checkpoint_interval, &o.checkpoint_every, "checkpoint")?;
+        if files.any_format() && files.every.is_none() {
+            files.every = Some(output_every);
+        }
+    }
+
+    Ok((output_every, overlap_limit, files))
+}

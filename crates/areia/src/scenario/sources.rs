@@ -1,0 +1,684 @@
+//! Particle sources (`[[particles]]`: list, CSV, lattice, random) and the
+//! initial-overlap check.
+
+use std::ops::Range;
+use std::path::Path;
+
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rand_xoshiro::rand_core::{Rng, SeedableRng};
+
+use super::raw::*;
+use super::{Cx, R};
+use crate::math::{Dim, Vector};
+use crate::neighbor::CellGrid;
+use crate::particles::{ParticleInit, Particles};
+use crate::sim::SimParams;
+
+/// Mass of a particle of radius `r` from a density.
+fn mass_from_density<D: Dim>(cx: &Cx, s: &RawSource, field: &str, r: f64) -> R<Option<f64>> {
+    let Some(d) = &s.density else { return Ok(None) };
+    let rho = cx.positive(d, &format!("{field}.density"))?;
+    let model = match &s.mass_model {
+        Some(m) => cx.choice(m, &format!("{field}.mass_model"), &["sphere", "disc"])?,
+        None if D::DIM == 3 => "sphere",
+        None => {
+            return Err(cx.err(
+                d.span(),
+                &format!("{field}.mass_model"),
+                "in 2D say whether density is per volume (mass_model = \"sphere\", kg/m^3) or per area (\"disc\", kg/m^2)",
+            ));
+        }
+    };
+    if model == "disc" && D::DIM == 3 {
+        let m = s.mass_model.as_ref().expect("given");
+        return Err(cx.err(
+            m.span(),
+            &format!("{field}.mass_model"),
+            "\"disc\" is for 2D scenarios",
+        ));
+    }
+    Ok(Some(if model == "disc" {
+        rho * std::f64::consts::PI * r * r
+    } else {
+        rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r
+    }))
+}
+
+pub(super) fn source<D: Dim>(
+    cx: &Cx,
+    s: &S<RawSource>,
+    field: &str,
+    laws: &super::laws::Laws,
+) -> R<Vec<ParticleInit<D::Vector>>> {
+    let r = s.get_ref();
+    let f = |name: &str| format!("{field}.{name}");
+    let material = laws.material(cx, &r.material, &f("material"), false)?;
+    let material_density = laws.densities.get(material as usize).copied().flatten();
+    let kappa = match &r.inertia {
+        None => Some(crate::particles::SPHERE_INERTIA),
+        Some(i) => match cx.choice(i, &f("inertia"), &["sphere", "disc", "none"])? {
+            "sphere" => Some(crate::particles::SPHERE_INERTIA),
+            "disc" if D::DIM == 2 => Some(crate::particles::DISC_INERTIA),
+            "disc" => {
+                return Err(cx.err(
+                    i.span(),
+                    &f("inertia"),
+                    "\"disc\" (I = m R^2 / 2) is for 2D discs",
+                ));
+            }
+            _ => None,
+        },
+    };
+    let omega_of = |v: &S<Vec<f64>>, field: &str| -> R<D::Angular> {
+        let a = v.get_ref();
+        let want = if D::DIM == 2 { 1 } else { 3 };
+        if a.len() != want || a.iter().any(|x| !x.is_finite()) {
+            return Err(cx.err(
+                v.span(),
+                field,
+                format!(
+                    "needs {want} finite component(s) in a {}D scenario (rad/s{})",
+                    D::DIM,
+                    if D::DIM == 2 { ", about z" } else { "" }
+                ),
+            ));
+        }
+        let mut w = [0.0; 3];
+        if D::DIM == 2 {
+            w[2] = a[0];
+        } else {
+            w.copy_from_slice(a);
+        }
+        Ok(crate::math::Angular::from_array3(w))
+    };
+    let omega = match &r.angular_velocity {
+        Some(v) => omega_of(v, &f("angular_velocity"))?,
+        None => crate::math::Angular::ZERO,
+    };
+    let kind = cx.choice(
+        &r.source,
+        &f("source"),
+        &["list", "csv", "lattice", "random"],
+    )?;
+    if let (Some(m), Some(_)) = (&r.mass, &r.density) {
+        return Err(cx.err(m.span(), &f("mass"), "give mass or density, not both"));
+    }
+    if let Some(m) = &r.mass_model
+        && r.density.is_none()
+    {
+        return Err(cx.err(m.span(), &f("mass_model"), "goes with density"));
+    }
+    let velocity: D::Vector = match &r.velocity {
+        Some(v) => cx.vector(v, &f("velocity"))?,
+        None => D::Vector::ZERO,
+    };
+    let kind_idx = match &r.kind {
+        Some(k) if *k.get_ref() < 0 || *k.get_ref() > u32::MAX as i64 => {
+            return Err(cx.err(k.span(), &f("type"), "must be a non-negative integer"));
+        }
+        Some(k) => *k.get_ref() as u32,
+        None => 0,
+    };
+    let frozen = r.frozen.unwrap_or(false);
+    let charge = r.charge.unwrap_or(0.0);
+    let fixed_radius = match &r.radius {
+        Some(x) => Some(cx.positive(x, &f("radius"))?),
+        None => None,
+    };
+    let fixed_mass = match &r.mass {
+        Some(m) => Some(cx.positive(m, &f("mass"))?),
+        None => None,
+    };
+    let make = |pos: D::Vector, radius: f64, mass: f64| ParticleInit {
+        vel: velocity,
+        omega,
+        charge,
+        frozen,
+        kind: kind_idx,
+        material,
+        inertia: kappa.map_or(f64::INFINITY, |k| k * mass * radius * radius),
+        ..ParticleInit::new(pos, radius, mass)
+    };
+    // mass for a radius, with a span to blame when neither mass nor density
+    let mass_for = |radius: f64| -> R<f64> {
+        if let Some(m) = fixed_mass {
+            return Ok(m);
+        }
+        match mass_from_density::<D>(cx, r, field, radius)? {
+            Some(m) => Ok(m),
+            None => match material_density {
+                // a material's density is per volume
+                Some(rho) => Ok(rho * 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius),
+                None => Err(cx.err(
+                    s.span(),
+                    &f("mass"),
+                    "missing: give mass (kg) or density (here or on the material)",
+                )),
+            },
+        }
+    };
+    let need_radius = |what: &str| -> R<f64> {
+        fixed_radius.ok_or_else(|| {
+            cx.err(
+                s.span(),
+                &f("radius"),
+                format!("missing: a {what} source needs radius (m)"),
+            )
+        })
+    };
+    // fields that belong to another kind of source
+    let span_of = |v: &Option<S<String>>| v.as_ref().map(|x| x.span());
+    let misplaced: [(&str, &str, Option<Range<usize>>); 12] = [
+        (
+            "particles",
+            "list",
+            r.particles
+                .as_ref()
+                .map(|v| v.first().map_or(s.span(), |x| x.span())),
+        ),
+        ("file", "csv", span_of(&r.file)),
+        ("lattice", "lattice", span_of(&r.lattice)),
+        ("origin", "lattice", r.origin.as_ref().map(|x| x.span())),
+        ("counts", "lattice", r.counts.as_ref().map(|x| x.span())),
+        ("spacing", "lattice", r.spacing.as_ref().map(|x| x.span())),
+        (
+            "radius_range",
+            "random",
+            r.radius_range.as_ref().map(|x| x.span()),
+        ),
+        (
+            "region_min",
+            "random",
+            r.region_min.as_ref().map(|x| x.span()),
+        ),
+        (
+            "region_max",
+            "random",
+            r.region_max.as_ref().map(|x| x.span()),
+        ),
+        ("count", "random", r.count.as_ref().map(|x| x.span())),
+        (
+            "max_attempts",
+            "random",
+            r.max_attempts.as_ref().map(|x| x.span()),
+        ),
+        ("seed", "random", r.seed.map(|_| s.span())),
+    ];
+    for (name, owner, span) in misplaced {
+        if let Some(span) = span
+            && owner != kind
+        {
+            return Err(cx.err(
+                span,
+                &f(name),
+                format!("not used by a \"{kind}\" source (it belongs to \"{owner}\")"),
+            ));
+        }
+    }
+
+    let mut out = Vec::new();
+    match kind {
+        "list" => {
+            let Some(list) = &r.particles else {
+                return Err(cx.err(
+                    s.span(),
+                    &f("particles"),
+                    "a list source needs particles = [ { pos = [...] }, ... ]",
+                ));
+            };
+            for (k, p) in list.iter().enumerate() {
+                let pf = format!("{field}.particles[{k}]");
+                let q = p.get_ref();
+                let pos = cx.vector(&q.pos, &format!("{pf}.pos"))?;
+                let radius = match &q.radius {
+                    Some(x) => cx.positive(x, &format!("{pf}.radius"))?,
+                    None => fixed_radius.ok_or_else(|| {
+                        cx.err(
+                            p.span(),
+                            &format!("{pf}.radius"),
+                            "missing (here or on the source)",
+                        )
+                    })?,
+                };
+                let mass = match &q.mass {
+                    Some(m) => cx.positive(m, &format!("{pf}.mass"))?,
+                    None => mass_for(radius)?,
+                };
+                let mut init = make(pos, radius, mass);
+                if let Some(v) = &q.vel {
+                    init.vel = cx.vector(v, &format!("{pf}.vel"))?;
+                }
+                if let Some(c) = q.charge {
+                    init.charge = c;
+                }
+                if let Some(w) = &q.angular_velocity {
+                    init.omega = omega_of(w, &format!("{pf}.angular_velocity"))?;
+                }
+                if let Some(t) = &q.kind {
+                    if *t.get_ref() < 0 {
+                        return Err(cx.err(
+                            t.span(),
+                            &format!("{pf}.type"),
+                            "must be a non-negative integer",
+                        ));
+                    }
+                    init.kind = *t.get_ref() as u32;
+                }
+                out.push(init);
+            }
+        }
+        "csv" => {
+            let Some(file) = &r.file else {
+                return Err(cx.err(
+                    s.span(),
+                    &f("file"),
+                    "a csv source needs file = \"path.csv\"",
+                ));
+            };
+            let path = cx.base.join(file.get_ref());
+            out = read_csv::<D>(cx, file, &path, &f("file"), fixed_radius, &mass_for, &make)?;
+        }
+        "lattice" => {
+            let radius = need_radius("lattice")?;
+            let mass = mass_for(radius)?;
+            let Some(counts) = &r.counts else {
+                return Err(cx.err(
+                    s.span(),
+                    &f("counts"),
+                    format!(
+                        "missing: counts = [n_x, n_y{}]",
+                        if D::DIM == 3 { ", n_z" } else { "" }
+                    ),
+                ));
+            };
+            let c = counts.get_ref();
+            if c.len() != D::DIM || c.iter().any(|&n| n < 1) {
+                return Err(cx.err(
+                    counts.span(),
+                    &f("counts"),
+                    format!("needs {} counts, each >= 1", D::DIM),
+                ));
+            }
+            let total: i64 = c.iter().product();
+            if total > 50_000_000 {
+                return Err(cx.err(
+                    counts.span(),
+                    &f("counts"),
+                    format!("{total} particles is more than this build allows (5e7)"),
+                ));
+            }
+            let Some(origin) = &r.origin else {
+                return Err(cx.err(
+                    s.span(),
+                    &f("origin"),
+                    "missing: the lower corner of the block (m)",
+                ));
+            };
+            let origin: D::Vector = cx.vector(origin, &f("origin"))?;
+            let spacing = match &r.spacing {
+                Some(sp) => cx.positive(sp, &f("spacing"))?,
+                None => 2.0 * radius,
+            };
+            let lat = match &r.lattice {
+                None => "square",
+                Some(l) => cx.choice(l, &f("lattice"), &["square", "hexagonal", "cubic"])?,
+            };
+            match (lat, D::DIM) {
+                ("hexagonal", 3) => {
+                    return Err(cx.err(
+                        r.lattice.as_ref().unwrap().span(),
+                        &f("lattice"),
+                        "hexagonal is a 2D lattice; use cubic in 3D",
+                    ));
+                }
+                ("cubic", 2) => {
+                    return Err(cx.err(
+                        r.lattice.as_ref().unwrap().span(),
+                        &f("lattice"),
+                        "cubic is a 3D lattice; use square or hexagonal in 2D",
+                    ));
+                }
+                _ => {}
+            }
+            let (nx, ny, nz) = (
+                c[0] as usize,
+                c[1] as usize,
+                if D::DIM == 3 { c[2] as usize } else { 1 },
+            );
+            for k in 0..nz {
+                for j in 0..ny {
+                    for i in 0..nx {
+                        let mut x = origin;
+                        if lat == "hexagonal" {
+                            let shift = if j % 2 == 1 { 0.5 * spacing } else { 0.0 };
+                            x.set(0, origin.get(0) + radius + shift + spacing * i as f64);
+                            x.set(
+                                1,
+                                origin.get(1) + radius + spacing * 3f64.sqrt() / 2.0 * j as f64,
+                            );
+                        } else {
+                            x.set(0, origin.get(0) + radius + spacing * i as f64);
+                            x.set(1, origin.get(1) + radius + spacing * j as f64);
+                            if D::DIM == 3 {
+                                x.set(2, origin.get(2) + radius + spacing * k as f64);
+                            }
+                        }
+                        out.push(make(x, radius, mass));
+                    }
+                }
+            }
+        }
+        _ => {
+            // random
+            let (Some(lo), Some(hi)) = (&r.region_min, &r.region_max) else {
+                return Err(cx.err(
+                    s.span(),
+                    &f("region_min"),
+                    "a random source needs region_min and region_max (m)",
+                ));
+            };
+            let lo: D::Vector = cx.vector(lo, &f("region_min"))?;
+            let hi_v: D::Vector = cx.vector(hi, &f("region_max"))?;
+            let Some(count) = &r.count else {
+                return Err(cx.err(s.span(), &f("count"), "missing: how many particles"));
+            };
+            let n = cx.count(count, &f("count"))?;
+            let (rmin, rmax) = match (&r.radius_range, fixed_radius) {
+                (Some(rr), None) => {
+                    let v = rr.get_ref();
+                    if v.len() != 2 || !(v[0] > 0.0 && v[1] >= v[0] && v[1].is_finite()) {
+                        return Err(cx.err(
+                            rr.span(),
+                            &f("radius_range"),
+                            "needs [r_min, r_max] with 0 < r_min <= r_max",
+                        ));
+                    }
+                    (v[0], v[1])
+                }
+                (None, Some(x)) => (x, x),
+                (Some(rr), Some(_)) => {
+                    return Err(cx.err(
+                        rr.span(),
+                        &f("radius_range"),
+                        "give radius or radius_range, not both",
+                    ));
+                }
+                (None, None) => {
+                    return Err(cx.err(
+                        s.span(),
+                        &f("radius"),
+                        "missing: give radius or radius_range",
+                    ));
+                }
+            };
+            for k in 0..D::DIM {
+                if hi_v.get(k) - lo.get(k) < 2.0 * rmax {
+                    return Err(cx.err(
+                        hi.span(),
+                        &f("region_max"),
+                        "the region is thinner than a particle",
+                    ));
+                }
+            }
+            let attempts = match &r.max_attempts {
+                Some(a) => cx.count(a, &f("max_attempts"))?,
+                None => 1000 * n + 10_000,
+            };
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(r.seed.unwrap_or(0));
+            let mut uni = move || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            let grid = CellGrid::<D>::new(lo, hi_v, 2.0 * rmax)
+                .map_err(|e| cx.err(s.span(), field, e.to_string()))?;
+            let mut placed = Particles::<D>::new();
+            let mut tries = 0usize;
+            // rejection sampling; overlap test against the placed set through a
+            // per-cell bucket rebuilt lazily (cheap: the grid rebuild is O(n))
+            let dims = grid.dims();
+            let ncell = dims[0] * dims[1] * dims[2];
+            let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); ncell];
+            while placed.len() < n {
+                tries += 1;
+                if tries > attempts {
+                    return Err(cx.err(
+                        count.span(),
+                        &f("count"),
+                        format!("placed only {} of {n} non-overlapping particles in {attempts} attempts: the region is too dense; enlarge it or lower count", placed.len()),
+                    ));
+                }
+                let radius = rmin + (rmax - rmin) * uni();
+                let mut x = lo;
+                for k in 0..D::DIM {
+                    x.set(
+                        k,
+                        lo.get(k) + radius + (hi_v.get(k) - lo.get(k) - 2.0 * radius) * uni(),
+                    );
+                }
+                let c = grid.cell_coords(x);
+                let mut ok = true;
+                'outer: for dz in -1i64..=1 {
+                    if D::DIM == 2 && dz != 0 {
+                        continue;
+                    }
+                    for dy in -1i64..=1 {
+                        for dx in -1i64..=1 {
+                            let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                            if (0..3).any(|a| q[a] < 0 || q[a] >= dims[a] as i64) {
+                                continue;
+                            }
+                            let b = grid.flat([q[0] as usize, q[1] as usize, q[2] as usize]);
+                            for &j in &buckets[b] {
+                                let j = j as usize;
+                                let rs = radius + placed.radius[j];
+                                if (placed.pos[j] - x).length_squared() < rs * rs {
+                                    ok = false;
+                                    break 'outer;
+                                }
+                            }
+                        }
+                    }
+                }
+                if ok {
+                    buckets[grid.flat(c)].push(placed.len() as u32);
+                    placed.push(ParticleInit::new(x, radius, 1.0));
+                }
+            }
+            for i in 0..placed.len() {
+                out.push(make(
+                    placed.pos[i],
+                    placed.radius[i],
+                    mass_for(placed.radius[i])?,
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[allow(clippy::type_complexity)]
+fn read_csv<D: Dim>(
+    cx: &Cx,
+    file: &S<String>,
+    path: &Path,
+    field: &str,
+    fixed_radius: Option<f64>,
+    mass_for: &dyn Fn(f64) -> R<f64>,
+    make: &dyn Fn(D::Vector, f64, f64) -> ParticleInit<D::Vector>,
+) -> R<Vec<ParticleInit<D::Vector>>> {
+    let shown = path.display().to_string();
+    let mut rd = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_path(path)
+        .map_err(|e| cx.err(file.span(), field, format!("cannot read {shown}: {e}")))?;
+    let headers = rd
+        .headers()
+        .map_err(|e| cx.err(file.span(), field, format!("{shown}: {e}")))?
+        .clone();
+    let col = |name: &str| headers.iter().position(|h| h == name);
+    let axes = ["x", "y", "z"];
+    let vaxes = ["vx", "vy", "vz"];
+    let mut pos_cols = Vec::new();
+    for a in &axes[..D::DIM] {
+        pos_cols.push(col(a).ok_or_else(|| {
+            cx.err(file.span(), field, format!("{shown}:1: header needs column `{a}` (columns: x,y[,z],vx,vy[,vz],radius[,mass])"))
+        })?);
+    }
+    let vel_cols: Vec<Option<usize>> = vaxes[..D::DIM].iter().map(|a| col(a)).collect();
+    let r_col = col("radius");
+    let m_col = col("mass");
+    let t_col = col("type");
+    let f_col = col("frozen");
+    if r_col.is_none() && fixed_radius.is_none() {
+        return Err(cx.err(
+            file.span(),
+            field,
+            format!("{shown}:1: no `radius` column and no radius on the source"),
+        ));
+    }
+    let mut out = Vec::new();
+    for (k, rec) in rd.records().enumerate() {
+        let line = rec
+            .as_ref()
+            .ok()
+            .and_then(|r| r.position())
+            .map_or(k + 2, |p| p.line() as usize);
+        let rec = rec.map_err(|e| cx.err(file.span(), field, format!("{shown}:{line}: {e}")))?;
+        let num = |c: usize, name: &str| -> R<f64> {
+            let s = rec.get(c).unwrap_or("");
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    cx.err(
+                        file.span(),
+                        field,
+                        format!("{shown}:{line}: column `{name}`: \"{s}\" is not a finite number"),
+                    )
+                })
+        };
+        let mut x = D::Vector::ZERO;
+        for (a, &c) in pos_cols.iter().enumerate() {
+            x.set(a, num(c, axes[a])?);
+        }
+        let radius = match r_col {
+            Some(c) => num(c, "radius")?,
+            None => fixed_radius.expect("checked"),
+        };
+        if radius <= 0.0 {
+            return Err(cx.err(
+                file.span(),
+                field,
+                format!("{shown}:{line}: column `radius`: must be positive, got {radius}"),
+            ));
+        }
+        let frozen = match f_col {
+            Some(c) => num(c, "frozen")? != 0.0,
+            None => false,
+        };
+        let mass = match m_col {
+            // frozen particles may carry mass 0 (generated wall particles)
+            Some(c) if frozen => num(c, "mass")?.max(0.0),
+            Some(c) => {
+                let m = num(c, "mass")?;
+                if m <= 0.0 {
+                    return Err(cx.err(
+                        file.span(),
+                        field,
+                        format!("{shown}:{line}: column `mass`: must be positive, got {m}"),
+                    ));
+                }
+                m
+            }
+            None => mass_for(radius)?,
+        };
+        let mut p = make(x, radius, mass);
+        if f_col.is_some() {
+            p.frozen = frozen;
+        }
+        if let Some(c) = t_col {
+            let t = num(c, "type")?;
+            if t < 0.0 || t.fract() != 0.0 {
+                return Err(cx.err(
+                    file.span(),
+                    field,
+                    format!(
+                        "{shown}:{line}: column `type`: must be a non-negative integer, got {t}"
+                    ),
+                ));
+            }
+            p.kind = t as u32;
+        }
+        for (a, c) in vel_cols.iter().enumerate() {
+            if let Some(c) = c {
+                p.vel.set(a, num(*c, vaxes[a])?);
+            }
+        }
+        out.push(p);
+    }
+    if out.is_empty() {
+        return Err(cx.err(file.span(), field, format!("{shown}: no particle rows")));
+    }
+    Ok(out)
+}
+
+/// Refuses overlapping initial particles (relative overlap above 1e-9, so
+/// exactly touching lattices pass) and particles overlapping an analytic wall.
+pub(super) fn check_initial_overlaps<D: Dim>(
+    cx: &Cx,
+    raw: &Raw,
+    params: &SimParams<D>,
+    p: &Particles<D>,
+    ranges: &dyn Fn(usize) -> (String, Range<usize>),
+    tolerance: &dyn Fn(usize) -> f64,
+) -> R<()> {
+    let mut grid = CellGrid::<D>::new(
+        params.box_min,
+        params.box_max,
+        (2.0 * p.max_radius()).max(1e-300),
+    )
+    .or_else(|_| {
+        CellGrid::<D>::new(
+            params.box_min,
+            params.box_max,
+            (params.box_max - params.box_min).length(),
+        )
+    })
+    .map_err(|e| cx.err(raw.box_.span(), "box", e.to_string()))?;
+    let mut pairs = Vec::new();
+    grid.pairs(p, 0.0, &mut pairs);
+    for &[a, b] in &pairs {
+        let (i, j) = (a as usize, b as usize);
+        let d = (p.pos[j] - p.pos[i]).length();
+        let ov = p.radius[i] + p.radius[j] - d;
+        if ov > tolerance(i).max(tolerance(j)) * p.radius[i].min(p.radius[j]) {
+            let (field, span) = ranges(i);
+            return Err(cx.err(
+                span,
+                &field,
+                format!(
+                    "initial particles overlap: id {} at {:?} and id {} at {:?} overlap by {ov:.3e} m",
+                    p.id[i],
+                    p.pos[i].to_array3(),
+                    p.id[j],
+                    p.pos[j].to_array3()
+                ),
+            ));
+        }
+    }
+    for i in 0..p.len() {
+        if p.frozen[i] {
+            continue;
+        }
+        for (k, w) in params.walls.iter().enumerate() {
+            let s = w.distance(p.pos[i]);
+            if s < p.radius[i] * (1.0 - tolerance(i)) {
+                let (field, span) = ranges(i);
+                return Err(cx.err(
+                    span,
+                    &field,
+                    format!("particle id {} at {:?} overlaps analytic wall {k} (distance {s:.3e} m < radius)", p.id[i], p.pos[i].to_array3()),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

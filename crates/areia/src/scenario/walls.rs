@@ -1,0 +1,206 @@
+//! Walls (`[[walls]]`): box sides and planes (analytic), and walls of
+//! frozen particles on the box sides.
+
+use super::raw::*;
+use super::{Cx, R};
+use crate::math::{Dim, Vector};
+use crate::particles::Particles;
+use crate::wall::{BoxSide, Plane, particle_wall};
+
+/// The analytic walls; the particle walls are added to `particles`.
+pub(super) fn walls<D: Dim>(
+    cx: &Cx,
+    raw: &Raw,
+    box_min: D::Vector,
+    box_max: D::Vector,
+    laws: &super::laws::Laws,
+    periodic: [bool; 3],
+    particles: &mut Particles<D>,
+) -> R<Vec<Plane<D::Vector>>> {
+    let mut walls = Vec::new();
+    for (k, w) in raw.walls.iter().enumerate() {
+        let field = format!("walls[{k}]");
+        let ww = w.get_ref();
+        let material = laws.material(cx, &ww.material, &format!("{field}.material"), true)?;
+        let on_periodic = |s: &BoxSide| -> R<()> {
+            if periodic[s.axis] {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.sides"),
+                    format!(
+                        "a wall on a side of periodic axis {}: list the sides (sides = [...]) without it",
+                        ["x", "y", "z"][s.axis]
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        let sides = |cx: &Cx| -> R<Vec<BoxSide>> {
+            match &ww.sides {
+                None => Ok(BoxSide::all::<D>()),
+                Some(s) => s
+                    .get_ref()
+                    .iter()
+                    .map(|name| {
+                        BoxSide::parse(name)
+                            .filter(|b| b.axis < D::DIM)
+                            .ok_or_else(|| {
+                                cx.err(
+                                    s.span(),
+                                    &format!("{field}.sides"),
+                                    format!(
+                                        "unknown side \"{name}\" (x_min, x_max, y_min, y_max{})",
+                                        if D::DIM == 3 { ", z_min, z_max" } else { "" }
+                                    ),
+                                )
+                            })
+                    })
+                    .collect(),
+            }
+        };
+        match cx.choice(
+            &ww.kind,
+            &format!("{field}.kind"),
+            &["box", "plane", "particles"],
+        )? {
+            "box" => {
+                cx.absent(
+                    &ww.point,
+                    &format!("{field}.point"),
+                    "a box wall lies on the box sides",
+                )?;
+                cx.absent(
+                    &ww.normal,
+                    &format!("{field}.normal"),
+                    "a box wall lies on the box sides",
+                )?;
+                cx.absent(
+                    &ww.count,
+                    &format!("{field}.count"),
+                    "only particle walls have a count",
+                )?;
+                cx.absent(
+                    &ww.spacing,
+                    &format!("{field}.spacing"),
+                    "only particle walls have a spacing",
+                )?;
+                cx.absent(
+                    &ww.radius,
+                    &format!("{field}.radius"),
+                    "only particle walls have a radius",
+                )?;
+                for s in sides(cx)?
+                    .into_iter()
+                    .filter(|s| !(ww.sides.is_none() && periodic[s.axis]))
+                {
+                    on_periodic(&s)?;
+                    let mut plane = s.plane(box_min, box_max);
+                    plane.material = material;
+                    walls.push(plane);
+                }
+            }
+            "plane" => {
+                cx.absent(
+                    &ww.sides,
+                    &format!("{field}.sides"),
+                    "a plane is given by point and normal",
+                )?;
+                cx.absent(
+                    &ww.count,
+                    &format!("{field}.count"),
+                    "only particle walls have a count",
+                )?;
+                cx.absent(
+                    &ww.spacing,
+                    &format!("{field}.spacing"),
+                    "only particle walls have a spacing",
+                )?;
+                cx.absent(
+                    &ww.radius,
+                    &format!("{field}.radius"),
+                    "only particle walls have a radius",
+                )?;
+                let (Some(p), Some(n)) = (&ww.point, &ww.normal) else {
+                    return Err(cx.err(
+                        w.span(),
+                        &field,
+                        "a plane wall needs `point` and `normal`",
+                    ));
+                };
+                let point = cx.vector(p, &format!("{field}.point"))?;
+                let normal = cx.vector(n, &format!("{field}.normal"))?;
+                let mut plane = Plane::new(point, normal).ok_or_else(|| {
+                    cx.err(
+                        n.span(),
+                        &format!("{field}.normal"),
+                        "must be a non-zero vector",
+                    )
+                })?;
+                plane.material = material;
+                walls.push(plane);
+            }
+            _ => {
+                cx.absent(
+                    &ww.point,
+                    &format!("{field}.point"),
+                    "particle walls lie on the box sides",
+                )?;
+                cx.absent(
+                    &ww.normal,
+                    &format!("{field}.normal"),
+                    "particle walls lie on the box sides",
+                )?;
+                let span = w.span();
+                let extent = (0..D::DIM)
+                    .map(|k| box_max.get(k) - box_min.get(k))
+                    .fold(0.0, f64::max);
+                let count = match (&ww.count, &ww.spacing) {
+                    (Some(c), None) => cx.count(c, &format!("{field}.count"))?.max(2),
+                    (None, Some(s)) => {
+                        (extent / cx.positive(s, &format!("{field}.spacing"))?).round() as usize + 1
+                    }
+                    (Some(_), Some(s)) => {
+                        return Err(cx.err(
+                            s.span(),
+                            &format!("{field}.spacing"),
+                            "give count or spacing, not both",
+                        ));
+                    }
+                    (None, None) => {
+                        return Err(cx.err(
+                            span,
+                            &field,
+                            "a particle wall needs `count` (per side) or `spacing` (m)",
+                        ));
+                    }
+                };
+                let spacing = extent / (count - 1) as f64;
+                let radius = match &ww.radius {
+                    Some(r) => cx.positive(r, &format!("{field}.radius"))?,
+                    None => spacing / 2.0,
+                };
+                let total =
+                    BoxSide::all::<D>().len() as f64 * (count as f64).powi(D::DIM as i32 - 1);
+                if total > 5e7 {
+                    return Err(cx.err(
+                        span,
+                        &field,
+                        format!("would create {total:.0} wall particles; use fewer"),
+                    ));
+                }
+                for s in sides(cx)?
+                    .into_iter()
+                    .filter(|s| !(ww.sides.is_none() && periodic[s.axis]))
+                {
+                    on_periodic(&s)?;
+                    for mut p in particle_wall::<D>(box_min, box_max, s, count, radius, 0.0) {
+                        p.material = material;
+                        particles.push(p);
+                    }
+                }
+            }
+        }
+    }
+
+    Ok(walls)
+}

@@ -217,7 +217,7 @@ impl<V: Vector> PairList<V> {
     ) {
         self.found = pairs;
         self.images = images;
-        self.index(p.len());
+        self.index(p.len(), &p.frozen);
         self.bounds_from(&ref_pos, p, bounds, skin);
         self.ref_pos = ref_pos;
         self.generation = Some(p.generation());
@@ -247,14 +247,17 @@ impl<V: Vector> PairList<V> {
 
     /// CSR index by first particle from the sorted `found`, the span of
     /// the pairs that do not cross a periodic face, and the far pairs.
-    fn index(&mut self, n: usize) {
+    /// Pairs with a frozen second particle are left out of both: frozen
+    /// particles are not in any range of the passes, so such a pair is
+    /// never recomputed by another range.
+    fn index(&mut self, n: usize, frozen: &[bool]) {
         self.first.clear();
         self.first.resize(n + 1, 0);
         self.span = 0;
         let imaged = |k: usize| self.images.get(k).is_some_and(|&c| c != NO_IMAGE);
         for (k, &[i, j]) in self.found.iter().enumerate() {
             self.first[i as usize + 1] += 1;
-            if !imaged(k) {
+            if !imaged(k) && !frozen[j as usize] {
                 self.span = self.span.max((j - i) as usize);
             }
         }
@@ -263,7 +266,7 @@ impl<V: Vector> PairList<V> {
         }
         self.far.clear();
         for (k, &[i, j]) in self.found.iter().enumerate() {
-            if (j - i) as usize > self.span {
+            if (j - i) as usize > self.span && !frozen[j as usize] {
                 self.far.push(k as u32);
             }
         }
@@ -361,7 +364,7 @@ impl<V: Vector> PairList<V> {
             // the search grew the vector by doubling: give back the slack
             self.found.shrink_to_fit();
         }
-        self.index(p.len());
+        self.index(p.len(), &p.frozen);
         self.bounds_from(&p.pos, p, bounds, skin);
         self.ref_pos.clone_from(&p.pos);
         self.generation = Some(p.generation());

@@ -96,3 +96,118 @@ fn compare(a: &[Sample], pa: &Particles<D2>, ba: u64, b: &[Sample], pb: &Particl
     assert_eq!(bits(&pa.vel), bits(&pb.vel));
     assert_eq!(bits(&pa.force), bits(&pb.force));
 }
+
+/// The general (frictional) pass: a periodic chute of 40 × 20 × 12 spheres
+/// on a frozen base (friction, rolling and twisting resistance with
+/// history, pairs through the periodic faces far apart in slot order), on
+/// 1, 2 and 3 threads: bitwise the same states and contact histories.
+fn chute_on(
+    threads: usize,
+) -> (
+    Vec<Sample>,
+    Particles<D3>,
+    areia::contact::ContactStore<glam::DVec3>,
+) {
+    use areia::contact::{ContactLaw, Damping, NormalLaw, RollingLaw, TangentialLaw, TwistingLaw};
+    use glam::DVec3;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let (nx, ny, nz) = (40, 20, 12);
+        let law = ContactLaw {
+            normal: NormalLaw::linear(2e5, Damping::MassScaled(50.0)),
+            tangential: TangentialLaw::linear(2.0 / 7.0 * 2e5, 0.5),
+            rolling: RollingLaw::Sds {
+                k: 2e4,
+                gamma: 1.0,
+                mu: 0.1,
+            },
+            twisting: TwistingLaw::Marshall,
+        };
+        let mut prm = areia::sim::SimParams::<D3>::new(
+            DVec3::new(0.0, 0.0, -0.5),
+            DVec3::new(nx as f64, ny as f64, nz as f64 + 10.0),
+            1e-4,
+            law,
+        );
+        prm.periodic = [true, true, false];
+        let th = 154.0_f64.to_radians();
+        prm.fields.gravity = DVec3::new(th.sin(), 0.0, th.cos());
+        prm.skin = 0.1;
+        let m = std::f64::consts::PI / 6.0;
+        let mut p = Particles::new();
+        let mut id = 0u64;
+        for j in 0..ny {
+            for i in 0..nx {
+                p.push(
+                    ParticleInit::new(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, 0.0), 0.5, m)
+                        .frozen(),
+                );
+            }
+        }
+        for k in 1..=nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    id += 1;
+                    let f = id as f64;
+                    let v = DVec3::new((12.9898 * f).sin(), (78.233 * f).sin(), (37.719 * f).sin())
+                        * 0.3;
+                    p.push(
+                        ParticleInit::new(
+                            DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64),
+                            0.5,
+                            m,
+                        )
+                        .with_vel(v),
+                    );
+                }
+            }
+        }
+        let mut sim = Simulation::new(prm, p).unwrap();
+        assert!(sim.is_granular());
+        let mut samples = vec![sim.sample()];
+        for k in 1..=400 {
+            sim.step().unwrap();
+            if k % 20 == 0 {
+                samples.push(sim.sample());
+            }
+        }
+        (samples, sim.particles.clone(), sim.contact_history())
+    })
+}
+
+#[test]
+fn frictional_periodic_runs_are_bitwise_identical_on_any_thread_count() {
+    let (a, pa, ha) = chute_on(1);
+    assert!(pa.mobile_count() >= areia::sim::PARALLEL_MIN);
+    assert!(a.last().unwrap().energies.friction > 0.0);
+    assert!(a.last().unwrap().energies.rolling_dissipated > 0.0);
+    assert!(
+        ha.pairs.len() > 1000,
+        "contacts with history: {}",
+        ha.pairs.len()
+    );
+    for threads in [2, 3] {
+        let (b, pb, hb) = chute_on(threads);
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(
+                x, y,
+                "{threads} threads: diagnostics differ at step {}",
+                x.step
+            );
+        }
+        let bits = |v: &[glam::DVec3]| {
+            v.iter()
+                .flat_map(|x| x.to_array().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&pa.pos), bits(&pb.pos));
+        assert_eq!(bits(&pa.vel), bits(&pb.vel));
+        assert_eq!(bits(&pa.omega), bits(&pb.omega));
+        assert_eq!(bits(&pa.torque), bits(&pb.torque));
+        assert!(ha == hb, "{threads} threads: contact histories differ");
+    }
+}

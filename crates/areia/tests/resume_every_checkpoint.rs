@@ -49,6 +49,8 @@ struct Case {
     checkpoint_every: u64,
     /// steps beyond the checkpoint run before the "kill" (a diagnostics row)
     beyond: u64,
+    /// friction and rolling resistance dissipate (contact history matters)
+    frictional: bool,
 }
 
 /// Picks the dimension out of a loaded scenario or checkpoint.
@@ -95,6 +97,14 @@ fn check<D: Pick>(case: &Case) {
         assert!(s.error.is_none(), "{:?}", s.error);
         assert_eq!(s.steps, case.steps);
         assert!(s.escaped > 0, "{}: particles escape", case.name);
+        if case.frictional {
+            let e = s.last.energies;
+            assert!(
+                e.friction > 0.0 && e.rolling_dissipated > 0.0 && e.rotational > 0.0,
+                "{}: frictional, rolling contacts ({e:?})",
+                case.name
+            );
+        }
         let checkpoints = case.steps / case.checkpoint_every - 1;
         assert!(
             s.list_builds > 2 * (checkpoints + 1),
@@ -255,6 +265,73 @@ checkpoint_every = 1000
     .to_string()
 }
 
+/// A frictional variant: periodic along x, walls at y and z_min, friction,
+/// rolling and twisting resistance with history, Hertz–Mindlin from
+/// materials, particles escaping through the top.
+fn scenario_3d_frictional() -> String {
+    r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.08, 0.06, 0.1]
+periodic = ["x"]
+[time]
+dt = 5e-6
+steps = 6000
+[contact.particle]
+law = "hertz"
+rolling = "sds"
+k_roll = 500.0
+gamma_roll = 0.01
+twisting = "marshall"
+[[materials]]
+name = "glass"
+youngs_modulus = 5e6
+poisson_ratio = 0.45
+restitution = 0.5
+friction = 0.5
+rolling_friction = 0.1
+density = 2500.0
+[body_forces]
+gravity = [1.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+sides = ["y_min", "y_max", "z_min"]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.005, 0.005]
+region_max = [0.08, 0.055, 0.08]
+count = 300
+radius_range = [0.002, 0.004]
+seed = 5
+velocity = [0.3, 0.1, -0.2]
+angular_velocity = [10.0, -5.0, 3.0]
+[[particles]]
+source = "list"
+particles = [{ pos = [0.04, 0.03, 0.09], vel = [0.0, 0.0, 3.0] }, { pos = [0.02, 0.03, 0.092], vel = [0.5, 0.0, 2.0] }]
+radius = 0.005
+[output]
+every = 250
+formats = ["csv", "dump.gz", "vtk"]
+files_every = 500
+checkpoint_every = 1000
+"#
+    .to_string()
+}
+
+#[test]
+fn every_checkpoint_3d_frictional() {
+    check::<D3>(&Case {
+        name: "3d-friction",
+        text: scenario_3d_frictional(),
+        threads: 1,
+        steps: 6000,
+        checkpoint_every: 1000,
+        beyond: 500,
+        frictional: true,
+    });
+}
+
 #[test]
 fn every_checkpoint_2d_one_thread() {
     check::<D2>(&Case {
@@ -264,6 +341,7 @@ fn every_checkpoint_2d_one_thread() {
         steps: 24000,
         checkpoint_every: 2000,
         beyond: 1000,
+        frictional: false,
     });
 }
 
@@ -279,6 +357,7 @@ fn every_checkpoint_2d_two_threads_parallel_paths() {
         steps: 3000,
         checkpoint_every: 500,
         beyond: 250,
+        frictional: false,
     });
 }
 
@@ -291,5 +370,6 @@ fn every_checkpoint_3d_one_thread() {
         steps: 6000,
         checkpoint_every: 1000,
         beyond: 500,
+        frictional: false,
     });
 }

@@ -243,6 +243,18 @@ pub fn read_snapshot<D: Dim>(path: &Path) -> io::Result<Particles<D>> {
             u.set(a, num(vc[a])?);
         }
         let mut q = crate::particles::ParticleInit::new(x, num(rc)?, num(mc)?).with_vel(u);
+        let waxes: &[&str] = if D::DIM == 2 {
+            &["wz"]
+        } else {
+            &["wx", "wy", "wz"]
+        };
+        let mut w = [0.0; 3];
+        for (a, name) in waxes.iter().enumerate() {
+            if let Some(c) = header.iter().position(|h| h == name) {
+                w[if D::DIM == 2 { 2 } else { a }] = num(c)?;
+            }
+        }
+        q.omega = crate::math::Angular::from_array3(w);
         q.kind = num(tc)? as u32;
         q.frozen = num(fc)? != 0.0;
         p.push(q);
@@ -379,48 +391,70 @@ fn vtp_bytes(
     out
 }
 
-/// The particles of a frame as VTK PolyData: points, `radius`, `velocity`,
-/// `force`, `id`, `type`, `frozen`.
+/// The slots of the particles in id order: every file lists particles
+/// by id, whatever order the simulation keeps them in.
+pub fn id_order<D: Dim>(p: &Particles<D>) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_unstable_by_key(|&i| p.id[i]);
+    order
+}
+
+/// The particles of a frame as VTK PolyData, in id order: points,
+/// `radius`, `mass`, `velocity`, `angular_velocity` (rad/s; along z in
+/// 2D), `force`, `torque`, `id`, `type`, `frozen`.
 pub fn particles_vtp<D: Dim>(f: &Frame<'_, D>) -> Vec<u8> {
+    use crate::math::Angular;
     let p = f.particles;
-    let pts: Vec<[f64; 3]> = p.pos.iter().map(|x| x.to_array3()).collect();
-    let vec3 = |v: &[D::Vector]| {
-        v.iter()
-            .flat_map(|x| x.to_array3())
+    let order = id_order(p);
+    let pts: Vec<[f64; 3]> = order.iter().map(|&i| p.pos[i].to_array3()).collect();
+    let vec3 = |v: &dyn Fn(usize) -> [f64; 3]| {
+        order
+            .iter()
+            .flat_map(|&i| v(i))
             .flat_map(f64::to_le_bytes)
             .collect::<Vec<u8>>()
     };
+    let scalar = |v: &[f64]| {
+        order
+            .iter()
+            .flat_map(|&i| v[i].to_le_bytes())
+            .collect::<Vec<u8>>()
+    };
     let arrays = vec![
+        ("radius", "Float64", 1, scalar(&p.radius)),
+        ("mass", "Float64", 1, scalar(&p.mass)),
+        ("velocity", "Float64", 3, vec3(&|i| p.vel[i].to_array3())),
         (
-            "radius",
+            "angular_velocity",
             "Float64",
-            1,
-            p.radius.iter().flat_map(|r| r.to_le_bytes()).collect(),
+            3,
+            vec3(&|i| p.omega[i].to_array3()),
         ),
-        ("velocity", "Float64", 3, vec3(&p.vel)),
-        ("force", "Float64", 3, vec3(&p.force)),
+        ("force", "Float64", 3, vec3(&|i| p.force[i].to_array3())),
+        ("torque", "Float64", 3, vec3(&|i| p.torque[i].to_array3())),
         (
             "id",
             "Int64",
             1,
-            p.id.iter()
-                .flat_map(|i| (*i as i64).to_le_bytes())
+            order
+                .iter()
+                .flat_map(|&i| (p.id[i] as i64).to_le_bytes())
                 .collect(),
         ),
         (
             "type",
             "Int32",
             1,
-            p.kind
+            order
                 .iter()
-                .flat_map(|k| (*k as i32).to_le_bytes())
+                .flat_map(|&i| (p.kind[i] as i32).to_le_bytes())
                 .collect(),
         ),
         (
             "frozen",
             "UInt8",
             1,
-            p.frozen.iter().map(|f| u8::from(*f)).collect(),
+            order.iter().map(|&i| u8::from(p.frozen[i])).collect(),
         ),
     ];
     vtp_bytes(&pts, true, &[], &[], &arrays)
@@ -503,48 +537,124 @@ pub fn pvd_bytes(entries: &[(f64, String)]) -> Vec<u8> {
     s.into_bytes()
 }
 
-/// Writes LAMMPS text dump frames (`ITEM: ATOMS id type x y z radius vx vy
-/// vz fx fy fz`), which OVITO reads; optionally gzipped. 2D runs get
-/// z = 0 and a thin periodic z extent of one largest diameter.
+/// Writes LAMMPS text dump frames (`ITEM: TIME`, then `ITEM: ATOMS id type
+/// x y z radius mass vx vy vz omegax omegay omegaz fx fy fz tqx tqy tqz`, in
+/// id order, ids and types from 1), which OVITO reads; optionally gzipped.
+/// 2D runs get z = 0 and a thin periodic z extent of one largest diameter.
 ///
-/// A gzipped dump holds one gzip member per frame (a multi-member gzip
-/// file, which gzip, zlib and OVITO read as one stream): every frame is
-/// complete on disk as soon as it is written, and a resumed run cuts the
-/// file at the checkpoint's length ([`Self::len`]) and appends, so that the
-/// file is byte for byte the one an uninterrupted run writes.
+/// A gzipped dump is one gzip stream (OVITO reads only the first member of
+/// a multi-member file). After each frame the stream is closed with an
+/// empty final block and the trailer, so that the file is complete at
+/// every frame; the next frame overwrites those 13 bytes and continues the
+/// stream. A resumed run keeps the text up to the checkpoint's length
+/// ([`Self::len`]) and compresses it again frame by frame, as the first
+/// run did, so that the file is byte for byte the one an uninterrupted run
+/// writes.
 pub struct DumpWriter {
     file: BufWriter<File>,
-    gzip: bool,
+    gz: Option<GzState>,
+    /// text written so far (uncompressed bytes)
     len: u64,
 }
+
+/// The open deflate stream of a gzipped dump.
+struct GzState {
+    comp: flate2::Compress,
+    crc: flate2::Crc,
+    /// where the closing empty block and trailer start
+    tail_at: u64,
+}
+
+/// The gzip header of a dump (no name, time 0: reproducible bytes).
+const GZ_HEADER: [u8; 10] = [0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 0xff];
 
 impl DumpWriter {
     /// Creates `path` (gzipped if `gzip`).
     pub fn create(path: &Path, gzip: bool) -> io::Result<Self> {
-        let file = BufWriter::new(File::create(path)?);
-        Ok(Self { file, gzip, len: 0 })
+        let mut file = BufWriter::new(File::create(path)?);
+        let gz = if gzip {
+            file.write_all(&GZ_HEADER)?;
+            Some(GzState {
+                comp: flate2::Compress::new(flate2::Compression::fast(), false),
+                crc: flate2::Crc::new(),
+                tail_at: GZ_HEADER.len() as u64,
+            })
+        } else {
+            None
+        };
+        Ok(Self { file, gz, len: 0 })
     }
 
     /// Continues the dump at `path` of a run resumed from a checkpoint that
-    /// recorded the dump's length `len`: what lies beyond (frames written
+    /// recorded `len` bytes of dump text: what lies beyond (frames written
     /// after the checkpoint) is cut off, and new frames are appended.
     pub fn resume(path: &Path, gzip: bool, len: u64) -> io::Result<Self> {
-        let f = File::options().read(true).write(true).open(path)?;
-        let have = f.metadata()?.len();
-        if have < len {
-            return Err(io::Error::other(format!(
-                "{}: {have} bytes, shorter than the {len} bytes the checkpoint recorded",
+        let short = |have: u64| {
+            io::Error::other(format!(
+                "{}: {have} bytes of dump, fewer than the {len} the checkpoint recorded",
                 path.display()
-            )));
+            ))
+        };
+        if !gzip {
+            let f = File::options().read(true).write(true).open(path)?;
+            let have = f.metadata()?.len();
+            if have < len {
+                return Err(short(have));
+            }
+            f.set_len(len)?;
+            let mut file = BufWriter::new(f);
+            use std::io::Seek as _;
+            file.seek(io::SeekFrom::Start(len))?;
+            return Ok(Self {
+                file,
+                gz: None,
+                len,
+            });
         }
-        f.set_len(len)?;
-        let mut file = BufWriter::new(f);
-        use std::io::Seek as _;
-        file.seek(io::SeekFrom::Start(len))?;
-        Ok(Self { file, gzip, len })
+        // the text up to the checkpoint (a run killed while writing leaves
+        // a stream without its end: read what decodes)
+        let mut text = Vec::new();
+        {
+            use std::io::Read as _;
+            let mut d =
+                flate2::read::GzDecoder::new(io::BufReader::new(File::open(path)?)).take(len);
+            let mut buf = [0u8; 1 << 16];
+            loop {
+                match d.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => text.extend_from_slice(&buf[..n]),
+                    Err(_) => break,
+                }
+            }
+        }
+        if (text.len() as u64) < len {
+            return Err(short(text.len() as u64));
+        }
+        let mut w = Self::create(path, true)?;
+        // the frames as the first run wrote them, each starting a line
+        // with "ITEM: TIME"
+        let mut start = 0;
+        let marker = b"ITEM: TIME\n";
+        let mut k = marker.len();
+        while start < text.len() {
+            let next = loop {
+                if k >= text.len() {
+                    break text.len();
+                }
+                if text[k - 1] == b'\n' && text[k..].starts_with(marker) {
+                    break k;
+                }
+                k += 1;
+            };
+            w.append(&text[start..next])?;
+            start = next;
+            k = next + marker.len();
+        }
+        Ok(w)
     }
 
-    /// Bytes written so far (the end of the last complete frame).
+    /// Bytes of dump text written so far (the end of the last complete
+    /// frame).
     pub fn len(&self) -> u64 {
         self.len
     }
@@ -552,6 +662,40 @@ impl DumpWriter {
     /// True before the first frame.
     pub fn is_empty(&self) -> bool {
         self.len == 0
+    }
+
+    /// Appends the text of one frame and flushes it.
+    fn append(&mut self, text: &[u8]) -> io::Result<()> {
+        match &mut self.gz {
+            None => self.file.write_all(text)?,
+            Some(g) => {
+                use std::io::Seek as _;
+                self.file.seek(io::SeekFrom::Start(g.tail_at))?;
+                let mut out = Vec::with_capacity(text.len() / 3 + 64);
+                let mut input = text;
+                loop {
+                    out.reserve(input.len() / 2 + 4096);
+                    let before = g.comp.total_in();
+                    g.comp
+                        .compress_vec(input, &mut out, flate2::FlushCompress::Sync)
+                        .map_err(io::Error::other)?;
+                    input = &input[(g.comp.total_in() - before) as usize..];
+                    if input.is_empty() && out.len() < out.capacity() {
+                        break;
+                    }
+                }
+                g.crc.update(text);
+                self.file.write_all(&out)?;
+                g.tail_at += out.len() as u64;
+                // an empty final stored block, then the trailer
+                self.file.write_all(&[0x01, 0x00, 0x00, 0xff, 0xff])?;
+                self.file.write_all(&g.crc.sum().to_le_bytes())?;
+                self.file.write_all(&g.crc.amount().to_le_bytes())?;
+            }
+        }
+        self.file.flush()?;
+        self.len += text.len() as u64;
+        Ok(())
     }
 
     /// Appends one frame and flushes it.
@@ -567,7 +711,8 @@ impl DumpWriter {
         };
         let _ = writeln!(
             s,
-            "ITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{}",
+            "ITEM: TIME\n{:e}\nITEM: TIMESTEP\n{}\nITEM: NUMBER OF ATOMS\n{}",
+            f.time,
             f.step,
             p.len()
         );
@@ -582,31 +727,27 @@ impl DumpWriter {
         } else {
             let _ = writeln!(s, "{:e} {:e}", lo[2], hi[2]);
         }
-        let _ = writeln!(s, "ITEM: ATOMS id type x y z radius vx vy vz fx fy fz");
-        for i in 0..p.len() {
+        let _ = writeln!(
+            s,
+            "ITEM: ATOMS id type x y z radius mass vx vy vz omegax omegay omegaz fx fy fz tqx tqy tqz"
+        );
+        for i in id_order(p) {
             let [x, y, z] = p.pos[i].to_array3();
             let [vx, vy, vz] = p.vel[i].to_array3();
+            let [wx, wy, wz] = crate::math::Angular::to_array3(p.omega[i]);
             let [fx, fy, fz] = p.force[i].to_array3();
-            // LAMMPS types start at 1
+            let [tx, ty, tz] = crate::math::Angular::to_array3(p.torque[i]);
+            // LAMMPS ids and types start at 1
             let _ = writeln!(
                 s,
-                "{} {} {x:e} {y:e} {z:e} {:e} {vx:e} {vy:e} {vz:e} {fx:e} {fy:e} {fz:e}",
+                "{} {} {x:e} {y:e} {z:e} {:e} {:e} {vx:e} {vy:e} {vz:e} {wx:e} {wy:e} {wz:e} {fx:e} {fy:e} {fz:e} {tx:e} {ty:e} {tz:e}",
                 p.id[i] + 1,
                 p.kind[i] + 1,
-                p.radius[i]
+                p.radius[i],
+                p.mass[i]
             );
         }
-        let bytes = if self.gzip {
-            let mut g = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-            g.write_all(s.as_bytes())?;
-            g.finish()?
-        } else {
-            s.into_bytes()
-        };
-        self.file.write_all(&bytes)?;
-        self.file.flush()?;
-        self.len += bytes.len() as u64;
-        Ok(())
+        self.append(s.as_bytes())
     }
 
     /// Flushes the file.
@@ -618,22 +759,27 @@ impl DumpWriter {
 /// Column header of a CSV state snapshot in `D` dimensions.
 pub fn snapshot_header(dim: usize) -> &'static str {
     if dim == 2 {
-        "x,y,vx,vy,radius,mass,type,frozen,id"
+        "x,y,vx,vy,wz,radius,mass,type,frozen,id"
     } else {
-        "x,y,z,vx,vy,vz,radius,mass,type,frozen,id"
+        "x,y,z,vx,vy,vz,wx,wy,wz,radius,mass,type,frozen,id"
     }
 }
 
-/// A CSV snapshot of the particles (exact floats), readable as a scenario's
-/// `source = "csv"` particle source.
+/// A CSV snapshot of the particles in id order (exact floats; angular
+/// velocity about z in 2D), readable as a scenario's `source = "csv"`
+/// particle source.
 pub fn snapshot_csv<D: Dim>(p: &Particles<D>) -> Vec<u8> {
     use std::fmt::Write as _;
-    let mut s = String::with_capacity(120 * p.len() + 80);
+    let mut s = String::with_capacity(150 * p.len() + 80);
     let _ = writeln!(s, "{}", snapshot_header(D::DIM));
-    for i in 0..p.len() {
+    for i in id_order(p) {
         let x = p.pos[i].to_array3();
         let v = p.vel[i].to_array3();
         for c in x.iter().take(D::DIM).chain(v.iter().take(D::DIM)) {
+            let _ = write!(s, "{c:e},");
+        }
+        let w = crate::math::Angular::to_array3(p.omega[i]);
+        for c in if D::DIM == 2 { &w[2..] } else { &w[..] } {
             let _ = write!(s, "{c:e},");
         }
         let _ = writeln!(

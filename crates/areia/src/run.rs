@@ -21,8 +21,9 @@ use crate::sim::{Sample, SimState, Simulation, StepError};
 /// Totals over a whole run and the output cursors, carried across a resume.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunTally {
-    /// Length of the LAMMPS dump (bytes) when the checkpoint was written:
-    /// a resumed run cuts the dump there and appends.
+    /// Length of the LAMMPS dump's text (bytes, uncompressed) when the
+    /// checkpoint was written: a resumed run cuts the dump there and
+    /// appends ([`crate::output::DumpWriter::resume`]).
     pub dump_bytes: u64,
     /// `total` energy of the first sample (J).
     pub total_start: f64,

@@ -160,10 +160,10 @@ fn paraview_files_read_by_vtk() {
             (row[2], row[3]),
             "velocity {i}"
         );
-        assert_eq!(v["radius"].as_array().unwrap()[i].as_f64().unwrap(), row[4]);
-        assert_eq!(v["type"].as_array().unwrap()[i].as_f64().unwrap(), row[6]);
-        assert_eq!(v["frozen"].as_array().unwrap()[i].as_f64().unwrap(), row[7]);
-        assert_eq!(v["id"].as_array().unwrap()[i].as_f64().unwrap(), row[8]);
+        assert_eq!(v["radius"].as_array().unwrap()[i].as_f64().unwrap(), row[5]);
+        assert_eq!(v["type"].as_array().unwrap()[i].as_f64().unwrap(), row[7]);
+        assert_eq!(v["frozen"].as_array().unwrap()[i].as_f64().unwrap(), row[8]);
+        assert_eq!(v["id"].as_array().unwrap()[i].as_f64().unwrap(), row[9]);
     }
     // 4 box sides and one plane: five segments
     assert_eq!(v["wall_cells"].as_f64().unwrap(), 5.0);
@@ -192,12 +192,12 @@ fn dumps_read_by_ovito() {
         for (i, row) in snap.iter().enumerate() {
             assert_eq!(
                 v["id"].as_array().unwrap()[i].as_f64().unwrap(),
-                row[8] + 1.0,
+                row[9] + 1.0,
                 "LAMMPS ids start at 1"
             );
             // OVITO keeps radii in single precision
             let r = v["radius"].as_array().unwrap()[i].as_f64().unwrap();
-            assert!((r / row[4] - 1.0).abs() < 1e-7, "radius {r}");
+            assert!((r / row[5] - 1.0).abs() < 1e-7, "radius {r}");
             // OVITO's text parser rounds some decimals one ulp off
             let ulps = |a: f64, b: f64| (a - b).abs() <= 2.0 * f64::EPSILON * b.abs();
             let u = v["velocity"].as_array().unwrap()[i].as_array().unwrap();
@@ -233,7 +233,7 @@ fn csv_snapshot_round_trips_into_a_new_run() {
         assert_eq!(s.particles.vel[i], glam::DVec2::new(row[2], row[3]));
         assert_eq!(
             (s.particles.radius[i], s.particles.mass[i]),
-            (row[4], row[5])
+            (row[5], row[6])
         );
         assert_eq!(s.particles.kind[i], 2);
     }

@@ -96,6 +96,14 @@ pub struct TangentialLaw {
     pub lever: Lever,
     /// Behaviour at the Coulomb limit.
     pub slip: SlipRule,
+    /// Keep the springs of a particle pair that separates until the next
+    /// list build, so that a contact that closes again before it starts
+    /// from its old spring (LIGGGHTS: a pair's history is dropped only by a
+    /// neighbour build at which the pair does not overlap). By default
+    /// (false, LAMMPS) a contact that opens forgets its history. Wall
+    /// contacts always forget theirs.
+    #[serde(default)]
+    pub keep_open_history: bool,
 }
 
 /// The result of [`TangentialLaw::eval`].
@@ -115,6 +123,7 @@ impl TangentialLaw {
         friction: 0.0,
         lever: Lever::Radius,
         slip: SlipRule::Lammps,
+        keep_open_history: false,
     };
 
     /// The linear slider with stiffness `k_t` (N/m) and friction μ, no

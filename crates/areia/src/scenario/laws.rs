@@ -514,6 +514,16 @@ fn contact_law(
             None if liggghts => Lever::ContactPoint,
             None => Lever::Radius,
         };
+        tangential.keep_open_history = match &r.history {
+            Some(v) => {
+                cx.choice(
+                    v,
+                    &f("history"),
+                    &["reset-on-separation", "keep-while-listed"],
+                )? == "keep-while-listed"
+            }
+            None => liggghts,
+        };
         tangential.slip = match &r.slip {
             Some(v) => match cx.choice(v, &f("slip"), &["lammps", "liggghts"])? {
                 "lammps" => SlipRule::Lammps,
@@ -524,7 +534,11 @@ fn contact_law(
         };
     }
     if !wants_friction {
-        for (name, v) in [("lever", &r.lever), ("slip", &r.slip)] {
+        for (name, v) in [
+            ("lever", &r.lever),
+            ("slip", &r.slip),
+            ("history", &r.history),
+        ] {
             cx.absent(v, &f(name), "goes with a tangential spring (friction > 0)")?;
         }
     }

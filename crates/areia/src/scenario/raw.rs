@@ -91,6 +91,7 @@ pub(super) struct RawLaw {
     pub gamma_t: Option<S<f64>>,
     pub lever: Option<S<String>>,
     pub slip: Option<S<String>>,
+    pub history: Option<S<String>>,
     pub rolling: Option<S<String>>,
     pub rolling_friction: Option<S<f64>>,
     pub k_roll: Option<S<f64>>,

@@ -523,6 +523,13 @@ fn read_csv<D: Dim>(
         })?);
     }
     let vel_cols: Vec<Option<usize>> = vaxes[..D::DIM].iter().map(|a| col(a)).collect();
+    // angular velocity: wz in 2D, wx, wy, wz in 3D
+    let waxes: &[&str] = if D::DIM == 2 {
+        &["wz"]
+    } else {
+        &["wx", "wy", "wz"]
+    };
+    let w_cols: Vec<Option<usize>> = waxes.iter().map(|a| col(a)).collect();
     let r_col = col("radius");
     let m_col = col("mass");
     let t_col = col("type");
@@ -611,6 +618,15 @@ fn read_csv<D: Dim>(
             if let Some(c) = c {
                 p.vel.set(a, num(*c, vaxes[a])?);
             }
+        }
+        if w_cols.iter().any(Option::is_some) {
+            let mut w = [0.0; 3];
+            for (a, c) in w_cols.iter().enumerate() {
+                if let Some(c) = c {
+                    w[if D::DIM == 2 { 2 } else { a }] = num(*c, waxes[a])?;
+                }
+            }
+            p.omega = crate::math::Angular::from_array3(w);
         }
         out.push(p);
     }

@@ -292,6 +292,8 @@ pub(super) struct Granular<'a, V: Vector> {
     /// some law has rolling or twisting resistance: the histories have
     /// those parts, and the torques of the tangential forces are kept apart
     pub roll: bool,
+    /// a pair that does not touch keeps its history (LIGGGHTS)
+    pub keep_open: bool,
 }
 
 /// One touching contact: force on particle 1, torques on both, the
@@ -799,7 +801,8 @@ impl<V: Vector> Granular<'_, V> {
                 let mut h = s.hist_get(hist, k);
                 let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
                     if s.update {
-                        s.hist_put(hist, k, History::default());
+                        let kept = if s.keep_open { h } else { History::default() };
+                        s.hist_put(hist, k, kept);
                     }
                     continue;
                 };

@@ -237,7 +237,7 @@ impl<D: Dim> Simulation<D> {
 
     /// The state, for a checkpoint.
     pub fn state(&self) -> SimState<D> {
-        let mut contacts = self.stash();
+        let mut contacts = self.stash_with(true);
         contacts.sort();
         SimState {
             particles: self.particles.clone(),
@@ -455,7 +455,7 @@ impl<D: Dim> Simulation<D> {
     /// The contact history of every contact that has one, keyed by
     /// particle ids (as in a checkpoint).
     pub fn contact_history(&self) -> ContactStore<D::Vector> {
-        let mut s = self.stash();
+        let mut s = self.stash_with(true);
         s.sort();
         s
     }
@@ -937,8 +937,19 @@ impl<D: Dim> Simulation<D> {
         }
     }
 
-    /// The current contact histories, keyed by particle ids.
+    /// The current contact histories, keyed by particle ids, for a list
+    /// build (open contacts forgotten, as LIGGGHTS does).
     fn stash(&self) -> ContactStore<D::Vector> {
+        self.stash_with(false)
+    }
+
+    /// The current contact histories, keyed by particle ids. A list build
+    /// (`all` false) keeps an open pair's history (a pair that no longer
+    /// touches but keeps its springs, LIGGGHTS) only if the pair overlaps
+    /// at the current positions, as LIGGGHTS's neighbour build does; a
+    /// checkpoint (`all`) keeps every history, so that the run goes on
+    /// with them exactly.
+    fn stash_with(&self, all: bool) -> ContactStore<D::Vector> {
         let mut s = ContactStore::new();
         if self.hist.t.len() != self.list.len() {
             return s;
@@ -947,8 +958,31 @@ impl<D: Dim> Simulation<D> {
         if id.len() < self.list.ref_pos().len() {
             return s;
         }
+        let check = !all
+            && self
+                .params
+                .laws
+                .laws()
+                .iter()
+                .any(|l| l.tangential.keep_open_history);
+        let shifts = self.params.periodicity().shifts();
+        let (images, pos, radius) = (
+            self.list.images(),
+            &self.particles.pos,
+            &self.particles.radius,
+        );
         for (k, &[i, j]) in self.list.pairs().iter().enumerate() {
-            s.push_pair(id[i as usize], id[j as usize], self.hist.get(k));
+            let (i, j) = (i as usize, j as usize);
+            if check {
+                let shift = images
+                    .get(k)
+                    .map_or(D::Vector::ZERO, |&c| shifts[c as usize]);
+                let rsum = radius[i] + radius[j];
+                if (pos[j] + shift - pos[i]).length_squared() >= rsum * rsum {
+                    continue;
+                }
+            }
+            s.push_pair(id[i], id[j], self.hist.get(k));
         }
         if self.wall_hist.t.len() == self.list.wall_indices().len() {
             let (wo, wi) = (self.list.wall_offsets(), self.list.wall_indices());
@@ -1284,6 +1318,12 @@ impl<D: Dim> Simulation<D> {
                 .laws()
                 .iter()
                 .any(|l| l.rolling.is_active() || (D::DIM == 3 && l.twisting.is_active())),
+            keep_open: self
+                .params
+                .laws
+                .laws()
+                .iter()
+                .any(|l| l.tangential.keep_open_history),
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {

@@ -431,6 +431,56 @@ fn describe(law: &NormalLaw) -> String {
     )
 }
 
+fn describe_tangential(l: &areia::contact::ContactLaw) -> String {
+    use areia::contact::{
+        Lever, RollingLaw, SlipRule, TangentialDamping, TangentialModel, TwistingLaw,
+    };
+    let t = &l.tangential;
+    let k = match t.model {
+        TangentialModel::None => "none".to_string(),
+        TangentialModel::Linear { k_t } => format!("k_t = {k_t:e} N/m"),
+        TangentialModel::Mindlin { g_star } => {
+            format!("Mindlin k_t = 8 G* sqrt(R* xi), G* = {g_star:e} Pa")
+        }
+    };
+    let d = match t.damping {
+        TangentialDamping::None => "no tangential damping".to_string(),
+        TangentialDamping::MassScaled(g) => format!("gamma_t = {g:e} 1/s"),
+        TangentialDamping::Sqrt(c) => format!("c_t = {c:.4} sqrt(k_t m_eff)"),
+    };
+    let mut out = format!(
+        "mu = {}, {k}, {d}, lever {}, slip rule {}",
+        t.friction,
+        if t.lever == Lever::Radius {
+            "R"
+        } else {
+            "R - xi/2"
+        },
+        if t.slip == SlipRule::Lammps {
+            "LAMMPS"
+        } else {
+            "LIGGGHTS"
+        }
+    );
+    match l.rolling {
+        RollingLaw::None => {}
+        RollingLaw::Sds { k, gamma, mu } => {
+            out += &format!("; rolling sds k = {k:e}, gamma = {gamma:e}, mu_r = {mu}")
+        }
+        RollingLaw::ConstantTorque { mu } => {
+            out += &format!("; rolling constant torque mu_r = {mu}")
+        }
+    }
+    match l.twisting {
+        TwistingLaw::None => {}
+        TwistingLaw::Marshall => out += "; twisting Marshall",
+        TwistingLaw::Sds { k, gamma, mu } => {
+            out += &format!("; twisting sds k = {k:e}, gamma = {gamma:e}, mu = {mu:e} m")
+        }
+    }
+    out
+}
+
 fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     let p = &s.particles;
     let mobile: Vec<usize> = (0..p.len()).filter(|&i| !p.frozen[i]).collect();
@@ -469,29 +519,80 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         .max(1e-3);
     println!("impact speed     {v:.4e} m/s (max(initial speed, sqrt(2 g H)), H = box diagonal)");
     let mut tc_min = f64::INFINITY;
-    for (name, law, m_eff, r_eff) in [
-        (
-            "particle-particle",
-            prm.particle_law(),
-            mmin / 2.0,
-            rmin / 2.0,
-        ),
-        ("particle-wall", prm.wall_law(), mmin, rmin),
-    ] {
-        let radius = rmin;
-        let c = law.collision(m_eff, r_eff, v);
-        tc_min = tc_min.min(c.duration);
-        println!("{name} contact: {}", describe(law));
-        println!(
-            "    lightest pair (m_eff = {m_eff:e} kg): contact time {:.4e} s ({:.0} steps), restitution {:.4}, peak overlap {:.4e} m ({:.2} % of radius)",
-            c.duration,
-            c.duration / prm.dt,
-            c.restitution,
-            c.max_overlap,
-            100.0 * c.max_overlap / radius
-        );
+    let mut dt_rec = f64::INFINITY;
+    let laws = &prm.laws;
+    let n = laws.materials() as u16;
+    let mut seen: Vec<(areia::contact::ContactLaw, bool)> = Vec::new();
+    for a in 0..n {
+        for b in a..n {
+            let law = laws.get(a, b);
+            // the legacy table: material 1 is the walls'
+            let wallish = n == 2 && b == 1;
+            if seen.contains(&(*law, wallish)) || (n == 2 && a == 1) {
+                continue;
+            }
+            seen.push((*law, wallish));
+            let (name, m_eff, r_eff) = if wallish {
+                ("particle-wall".to_string(), mmin, rmin)
+            } else if n == 2 {
+                ("particle-particle".to_string(), mmin / 2.0, rmin / 2.0)
+            } else {
+                (format!("materials {a}-{b}"), mmin / 2.0, rmin / 2.0)
+            };
+            let c = law.normal.collision(m_eff, r_eff, v);
+            println!("{name} contact: {}", describe(&law.normal));
+            if law.tangential.is_active() {
+                println!("    friction: {}", describe_tangential(law));
+            }
+            if !c.duration.is_finite() {
+                println!(
+                    "    lightest pair (m_eff = {m_eff:e} kg): OVERDAMPED, the contact does not rebound (peak overlap {:.4e} m); time step from the undamped law",
+                    c.max_overlap
+                );
+                let undamped = areia::contact::NormalLaw {
+                    damping: areia::contact::Damping::None,
+                    ..law.normal
+                };
+                tc_min = tc_min.min(undamped.collision(m_eff, r_eff, v).duration);
+                continue;
+            }
+            tc_min = tc_min.min(c.duration);
+            println!(
+                "    lightest pair (m_eff = {m_eff:e} kg): contact time {:.4e} s ({:.0} steps), restitution {:.4}, peak overlap {:.4e} m ({:.2} % of radius)",
+                c.duration,
+                c.duration / prm.dt,
+                c.restitution,
+                c.max_overlap,
+                100.0 * c.max_overlap / rmin
+            );
+            match law.normal.recommended_dt(m_eff, r_eff, v, 0.01) {
+                Some(r) => {
+                    dt_rec = dt_rec.min(r.dt);
+                    println!(
+                        "    restitution within 1 % at every contact-onset phase for dt <= {:.4e} s (t_c/{:.0})",
+                        r.dt, r.steps_per_contact
+                    );
+                }
+                None => {
+                    println!("    no time step down to t_c/20000 gives the restitution within 1 %")
+                }
+            }
+        }
     }
-    println!("recommended dt   <= t_c/50 = {:.4e} s", tc_min / 50.0);
+    if tc_min.is_finite() {
+        println!(
+            "recommended dt   <= {:.4e} s (t_c/50 = {:.4e} s{})",
+            dt_rec.min(tc_min / 50.0),
+            tc_min / 50.0,
+            if dt_rec < tc_min / 50.0 {
+                ", smaller for the restitution"
+            } else {
+                ""
+            }
+        );
+    } else {
+        println!("recommended dt   none: no contact time could be estimated (no mobile particle?)");
+    }
     if s.warnings.is_empty() {
         println!("warnings         none");
     }

@@ -263,7 +263,11 @@ impl NormalLaw {
             let (mut x, mut u, mut t) = (0.0_f64, v, 0.0_f64);
             let mut max_x = 0.0_f64;
             let mut ended = false;
-            for _ in 0..10_000_000 {
+            // an overdamped contact creeps back to zero overlap without
+            // ever leaving it: after 50 times the undamped duration it is
+            // called stuck
+            let limit = (50.0 * 4.0 * xi_max / v / h).min(2e6) as usize;
+            for _ in 0..limit.max(1000) {
                 let (k1x, k1u) = (u, acc(x, u));
                 let (k2x, k2u) = (u + 0.5 * h * k1u, acc(x + 0.5 * h * k1x, u + 0.5 * h * k1u));
                 let (k3x, k3u) = (u + 0.5 * h * k2u, acc(x + 0.5 * h * k2x, u + 0.5 * h * k2u));
@@ -300,12 +304,98 @@ impl NormalLaw {
                 max_x = max_x.max(x);
             }
             out.max_overlap = max_x;
-            if !ended || !out.duration.is_finite() {
+            if !ended {
+                out.duration = f64::INFINITY;
+                out.restitution = 0.0;
+                break;
+            }
+            if !out.duration.is_finite() {
                 break;
             }
             h = out.duration / 20_000.0;
         }
         out
+    }
+
+    /// The restitution of a head-on collision of reduced mass `m_eff` and
+    /// radius `r_eff` at approach speed `v`, integrated as the simulation
+    /// does it (velocity Verlet, the dashpot seeing the half-step
+    /// velocity) with time step `dt`, the contact starting at the fraction
+    /// `phase` ∈ [0, 1) of a step; NaN if the pair has not separated after
+    /// 100 000 steps.
+    pub fn discrete_restitution(&self, m_eff: f64, r_eff: f64, v: f64, dt: f64, phase: f64) -> f64 {
+        // x = overlap (> 0 in contact), u = d(overlap)/dt (approach > 0)
+        let acc = |x: f64, u: f64| {
+            if x > 0.0 {
+                self.eval(x, u, m_eff, r_eff).f_n / m_eff
+            } else {
+                0.0
+            }
+        };
+        let mut x = -phase * v * dt;
+        let mut u = v;
+        let mut a = acc(x, u);
+        let mut touched = false;
+        for _ in 0..100_000 {
+            let uh = u + 0.5 * dt * a;
+            x += uh * dt;
+            a = acc(x, uh);
+            u = uh + 0.5 * dt * a;
+            touched |= x > 0.0;
+            if touched && x <= 0.0 && u < 0.0 {
+                return -u / v;
+            }
+        }
+        f64::NAN
+    }
+
+    /// The largest time step at which the discrete collision of
+    /// [`Self::discrete_restitution`] rebounds with the law's restitution
+    /// (that of [`Self::collision`], the requested one when the damping was
+    /// matched to it) within the relative tolerance `tol`, at the worst of
+    /// 16 contact-onset phases: `t_c / n` for the smallest `n` of 20, 25,
+    /// 30, ... (steps by 25 %) up to 20 000 that passes. `None` for a
+    /// contact that does not rebound (overdamped) or when no such step
+    /// passes.
+    pub fn recommended_dt(
+        &self,
+        m_eff: f64,
+        r_eff: f64,
+        v: f64,
+        tol: f64,
+    ) -> Option<RecommendedDt> {
+        let c = self.collision(m_eff, r_eff, v);
+        if !(c.duration.is_finite() && c.duration > 0.0 && c.restitution > 0.0) {
+            return None;
+        }
+        let mut n = 20.0_f64;
+        while n <= 20_000.0 {
+            let dt = c.duration / n;
+            let mut worst = 0.0_f64;
+            for k in 0..16 {
+                let e = self.discrete_restitution(m_eff, r_eff, v, dt, (k as f64 + 0.5) / 16.0);
+                let err = (e - c.restitution).abs() / c.restitution;
+                worst = if err.is_nan() {
+                    f64::INFINITY
+                } else {
+                    worst.max(err)
+                };
+                if worst > tol {
+                    break;
+                }
+            }
+            if worst <= tol {
+                return Some(RecommendedDt {
+                    dt,
+                    steps_per_contact: n,
+                    restitution: c.restitution,
+                    worst_error: worst,
+                    contact_time: c.duration,
+                });
+            }
+            n = (n * 1.25).round();
+        }
+        None
     }
 }
 
@@ -378,6 +468,22 @@ impl LawKernel for LinearKernel {
         let xi_dot = g.normal_velocity;
         NormalLaw::combine(self.k_r, k_v, 1.0, xi, xi, xi_dot, 2.0, self.cap)
     }
+}
+
+/// The time step [`NormalLaw::recommended_dt`] finds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecommendedDt {
+    /// The time step (s).
+    pub dt: f64,
+    /// Steps per contact `t_c / Δt`.
+    pub steps_per_contact: f64,
+    /// The restitution of the continuous law.
+    pub restitution: f64,
+    /// The largest relative error of the discrete restitution over the
+    /// contact-onset phases at this step.
+    pub worst_error: f64,
+    /// The contact time `t_c` (s).
+    pub contact_time: f64,
 }
 
 /// A head-on collision under one law: see [`NormalLaw::collision`].

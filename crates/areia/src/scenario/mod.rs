@@ -528,6 +528,39 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                 ),
             ));
         }
+        // the restitution the laws were given, delivered at this step?
+        let (mut m_min, mut r_min, mut vmax) = (f64::INFINITY, f64::INFINITY, 0.0_f64);
+        for i in 0..particles.len() {
+            if !particles.frozen[i] {
+                m_min = m_min.min(particles.mass[i]);
+                r_min = r_min.min(particles.radius[i]);
+                vmax = vmax.max(particles.vel[i].length());
+            }
+        }
+        let v = vmax
+            .max((2.0 * params.fields.gravity.length() * (box_max - box_min).length()).sqrt())
+            .max(1e-3);
+        let mut worst: Option<(f64, f64)> = None;
+        let mut seen: Vec<crate::contact::NormalLaw> = Vec::new();
+        for law in params.laws.laws() {
+            if seen.contains(&law.normal) || !law.normal.is_damped() {
+                continue;
+            }
+            seen.push(law.normal);
+            for (m, r) in [(m_min / 2.0, r_min / 2.0), (m_min, r_min)] {
+                if let Some(rec) = law.normal.recommended_dt(m, r, v, 0.01)
+                    && dt > rec.dt
+                    && worst.is_none_or(|(d, _)| rec.dt < d)
+                {
+                    worst = Some((rec.dt, rec.restitution));
+                }
+            }
+        }
+        if let Some((d, e)) = worst {
+            warnings.push(format!(
+                "time.dt = {dt:e} s misses the restitution {e:.3} by more than 1 % at some contact-onset phase (velocity Verlet, dashpot at the half-step velocity); dt <= {d:.3e} s delivers it"
+            ));
+        }
         if dt > tc / 50.0 {
             warnings.push(format!(
                 "time.dt = {dt:e} s resolves the shortest contact (t_c = {tc:.3e} s) in only {:.0} steps; \

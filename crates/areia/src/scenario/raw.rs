@@ -140,6 +140,7 @@ pub(super) struct RawSource {
     pub material: Option<S<String>>,
     pub inertia: Option<S<String>>,
     pub angular_velocity: Option<S<Vec<f64>>>,
+    pub velocity_jitter: Option<S<f64>>,
     // list
     pub particles: Option<Vec<S<RawListParticle>>>,
     // csv

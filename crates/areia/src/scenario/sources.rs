@@ -50,6 +50,32 @@ pub(super) fn source<D: Dim>(
     field: &str,
     laws: &super::laws::Laws,
 ) -> R<Vec<ParticleInit<D::Vector>>> {
+    let mut out = source_particles::<D>(cx, s, field, laws)?;
+    let r = s.get_ref();
+    if let Some(j) = &r.velocity_jitter {
+        // each velocity component plus a uniform random part in [-a, a],
+        // reproducible for a given seed (a stream apart from the random
+        // placement's)
+        let a = cx.non_negative(j, &format!("{field}.velocity_jitter"))?;
+        let mut rng =
+            Xoshiro256PlusPlus::seed_from_u64(r.seed.unwrap_or(0) ^ 0x9e37_79b9_7f4a_7c15);
+        for p in out.iter_mut().filter(|p| !p.frozen) {
+            for k in 0..D::DIM {
+                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+                let v = p.vel.get(k) + a * (2.0 * u - 1.0);
+                p.vel.set(k, v);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn source_particles<D: Dim>(
+    cx: &Cx,
+    s: &S<RawSource>,
+    field: &str,
+    laws: &super::laws::Laws,
+) -> R<Vec<ParticleInit<D::Vector>>> {
     let r = s.get_ref();
     let f = |name: &str| format!("{field}.{name}");
     let material = laws.material(cx, &r.material, &f("material"), false)?;
@@ -202,7 +228,13 @@ pub(super) fn source<D: Dim>(
             "random",
             r.max_attempts.as_ref().map(|x| x.span()),
         ),
-        ("seed", "random", r.seed.map(|_| s.span())),
+        (
+            "seed",
+            "random",
+            r.seed
+                .filter(|_| r.velocity_jitter.is_none())
+                .map(|_| s.span()),
+        ),
     ];
     for (name, owner, span) in misplaced {
         if let Some(span) = span

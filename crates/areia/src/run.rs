@@ -220,7 +220,7 @@ fn run_loop<D: Dim>(
         Some(dir) => {
             let path = dir.join("diagnostics.csv");
             if resumed {
-                keep_rows_up_to(&path, start_step)?;
+                keep_rows_up_to(&path, start_step, DIAGNOSTICS_HEADER)?;
                 Some(DiagnosticsWriter::append(BufWriter::new(
                     File::options().append(true).open(&path)?,
                 )))
@@ -231,6 +231,27 @@ fn run_loop<D: Dim>(
             }
         }
         None => None,
+    };
+    // the load on every wall at each diagnostics row
+    let has_walls = !sim.params().walls.is_empty()
+        || sim
+            .particles
+            .wall
+            .iter()
+            .any(|&w| w != crate::particles::NO_WALL);
+    let mut walls_csv = match out {
+        Some(dir) if has_walls => {
+            let path = dir.join("walls.csv");
+            if resumed {
+                keep_rows_up_to(&path, start_step, WALLS_HEADER)?;
+                Some(BufWriter::new(File::options().append(true).open(&path)?))
+            } else {
+                let mut f = BufWriter::new(File::create(&path)?);
+                writeln!(f, "{WALLS_HEADER}")?;
+                Some(f)
+            }
+        }
+        _ => None,
     };
     let mut pvd: Vec<(f64, String)> = Vec::new();
     let mut dump = None;
@@ -368,6 +389,9 @@ fn run_loop<D: Dim>(
         if let Some(d) = diag.as_mut() {
             d.write(&first)?;
         }
+        if let Some(w) = walls_csv.as_mut() {
+            write_wall_rows(w, &sim)?;
+        }
         write_files(&sim, &mut pvd, &mut dump)?;
         tally = Some(RunTally {
             dump_bytes: 0,
@@ -396,6 +420,9 @@ fn run_loop<D: Dim>(
             tally.max_overlap_rel = tally.max_overlap_rel.max(s.max_overlap_rel);
             if let Some(d) = diag.as_mut() {
                 d.write(&s)?;
+            }
+            if let Some(w) = walls_csv.as_mut() {
+                write_wall_rows(w, &sim)?;
             }
             progress(&s, steps);
             last = s;
@@ -466,17 +493,17 @@ fn run_loop<D: Dim>(
 /// Keeps the header and the complete rows of `diagnostics.csv` with
 /// `step <= last` (a run killed while writing may leave a partial last
 /// line: it is dropped, not read as a short step number).
-fn keep_rows_up_to(path: &Path, last: u64) -> std::io::Result<()> {
+fn keep_rows_up_to(path: &Path, last: u64, header: &str) -> std::io::Result<()> {
     let mut kept = String::new();
     if let Ok(text) = std::fs::read(path) {
         let text = String::from_utf8_lossy(&text);
         // the segments before a newline are the complete lines
         let mut lines: Vec<&str> = text.split('\n').collect();
         lines.pop();
-        let fields = DIAGNOSTICS_HEADER.split(',').count();
+        let fields = header.split(',').count();
         for (k, line) in lines.into_iter().enumerate() {
             let keep = if k == 0 {
-                line == DIAGNOSTICS_HEADER
+                line == header
             } else {
                 line.split(',').count() == fields
                     && line
@@ -491,10 +518,45 @@ fn keep_rows_up_to(path: &Path, last: u64) -> std::io::Result<()> {
             }
         }
     }
-    if !kept.starts_with(DIAGNOSTICS_HEADER) {
-        kept = format!("{DIAGNOSTICS_HEADER}\n{kept}");
+    if !kept.starts_with(header) {
+        kept = format!("{header}\n{kept}");
     }
     let mut f = File::create(path)?;
     f.write_all(kept.as_bytes())?;
     f.flush()
+}
+
+/// Columns of `walls.csv`: one row per wall per diagnostics row; `kind` is
+/// `plane` (analytic wall `wall`, in scenario order) or `particles` (the
+/// wall of frozen particles of `[[walls]]` entry `wall`). Force on the wall
+/// (N); torque (N m) about the plane's point or the frozen wall's
+/// centroid, z only in 2D; contacts touching it.
+pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts";
+
+fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
+    use crate::math::{Angular, Vector};
+    let (planes, groups) = sim.wall_loads();
+    let rows = planes
+        .iter()
+        .enumerate()
+        .map(|(k, l)| (k as u32, "plane", l))
+        .chain(groups.iter().map(|(g, l)| (*g, "particles", l)));
+    for (k, kind, l) in rows {
+        let f = l.force.to_array3();
+        let t = l.torque.to_array3();
+        writeln!(
+            w,
+            "{},{:e},{k},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            sim.step_count(),
+            sim.time(),
+            f[0],
+            f[1],
+            f[2],
+            t[0],
+            t[1],
+            t[2],
+            l.contacts
+        )?;
+    }
+    w.flush()
 }

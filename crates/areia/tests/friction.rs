@@ -577,3 +577,82 @@ fn ledger_closes_for_a_damped_frictional_pile() {
         assert!(res.abs() < 1e-3, "{name}: residual {res}");
     }
 }
+
+/// Walls bear the weight of a settled frictional pile: the loads of the
+/// analytic walls and of a floor of frozen particles (`wall_loads`) add up
+/// to m g, and the horizontal loads (side walls and the floor's friction)
+/// cancel.
+#[test]
+fn walls_bear_the_weight_of_a_settled_pile() {
+    use rand_xoshiro::rand_core::{Rng, SeedableRng};
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(2);
+    let mut u = |a: f64, b: f64| a + (b - a) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    let mut law = law(0.4);
+    law.rolling = RollingLaw::Sds {
+        k: 3e3,
+        gamma: 0.2,
+        mu: 0.1,
+    };
+    let l = 0.12;
+    let mut prm = SimParams::<D2>::new(glam::DVec2::ZERO, glam::DVec2::splat(l), 8e-6, law);
+    prm.skin = 0.002;
+    prm.fields.gravity = glam::DVec2::new(0.0, -G);
+    prm.walls = areia::wall::BoxSide::all::<D2>()
+        .iter()
+        .filter(|s| s.axis != 1 || s.upper)
+        .map(|s| s.plane(glam::DVec2::ZERO, glam::DVec2::splat(l)))
+        .collect();
+    let mut p = Particles::<D2>::new();
+    // the floor: touching frozen discs of wall 7
+    for k in 0..16 {
+        let mut f = ParticleInit::new(
+            glam::DVec2::new(0.004 + 0.008 * k as f64, 0.004),
+            0.004,
+            1.0,
+        )
+        .frozen();
+        f.wall = 7;
+        p.push(f);
+    }
+    let mut weight = 0.0;
+    for a in 0..6 {
+        for b in 0..6 {
+            let r = u(0.005, 0.007);
+            let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            weight += m * G;
+            p.push(ParticleInit::new(
+                glam::DVec2::new(
+                    0.012 + 0.018 * a as f64 + u(-0.002, 0.002),
+                    0.02 + 0.016 * b as f64,
+                ),
+                r,
+                m,
+            ));
+        }
+    }
+    let mut sim = Simulation::new(prm, p).unwrap();
+    sim.run(120_000).unwrap();
+    assert!(
+        sim.energies().kinetic < 1e-12,
+        "settled: {}",
+        sim.energies().kinetic
+    );
+    let (planes, groups) = sim.wall_loads();
+    assert_eq!(groups.len(), 1);
+    assert_eq!(groups[0].0, 7);
+    let fy: f64 = planes.iter().map(|l| l.force.y).sum::<f64>() + groups[0].1.force.y;
+    let fx: Vec<f64> = planes.iter().map(|l| l.force.x).collect();
+    println!(
+        "weight {weight:.6e} N, walls bear {:.6e} N (rel {:.1e}); side walls {fx:?}",
+        -fy,
+        -fy / weight - 1.0
+    );
+    assert!(groups[0].1.contacts > 5);
+    // measured 1.8e-14
+    assert!((-fy / weight - 1.0).abs() < 1e-12, "{fy} vs {weight}");
+    let sum_x: f64 = fx.iter().sum::<f64>() + groups[0].1.force.x;
+    assert!(
+        sum_x.abs() < 1e-12 * weight,
+        "horizontal loads cancel: {sum_x}"
+    );
+}

@@ -195,6 +195,7 @@ pub(super) fn walls<D: Dim>(
                     on_periodic(&s)?;
                     for mut p in particle_wall::<D>(box_min, box_max, s, count, radius, 0.0) {
                         p.material = material;
+                        p.wall = k as u32;
                         particles.push(p);
                     }
                 }

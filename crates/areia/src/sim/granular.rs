@@ -998,3 +998,170 @@ impl<V: Vector> Granular<'_, V> {
         }
     }
 }
+
+/// The force and torque a wall receives from the particles touching it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallLoad<V: Vector> {
+    /// Force on the wall (N): minus the sum of its contact forces on the
+    /// particles.
+    pub force: V,
+    /// Torque on the wall about its reference point (N m): the plane's
+    /// `point`, or the centroid of a wall of frozen particles.
+    pub torque: V::Angular,
+    /// Contacts.
+    pub contacts: usize,
+}
+
+/// The loads of the analytic walls (in order) and of the walls of frozen
+/// particles (by wall index).
+pub type WallLoads<V> = (Vec<WallLoad<V>>, Vec<(u32, WallLoad<V>)>);
+
+/// The loads of the analytic walls (in order) and of the walls of frozen
+/// particles (by their [`crate::particles::Particles::wall`] index) at the
+/// current state: each contact force evaluated from the state without
+/// advancing its history (the springs as the last step left them).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn wall_loads<V: Vector>(
+    pos: &[V],
+    vel: &[V],
+    omega: &[V::Angular],
+    radius: &[f64],
+    mass: &[f64],
+    inv_mass: &[f64],
+    material: &[u16],
+    wall_of: &[u32],
+    list: &PairList<V>,
+    hist: &HistArrays<V>,
+    wall_hist: &HistArrays<V>,
+    laws: &[Compiled],
+    materials: usize,
+    walls: &[Plane<V>],
+    shifts: &[V; 27],
+) -> WallLoads<V> {
+    let zero = WallLoad {
+        force: V::ZERO,
+        torque: V::Angular::ZERO,
+        contacts: 0,
+    };
+    let mut planes = vec![zero; walls.len()];
+    let law = |a: u16, b: u16| &laws[a as usize * materials + b as usize];
+    let (wo, wi) = (list.wall_offsets(), list.wall_indices());
+    for i in list.wall_particles() {
+        let i = *i as usize;
+        let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
+        for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
+            let w = w as usize;
+            let plane = &walls[w];
+            let s = plane.distance(pos[i]);
+            if s >= radius[i] {
+                continue;
+            }
+            let mut h = if wall_hist.t.len() > q {
+                wall_hist.get(q)
+            } else {
+                History::default()
+            };
+            let o = contact::<V, SHAPE_ANY>(
+                law(material[i], plane.material),
+                -plane.normal,
+                radius[i] - s,
+                mass[i],
+                radius[i],
+                (radius[i], 0.0),
+                (vel[i], V::ZERO),
+                (omega[i], V::Angular::ZERO),
+                &mut h,
+                0.0,
+            );
+            // the contact point, on the wall below the particle
+            let xc = pos[i] - plane.normal * s;
+            let l = &mut planes[w];
+            l.force -= o.force;
+            l.torque += (xc - plane.point).cross(-o.force);
+            l.contacts += 1;
+        }
+    }
+    // walls of frozen particles: the pairs with a frozen partner
+    let mut groups: Vec<(u32, WallLoad<V>, V, usize)> = Vec::new();
+    let images = list.images();
+    for (k, &[i, j]) in list.pairs().iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let (m, f) = if inv_mass[j] == 0.0 && inv_mass[i] > 0.0 {
+            (i, j)
+        } else if inv_mass[i] == 0.0 && inv_mass[j] > 0.0 {
+            (j, i)
+        } else {
+            continue;
+        };
+        let g = wall_of[f];
+        if g == crate::particles::NO_WALL {
+            continue;
+        }
+        let mut xf = pos[f];
+        if let Some(&c) = images.get(k) {
+            // the image code is of j seen from i
+            let shift = shifts[c as usize];
+            if f == j {
+                xf += shift;
+            } else {
+                xf -= shift;
+            }
+        }
+        let d = xf - pos[m];
+        let rsum = radius[m] + radius[f];
+        let d2 = d.length_squared();
+        if d2 >= rsum * rsum {
+            continue;
+        }
+        let dist = d2.sqrt();
+        let n = d * (1.0 / dist.max(f64::MIN_POSITIVE));
+        let mut h = if hist.t.len() > k {
+            hist.get(k)
+        } else {
+            History::default()
+        };
+        if m == j {
+            h = h.flipped();
+        }
+        let o = contact::<V, SHAPE_ANY>(
+            law(material[m], material[f]),
+            n,
+            rsum - dist,
+            mass[m],
+            radius[m] * radius[f] / rsum,
+            (radius[m], radius[f]),
+            (vel[m], V::ZERO),
+            (omega[m], V::Angular::ZERO),
+            &mut h,
+            0.0,
+        );
+        let xc = pos[m] + n * (radius[m] - 0.5 * (rsum - dist));
+        let e = match groups.iter_mut().position(|e| e.0 == g) {
+            Some(p) => &mut groups[p],
+            None => {
+                groups.push((g, zero, V::ZERO, 0));
+                groups.last_mut().expect("pushed")
+            }
+        };
+        e.1.force -= o.force;
+        e.1.torque += xc.cross(-o.force);
+        e.1.contacts += 1;
+        let _ = f;
+    }
+    // torques about each group's centroid: T_c = T_0 - c x F
+    let mut out = Vec::new();
+    groups.sort_by_key(|e| e.0);
+    for (g, mut l, _, _) in groups {
+        let (mut c, mut n) = (V::ZERO, 0.0_f64);
+        for f in 0..pos.len() {
+            if wall_of[f] == g {
+                c += pos[f];
+                n += 1.0;
+            }
+        }
+        let c = c * (1.0 / n.max(1.0));
+        l.torque -= c.cross(l.force);
+        out.push((g, l));
+    }
+    (planes, out)
+}

@@ -31,6 +31,7 @@ pub mod params;
 mod passes;
 pub mod state;
 
+pub use granular::{WallLoad, WallLoads};
 pub use ledger::{Energies, Sample};
 pub use params::{SearchKind, SimParams};
 pub use state::{Escape, EscapeRoute, SetupError, SimState, StepError, StepReport};
@@ -488,6 +489,46 @@ impl<D: Dim> Simulation<D> {
         self.interval_overlap = self.worst_step.overlap;
         self.interval_rel = self.worst_step.rel;
         s
+    }
+
+    /// The force and torque each wall receives at the current state: the
+    /// analytic walls in order, then the walls of frozen particles by their
+    /// index ([`Particles::wall`]). Each contact force is evaluated from the
+    /// state (the end-of-step velocities, the springs as the step left
+    /// them); torques are about the plane's point or the frozen wall's
+    /// centroid.
+    pub fn wall_loads(&self) -> WallLoads<D::Vector> {
+        let p = &self.particles;
+        let compiled: Vec<granular::Compiled>;
+        let laws = if self.compiled.len() == self.params.laws.laws().len() {
+            &self.compiled[..]
+        } else {
+            compiled = self
+                .params
+                .laws
+                .laws()
+                .iter()
+                .map(granular::Compiled::new)
+                .collect();
+            &compiled[..]
+        };
+        granular::wall_loads(
+            &p.pos,
+            &p.vel,
+            &p.omega,
+            &p.radius,
+            &p.mass,
+            &p.inv_mass,
+            &p.material,
+            &p.wall,
+            &self.list,
+            &self.hist,
+            &self.wall_hist,
+            laws,
+            self.params.laws.materials(),
+            &self.params.walls,
+            &self.params.periodicity().shifts(),
+        )
     }
 
     /// The diagnostics of the current state without resetting the interval

@@ -631,6 +631,14 @@ fn walls_bear_the_weight_of_a_settled_pile() {
         }
     }
     let mut sim = Simulation::new(prm, p).unwrap();
+    // before the pile lands every wall is listed, unloaded (a row for each
+    // wall in walls.csv from the first step)
+    let (planes0, groups0) = sim.wall_loads();
+    assert_eq!(planes0.len(), 3);
+    assert_eq!(groups0.len(), 1);
+    assert_eq!((groups0[0].0, groups0[0].1.contacts), (7, 0));
+    assert_eq!(groups0[0].1.force, glam::DVec2::ZERO);
+    assert!(planes0.iter().all(|l| l.contacts == 0));
     sim.run(120_000).unwrap();
     assert!(
         sim.energies().kinetic < 1e-12,

@@ -66,7 +66,9 @@ fn requested_restitution_is_the_continuous_restitution() {
                 let c = law.collision(m, r, V);
                 let err = (c.restitution - e).abs();
                 worst = worst.max(err);
-                assert!(err < 2e-6, "{name} m {m} r {r}: e {}", c.restitution);
+                // measured: at most 1.0e-10 (the collision integrator's
+                // resolution)
+                assert!(err < 1e-9, "{name} m {m} r {r}: e {}", c.restitution);
             }
         }
     }
@@ -91,7 +93,8 @@ fn requested_restitution_is_the_continuous_restitution() {
         );
         // measured: within 5.4e-7 (the numerical collision's resolution)
         assert!((got - e).abs() < 1e-6, "{e}: {got}");
-        assert!((c / (5.0_f64.sqrt() * beta.abs()) - 1.0).abs() < 1e-5);
+        // measured: the coefficients agree within 1.3e-6
+        assert!((c / (5.0_f64.sqrt() * beta.abs()) - 1.0).abs() < 5e-6);
     }
 }
 

@@ -1082,7 +1082,7 @@ pub(super) fn wall_loads<V: Vector>(
         }
     }
     // walls of frozen particles: the pairs with a frozen partner
-    let mut groups: Vec<(u32, WallLoad<V>, V, usize)> = Vec::new();
+    let mut groups: Vec<(u32, WallLoad<V>)> = Vec::new();
     let images = list.images();
     for (k, &[i, j]) in list.pairs().iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
@@ -1139,27 +1139,36 @@ pub(super) fn wall_loads<V: Vector>(
         let e = match groups.iter_mut().position(|e| e.0 == g) {
             Some(p) => &mut groups[p],
             None => {
-                groups.push((g, zero, V::ZERO, 0));
+                groups.push((g, zero));
                 groups.last_mut().expect("pushed")
             }
         };
         e.1.force -= o.force;
         e.1.torque += xc.cross(-o.force);
         e.1.contacts += 1;
-        let _ = f;
     }
-    // torques about each group's centroid: T_c = T_0 - c x F
-    let mut out = Vec::new();
-    groups.sort_by_key(|e| e.0);
-    for (g, mut l, _, _) in groups {
-        let (mut c, mut n) = (V::ZERO, 0.0_f64);
-        for f in 0..pos.len() {
-            if wall_of[f] == g {
-                c += pos[f];
-                n += 1.0;
-            }
+    // every wall of frozen particles gets its row, touched or not; torques
+    // about each group's centroid: T_c = T_0 - c x F
+    let mut centroids: Vec<(u32, V, f64)> = Vec::new();
+    for (f, &g) in wall_of.iter().enumerate() {
+        if g == crate::particles::NO_WALL {
+            continue;
         }
-        let c = c * (1.0 / n.max(1.0));
+        let e = match centroids.iter_mut().position(|e| e.0 == g) {
+            Some(p) => &mut centroids[p],
+            None => {
+                centroids.push((g, V::ZERO, 0.0));
+                centroids.last_mut().expect("pushed")
+            }
+        };
+        e.1 += pos[f];
+        e.2 += 1.0;
+    }
+    centroids.sort_by_key(|e| e.0);
+    let mut out = Vec::with_capacity(centroids.len());
+    for (g, sum, n) in centroids {
+        let c = sum * (1.0 / n);
+        let mut l = groups.iter().find(|e| e.0 == g).map_or(zero, |e| e.1);
         l.torque -= c.cross(l.force);
         out.push((g, l));
     }

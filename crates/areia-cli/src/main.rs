@@ -12,6 +12,8 @@ use areia::contact::{Damping, NormalLaw, Stiffness};
 use areia::math::{Dim, Vector};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+mod folder;
+
 use areia::checkpoint::{AnyCheckpoint, Checkpoint};
 use areia::run::{RunTally, Summary, run_resumed, run_with};
 use areia::scenario::{AnyScenario, Setup, load_file, load_str};
@@ -57,9 +59,14 @@ enum Command {
     Resume {
         /// The checkpoint file.
         checkpoint: PathBuf,
-        /// Output folder (default: the checkpoint's folder).
+        /// Output folder (default: the checkpoint's folder). Another folder
+        /// receives a copy of the run's files up to the checkpoint, then the
+        /// rest of the run.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace the run already in the --out folder.
+        #[arg(long)]
+        force: bool,
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
@@ -95,10 +102,34 @@ enum Command {
 /// Set by Ctrl-C / SIGTERM: the run writes a checkpoint and stops.
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// True while a run can honour [`STOP`] (it checks it after every step and
+/// then writes its checkpoint, summary, plots and video). Outside a run
+/// (reading and checking a scenario, packing a random fill, rendering) a
+/// signal ends the process at once with 130, as does a second signal
+/// during a run.
+static IN_RUN: AtomicBool = AtomicBool::new(false);
+
+/// The signal handler (its own thread, from the `ctrlc` crate).
+fn on_signal() {
+    if IN_RUN.load(Ordering::SeqCst) && !STOP.swap(true, Ordering::SeqCst) {
+        return;
+    }
+    eprintln!("\nareia: interrupted");
+    std::process::exit(130);
+}
+
 fn main() -> ExitCode {
+    // a closed pipe (`areia check f.toml | head -3`) ends the process
+    // quietly, as it does every Unix tool, instead of a panic in println!
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any
+    // thread is started; no handler is involved
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     // without a handler (none can be installed) Ctrl-C just ends the process
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed));
+    let _ = ctrlc::set_handler(on_signal);
     match cli.command {
         None => {
             eprintln!(
@@ -123,27 +154,33 @@ fn main() -> ExitCode {
             if let Err(code) = set_threads(threads) {
                 return code;
             }
-            let text = std::fs::read_to_string(&scenario).unwrap_or_default();
             match load_file(&scenario) {
-                Ok(s) => start(s, &text, &out, force, quiet),
+                Ok(s) => {
+                    // read again to keep a copy: load_file has read it whole
+                    let text = std::fs::read_to_string(&scenario).unwrap_or_default();
+                    start(s, &text, &out, force, quiet)
+                }
                 Err(e) => invalid(&e),
             }
         }
         Some(Command::Resume {
             checkpoint,
             out,
+            force,
             quiet,
             threads,
         }) => {
             if let Err(code) = set_threads(threads) {
                 return code;
             }
-            let out = out.unwrap_or_else(|| {
-                checkpoint
-                    .parent()
-                    .map(Path::to_path_buf)
-                    .unwrap_or_default()
-            });
+            let from = checkpoint
+                .parent()
+                .map(Path::to_path_buf)
+                .unwrap_or_default();
+            let out = out.unwrap_or_else(|| from.clone());
+            if let Err(code) = resume_folder(&checkpoint, &from, &out, force) {
+                return code;
+            }
             match areia::checkpoint::load(&checkpoint) {
                 Ok(AnyCheckpoint::D2(c)) => resume(*c, &out, quiet),
                 Ok(AnyCheckpoint::D3(c)) => resume(*c, &out, quiet),
@@ -205,7 +242,7 @@ fn render_cmd(
                 Some(c) => st.color_by = c,
                 None => {
                     eprintln!(
-                        "error: --color-by: unknown field \"{c}\", expected speed, force, type or id"
+                        "error: --color-by: unknown field \"{c}\", expected speed, force, type, id or overlap"
                     );
                     return ExitCode::from(2);
                 }
@@ -236,10 +273,21 @@ fn render_cmd(
     }
 }
 
+/// `--threads` above this many per core is refused (more threads than
+/// cores only slow a run down, and thousands exhaust the process's limits).
+const MAX_THREADS_PER_CORE: usize = 8;
+
 fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
     if let Some(t) = threads {
         if t == 0 {
             eprintln!("error: --threads must be at least 1");
+            return Err(ExitCode::from(2));
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        if t > MAX_THREADS_PER_CORE * cores {
+            eprintln!(
+                "error: --threads {t} is more than {MAX_THREADS_PER_CORE} per core ({cores} cores here); results do not depend on the thread count, so use at most {cores}"
+            );
             return Err(ExitCode::from(2));
         }
         if let Err(e) = rayon::ThreadPoolBuilder::new()
@@ -259,15 +307,17 @@ fn invalid(e: &areia::scenario::ScenarioError) -> ExitCode {
 }
 
 fn start(s: AnyScenario, text: &str, out: &Path, force: bool, quiet: bool) -> ExitCode {
-    if out.join("diagnostics.csv").exists() && !force {
+    if folder::holds_run(out) && !force {
         eprintln!(
-            "error: {} already holds results (diagnostics.csv); use --force to replace them or --out for another folder",
+            "error: {} already holds a run; use --force to replace it or --out for another folder",
             out.display()
         );
         return ExitCode::from(2);
     }
-    if let Err(e) =
-        std::fs::create_dir_all(out).and_then(|_| std::fs::write(out.join("scenario.toml"), text))
+    // a folder holds one run: the previous run's files go first
+    if let Err(e) = folder::clear(out)
+        .and_then(|_| std::fs::create_dir_all(out))
+        .and_then(|_| std::fs::write(out.join("scenario.toml"), text))
     {
         eprintln!("error: cannot write to {}: {e}", out.display());
         return ExitCode::from(1);
@@ -276,6 +326,40 @@ fn start(s: AnyScenario, text: &str, out: &Path, force: bool, quiet: bool) -> Ex
         AnyScenario::D2(s) => go(s, None, out, quiet),
         AnyScenario::D3(s) => go(s, None, out, quiet),
     }
+}
+
+/// Prepares the folder a resume writes to: the checkpoint's own folder as
+/// it is, or another one, which must hold no run (unless `force`), and
+/// receives a copy of the run's files first.
+fn resume_folder(checkpoint: &Path, from: &Path, out: &Path, force: bool) -> Result<(), ExitCode> {
+    let same = match (from.canonicalize(), out.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => from == out,
+    };
+    if same {
+        return Ok(());
+    }
+    if !checkpoint.is_file() {
+        // load reports it, with the file's name
+        return Ok(());
+    }
+    if folder::holds_run(out) && !force {
+        eprintln!(
+            "error: {} already holds a run; use --force to replace it, or another --out",
+            out.display()
+        );
+        return Err(ExitCode::from(2));
+    }
+    folder::clear(out)
+        .and_then(|_| folder::copy_run(from, out))
+        .map_err(|e| {
+            eprintln!(
+                "error: cannot copy the run from {} to {}: {e}",
+                from.display(),
+                out.display()
+            );
+            ExitCode::from(1)
+        })
 }
 
 fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool) -> ExitCode {
@@ -355,6 +439,47 @@ fn go<D: Dim>(
             eprintln!("{line}");
         }
     };
+    let manifest = |status: &str, summary: &str| {
+        use toml::Value;
+        let mut t = toml::Table::new();
+        let mut put = |k: &str, v: Value| {
+            t.insert(k.to_string(), v);
+        };
+        put("status", Value::from(status));
+        put("areia_version", Value::from(env!("CARGO_PKG_VERSION")));
+        put(
+            "command",
+            Value::from(std::env::args().collect::<Vec<_>>().join(" ")),
+        );
+        put("scenario", Value::from("scenario.toml"));
+        put("started_unix", Value::from(started as i64));
+        if status != "running" {
+            put("ended_unix", Value::from(unix_now() as i64));
+        }
+        if let Some(s) = resumed_at {
+            put("resumed_at_step", Value::from(s as i64));
+        }
+        put(
+            "files",
+            Value::Array(folder::listing(out).into_iter().map(Value::from).collect()),
+        );
+        if !summary.is_empty() {
+            put("summary", Value::from(summary));
+        }
+        format!(
+            "# written by areia when the run starts (status running) and again when it ends\n{}",
+            toml::to_string(&t).unwrap_or_default()
+        )
+    };
+    // a folder whose run was killed says so: no summary, status "running"
+    let _ = std::fs::remove_file(out.join("summary.txt"));
+    if let Err(e) = std::fs::create_dir_all(out)
+        .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest("running", "")))
+    {
+        eprintln!("error: cannot write to {}: {e}", out.display());
+        return ExitCode::from(1);
+    }
+    IN_RUN.store(true, Ordering::SeqCst);
     let res = match from {
         None => run_with(s, None, Some(out), Some(&STOP), progress),
         Some((state, tally)) => run_resumed(s, state, tally, Some(out), Some(&STOP), progress),
@@ -371,14 +496,15 @@ fn go<D: Dim>(
     };
     let text = summary.lines().join("\n") + "\n";
     print!("{text}");
-    let manifest = format!(
-        "# written by areia at the end of the run\nareia_version = \"{}\"\nscenario = \"scenario.toml\"\nstarted_unix = {started}\nended_unix = {}\nresumed_at_step = {}\nsummary = \"\"\"\n{text}\"\"\"\n",
-        env!("CARGO_PKG_VERSION"),
-        unix_now(),
-        resumed_at.map_or("-1".to_string(), |s| s.to_string()),
-    );
+    let status = if summary.error.is_some() {
+        "stopped"
+    } else if summary.interrupted.is_some() {
+        "interrupted"
+    } else {
+        "complete"
+    };
     if let Err(e) = std::fs::write(out.join("summary.txt"), &text)
-        .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest))
+        .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest(status, &text)))
     {
         eprintln!("error: cannot write summary: {e}");
         return ExitCode::from(1);
@@ -523,6 +649,7 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     let laws = &prm.laws;
     let n = laws.materials() as u16;
     let mut seen: Vec<(areia::contact::ContactLaw, bool)> = Vec::new();
+    let mut overlap_warnings: Vec<String> = Vec::new();
     for a in 0..n {
         for b in a..n {
             let law = laws.get(a, b);
@@ -557,6 +684,13 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
                 continue;
             }
             tc_min = tc_min.min(c.duration);
+            if c.max_overlap / rmin > areia::run::OVERLAP_GUARD {
+                overlap_warnings.push(format!(
+                    "{name}: the predicted peak overlap, {:.2} % of the radius at {v:.3e} m/s, exceeds the usual DEM guard of {:.0} %; raise the stiffness (k_r, or the Young's modulus) for grains this hard",
+                    100.0 * c.max_overlap / rmin,
+                    100.0 * areia::run::OVERLAP_GUARD
+                ));
+            }
             println!(
                 "    lightest pair (m_eff = {m_eff:e} kg): contact time {:.4e} s ({:.0} steps), restitution {:.4}, peak overlap {:.4e} m ({:.2} % of radius)",
                 c.duration,
@@ -593,10 +727,17 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     } else {
         println!("recommended dt   none: no contact time could be estimated (no mobile particle?)");
     }
-    if s.warnings.is_empty() {
+    let m = &s.memory;
+    println!(
+        "memory           about {:.3} GiB ({} particles, about {:.3e} listed pairs)",
+        m.total() / (1u64 << 30) as f64,
+        p.len(),
+        m.pair_count
+    );
+    if s.warnings.is_empty() && overlap_warnings.is_empty() {
         println!("warnings         none");
     }
-    for w in &s.warnings {
+    for w in s.warnings.iter().chain(&overlap_warnings) {
         println!("warning: {w}");
     }
     ExitCode::SUCCESS

@@ -160,7 +160,11 @@ fn bad_scenario_exits_2_with_file_line_field() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot read the scenario"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("error: /no/such/file.toml: cannot read: No such file or directory"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -238,7 +242,7 @@ fn existing_results_need_force() {
     assert!(run(false).status.success());
     let o = run(false);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds results"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run"));
     assert!(run(true).status.success());
     let manifest = std::fs::read_to_string(out.join("manifest.toml")).unwrap();
     assert!(manifest.contains("areia_version = \"0.1.0\""), "{manifest}");
@@ -379,4 +383,318 @@ fn video_falls_back_to_gif_and_render_redraws() {
         assert!(out.join(format!("frames/frame_{step:08}.svg")).exists());
     }
     assert!(out.join("plots.png").exists());
+}
+
+/// Ctrl-C in a terminal reaches the whole foreground process group, ffmpeg
+/// included: the run still exits 130 with its checkpoint, summary, plots
+/// and the MP4 of the frames so far. The signal goes to the group, as a
+/// terminal sends it.
+#[test]
+fn ctrl_c_to_the_process_group_keeps_the_mp4() {
+    use std::os::unix::process::CommandExt;
+    let ffmpeg = Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ffmpeg {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "ffmpeg is missing: .ci/run must install it"
+        );
+        eprintln!("SKIPPED: ffmpeg not found");
+        return;
+    }
+    let d = tmp("sigint-group");
+    let text = SMALL
+        .replace("steps = 2000", "steps = 1000000")
+        .replace("every = 100", "every = 1000")
+        + "frames = [\"png\"]\nframes_every = 2000\nvideo = \"mp4\"\nimage_width = 200\n";
+    let sc = d.join("long.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let out = d.join("out");
+    let child = areia()
+        .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["-q", "--threads", "1"])
+        .process_group(0)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let frames = out.join("frames");
+    for _ in 0..1000 {
+        if std::fs::read_dir(&frames).is_ok_and(|r| r.count() >= 4) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    // kill -INT -PGID: the whole group, ffmpeg included
+    let kill = Command::new("kill")
+        .args(["-INT", "--", &format!("-{}", child.id())])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("areia resume"), "{err}");
+    for f in ["summary.txt", "plots.png", "checkpoint.ckp", "video.mp4"] {
+        assert!(out.join(f).exists(), "{f} missing; {err}");
+    }
+    let mp4 = std::fs::metadata(out.join("video.mp4")).unwrap().len();
+    assert!(mp4 > 1000, "video.mp4 has {mp4} bytes");
+}
+
+/// `ffprobe`'s count of the video frames in `f`.
+fn video_frames(f: &Path) -> usize {
+    let o = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args(["-show_entries", "stream=nb_read_frames", "-of", "csv=p=0"])
+        .arg(f)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout).trim().parse().unwrap()
+}
+
+/// A resumed run's video holds the whole run, not only the frames after
+/// the resume: it starts again from the PNG frames of the earlier steps.
+#[test]
+fn a_resumed_video_holds_the_whole_run() {
+    let ffmpeg = Command::new("ffprobe")
+        .arg("-version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ffmpeg {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "ffprobe is missing: .ci/run must install it"
+        );
+        eprintln!("SKIPPED: ffprobe not found");
+        return;
+    }
+    let d = tmp("resume-video");
+    // checkpoints at 1000 and 2000 of 2500 steps; a frame every 200 steps
+    let text = SMALL.replace("steps = 2000", "steps = 2500")
+        + "frames = [\"png\"]\nframes_every = 200\nvideo = \"mp4\"\nimage_width = 200\ncheckpoint_every = 1000\n";
+    let sc = d.join("v.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(video_frames(&out.join("video.mp4")), 13);
+    // resume from the checkpoint at step 2000, as after a kill there
+    let o = areia()
+        .args(["resume", out.join("checkpoint.ckp").to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("resuming at step 2000"), "{err}");
+    assert_eq!(video_frames(&out.join("video.mp4")), 13, "{err}");
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        !names.iter().any(|n| n.starts_with("video.from")),
+        "{names:?}"
+    );
+}
+
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A folder holds one run: `--force` removes what the previous run wrote
+/// (state files, checkpoint, video, frames) and nothing else; a resume into
+/// another folder refuses one that holds a run, and makes a complete copy
+/// of the run in a new one; a run killed early leaves its folder visibly
+/// incomplete (manifest "running", no summary).
+#[test]
+fn a_folder_holds_one_run() {
+    let d = tmp("one-run");
+    let rich = SMALL.replace("steps = 2000", "steps = 2500")
+        + "formats = [\"vtk\", \"csv\", \"dump\"]\ncheckpoint_every = 1000\nframes = [\"png\"]\nframes_every = 500\nvideo = \"gif\"\nimage_width = 200\n";
+    let (a_toml, b_toml) = (d.join("a.toml"), d.join("b.toml"));
+    std::fs::write(&a_toml, &rich).unwrap();
+    std::fs::write(&b_toml, SMALL).unwrap();
+    let out = d.join("out");
+    let run = |sc: &Path, out: &Path, extra: &[&str]| {
+        areia()
+            .args([
+                "run",
+                sc.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "-q",
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&a_toml, &out, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let a_diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("frames/sketch.png"), "mine").unwrap();
+    // without --force: refused, nothing touched
+    let o = run(&b_toml, &out, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(out.join("checkpoint.ckp").exists());
+    let o = run(&b_toml, &out, &["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let names = names_in(&out);
+    for n in &names {
+        assert!(
+            !(n.starts_with("particles")
+                || n.starts_with("state_")
+                || n.starts_with("dump")
+                || n.starts_with("video")
+                || n == "checkpoint.ckp"),
+            "the previous run's {n} is still there: {names:?}"
+        );
+    }
+    assert!(names.contains(&"notes.txt".to_string()), "{names:?}");
+    assert_eq!(names_in(&out.join("frames")), ["sketch.png"]);
+    let m: toml::Table = std::fs::read_to_string(out.join("manifest.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(m["status"].as_str(), Some("complete"));
+    assert!(m.get("resumed_at_step").is_none());
+    let listed: Vec<&str> = m["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let mut present: Vec<&str> = names
+        .iter()
+        .map(String::as_str)
+        .filter(|n| *n != "notes.txt" && *n != "frames")
+        .collect();
+    present.sort();
+    assert_eq!(listed, present);
+
+    // resume run A from its checkpoint (step 2000) into other folders
+    let a = d.join("a");
+    let o = run(&a_toml, &a, &[]);
+    assert!(o.status.success());
+    let resume = |out: &Path, extra: &[&str]| {
+        areia()
+            .args(["resume", a.join("checkpoint.ckp").to_str().unwrap()])
+            .args(["--out", out.to_str().unwrap(), "-q"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // `out` holds run B: refused without --force
+    let o = resume(&out, &[]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("scenario.toml")).unwrap(),
+        SMALL
+    );
+    // a new folder: a complete run, identical to the uninterrupted one
+    let new = d.join("new");
+    let o = resume(&new, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(new.join("diagnostics.csv")).unwrap(),
+        a_diag
+    );
+    assert_eq!(
+        std::fs::read_to_string(new.join("scenario.toml")).unwrap(),
+        rich
+    );
+    assert_eq!(
+        std::fs::read(new.join("dump.lammpstrj")).unwrap(),
+        std::fs::read(a.join("dump.lammpstrj")).unwrap()
+    );
+
+    // a --force rerun killed at once: no old summary, manifest "running"
+    let long = SMALL.replace("steps = 2000", "steps = 100000000");
+    std::fs::write(&b_toml, &long).unwrap();
+    let mut child = areia()
+        .args([
+            "run",
+            b_toml.to_str().unwrap(),
+            "--out",
+            a.to_str().unwrap(),
+        ])
+        .args(["-q", "--force"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let manifest = a.join("manifest.toml");
+    for _ in 0..2000 {
+        let status = std::fs::read_to_string(&manifest)
+            .ok()
+            .and_then(|t| t.parse::<toml::Table>().ok())
+            .and_then(|m| m.get("status").and_then(|s| s.as_str().map(String::from)));
+        if status.as_deref() == Some("running") {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let m: toml::Table = std::fs::read_to_string(&manifest).unwrap().parse().unwrap();
+    assert_eq!(m["status"].as_str(), Some("running"));
+    assert!(!a.join("summary.txt").exists());
+    assert!(!a.join("checkpoint.ckp").exists());
+}
+
+/// `areia render` on a run without CSV snapshots (the default run's
+/// folder) cannot redraw its frames: it says why and exits 2, not 0; plots
+/// alone it redraws.
+#[test]
+fn render_without_snapshots_says_why() {
+    let d = tmp("render-none");
+    let sc = d.join("s.toml");
+    std::fs::write(&sc, SMALL).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let o = areia()
+        .args(["render", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no state_<step>.csv snapshots"), "{err}");
+    let o = areia()
+        .args(["render", out.to_str().unwrap(), "--formats", "none"])
+        .args(["--video", "none"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

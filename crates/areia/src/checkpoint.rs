@@ -153,13 +153,69 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<AnyCheckpoint, CheckpointE
     }
     let decode = |e: rmp_serde::decode::Error| bad(format!("cannot decode the state: {e}"));
     match dim {
-        2 => Ok(AnyCheckpoint::D2(Box::new(
-            rmp_serde::from_slice(payload).map_err(decode)?,
-        ))),
-        3 => Ok(AnyCheckpoint::D3(Box::new(
-            rmp_serde::from_slice(payload).map_err(decode)?,
-        ))),
+        2 => {
+            let c: Checkpoint<D2> = rmp_serde::from_slice(payload).map_err(decode)?;
+            c.validate()
+                .map_err(|w| bad(format!("cannot be continued: {w}")))?;
+            Ok(AnyCheckpoint::D2(Box::new(c)))
+        }
+        3 => {
+            let c: Checkpoint<D3> = rmp_serde::from_slice(payload).map_err(decode)?;
+            c.validate()
+                .map_err(|w| bad(format!("cannot be continued: {w}")))?;
+            Ok(AnyCheckpoint::D3(Box::new(c)))
+        }
         d => Err(bad(format!("dimension {d} in the header"))),
+    }
+}
+
+impl<D: Dim> Checkpoint<D> {
+    /// Why this checkpoint cannot be continued, or `Ok`: a checkpoint is
+    /// input (its checksum guards against accidents, not against a file
+    /// crafted with a valid one), so every count, interval and step is
+    /// checked as the scenario reader checks them, and the state against
+    /// the parameters ([`crate::sim::Simulation::check_resumable`]).
+    pub fn validate(&self) -> Result<(), String> {
+        let max = crate::scenario::MAX_STEPS;
+        if !(1..=max).contains(&self.steps) {
+            return Err(format!("{} steps (1..={max})", self.steps));
+        }
+        if self.state.step() > self.steps {
+            return Err(format!(
+                "the state is at step {}, beyond the run's {} steps",
+                self.state.step(),
+                self.steps
+            ));
+        }
+        if self.output_every == 0 {
+            return Err("a diagnostics interval of 0 steps".into());
+        }
+        let f = &self.files;
+        for (name, v) in [
+            ("state-file", f.every),
+            ("frame", f.frames_every),
+            ("checkpoint", f.checkpoint_every),
+        ] {
+            if v == Some(0) {
+                return Err(format!("a {name} interval of 0 steps"));
+            }
+        }
+        if !(1..=1000).contains(&f.fps) {
+            return Err(format!("video at {} frames per second", f.fps));
+        }
+        if !(100..=8000).contains(&f.style.width) {
+            return Err(format!("frames {} px wide", f.style.width));
+        }
+        let view = f.style.view;
+        let len = view.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if !(len.is_normal() && len.is_finite()) {
+            return Err(format!("view direction {view:?}"));
+        }
+        if self.state.particles().is_empty() {
+            return Err("no particles".into());
+        }
+        crate::sim::Simulation::check_resumable(&self.params, &self.state)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -174,6 +230,7 @@ impl<D: Dim> Checkpoint<D> {
             output_every: self.output_every,
             files: self.files,
             warnings: Vec::new(),
+            memory: Default::default(),
         };
         (setup, self.state, self.tally)
     }

@@ -239,7 +239,12 @@ pub fn scene<D: Dim>(
     let margin = 20.0;
     let top = 40.0;
     let plot_w = (style.width as f64 - 2.0 * margin - bar_w).max(50.0);
-    let scale = plot_w / (a1 - a0).max(f64::MIN_POSITIVE);
+    // a tall, thin box is drawn at most twice as tall as wide (so a frame
+    // stays a sane size, and a GIF's u16 height holds it): the scale that
+    // fits the width, or the one that fits that height
+    let plot_h_max = 2.0 * style.width as f64 - top - margin;
+    let scale = (plot_w / (a1 - a0).max(f64::MIN_POSITIVE))
+        .min(plot_h_max / (b1 - b0).max(f64::MIN_POSITIVE));
     let plot_h = (b1 - b0) * scale;
     let width = (style.width + 1) & !1;
     let height = ((plot_h + top + margin).ceil() as u32 + 1) & !1;
@@ -712,7 +717,14 @@ impl Video {
     ) -> io::Result<(Video, Option<String>)> {
         if !gif && ffmpeg_available() {
             let path = base.with_extension("mp4");
-            let child = Command::new(ffmpeg_program())
+            let mut cmd = Command::new(ffmpeg_program());
+            // its own process group: a terminal's Ctrl-C goes to the whole
+            // foreground group, and ffmpeg must not die with the run's
+            // frames half written; the run stops at its next step and
+            // closes ffmpeg's input, which finishes the video
+            #[cfg(unix)]
+            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            let child = cmd
                 .args([
                     "-y",
                     "-loglevel",
@@ -861,6 +873,19 @@ fn panel<'a, B: plotters::prelude::DrawingBackend>(
     Ok(c)
 }
 
+/// Values beyond this magnitude are drawn at it (J, %, counts).
+const PLOT_CLAMP: f64 = 1e300;
+
+/// The points of a line with both coordinates finite, clamped to
+/// ±[`PLOT_CLAMP`].
+fn finite_points(t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
+    t.iter()
+        .zip(v)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(&a, &b)| (a, b.clamp(-PLOT_CLAMP, PLOT_CLAMP)))
+        .collect()
+}
+
 fn draw_plots<B: plotters::prelude::DrawingBackend>(
     backend: B,
     rows: &[crate::sim::Sample],
@@ -872,9 +897,10 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
     let panels = root.split_evenly((3, 1));
     let t: Vec<f64> = rows.iter().map(|r| r.time).collect();
     let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0),
-        t.last().copied().unwrap_or(1.0).max(1e-300),
+        t.first().copied().filter(|x| x.is_finite()).unwrap_or(0.0),
+        t.last().copied().filter(|x| x.is_finite()).unwrap_or(1.0),
     );
+    let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
     let first = rows.first().map(|r| r.energies).unwrap_or_default();
     let series: Vec<(&str, RGBColor, Vec<f64>)> = vec![
         (
@@ -913,8 +939,14 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
                 .collect(),
         ),
     ];
+    // non-finite values (a run that blew up) are left out of the ranges
+    // and the lines, and the rest is clamped to ±1e300 so that the axes
+    // and their ticks stay finite
     let range = |v: &mut dyn Iterator<Item = f64>| {
-        let (lo, hi) = v.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        let (lo, hi) = v
+            .filter(|x| x.is_finite())
+            .map(|x| x.clamp(-PLOT_CLAMP, PLOT_CLAMP))
+            .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
         if lo > hi {
             (0.0, 1.0)
         } else if hi - lo < 1e-300 {
@@ -933,13 +965,10 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
     )?;
     for (name, col, v) in &series {
         let col = *col;
-        c.draw_series(LineSeries::new(
-            t.iter().copied().zip(v.iter().copied()),
-            col.stroke_width(2),
-        ))
-        .map_err(e)?
-        .label(*name)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+        c.draw_series(LineSeries::new(finite_points(&t, v), col.stroke_width(2)))
+            .map_err(e)?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
     }
     c.configure_series_labels()
         .background_style(WHITE.mix(0.8))
@@ -957,7 +986,7 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         lo.min(0.0)..hi,
     )?;
     c.draw_series(LineSeries::new(
-        t.iter().copied().zip(ov),
+        finite_points(&t, &ov),
         RGBColor(214, 39, 40).stroke_width(2),
     ))
     .map_err(e)?;
@@ -974,19 +1003,16 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
     let blue = RGBColor(31, 119, 180);
     let red = RGBColor(214, 39, 40);
     c.draw_series(LineSeries::new(
-        t.iter().copied().zip(cs),
+        finite_points(&t, &cs),
         blue.stroke_width(2),
     ))
     .map_err(e)?
     .label("contacts")
     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
-    c.draw_series(LineSeries::new(
-        t.iter().copied().zip(es),
-        red.stroke_width(2),
-    ))
-    .map_err(e)?
-    .label("escaped")
-    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
+    c.draw_series(LineSeries::new(finite_points(&t, &es), red.stroke_width(2)))
+        .map_err(e)?
+        .label("escaped")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
     c.configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
@@ -1099,9 +1125,9 @@ fn render_dir_d<D: Dim>(
         .collect();
     snaps.sort();
     let mut notes = Vec::new();
-    if snaps.is_empty() {
-        notes.push(format!(
-            "no state_<step>.csv snapshots in {}: no frames (run with output.formats = [\"csv\"])",
+    if snaps.is_empty() && (!formats.is_empty() || video.is_some()) {
+        return Err(format!(
+            "no state_<step>.csv snapshots in {}: its frames cannot be redrawn (the run's own frames, if it wrote any, are in frames/); run the scenario with output.formats = [\"csv\"] to redraw, or ask for plots only (--formats none --video none)",
             dir.display()
         ));
     }
@@ -1150,4 +1176,77 @@ fn render_dir_d<D: Dim>(
     plots(&rows, &dir.join("plots"))?;
     notes.push(format!("plots {}", dir.join("plots.png").display()));
     Ok(notes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tall, thin box (1e-3 m by 100 m) gives a frame at most twice as
+    /// tall as wide, which rasters (it was 8e7 px tall) and fits a GIF's
+    /// 16-bit height; a wide box keeps its aspect.
+    #[test]
+    fn tall_boxes_give_bounded_frames() {
+        use crate::math::D2;
+        let mut p = Particles::<D2>::new();
+        p.push(crate::particles::ParticleInit::new(
+            glam::DVec2::new(5e-4, 50.0),
+            4e-4,
+            1.0,
+        ));
+        let style = FrameStyle::default();
+        let tall = scene(
+            &p,
+            glam::DVec2::ZERO,
+            glam::DVec2::new(1e-3, 100.0),
+            &[],
+            0.0,
+            &style,
+        );
+        assert!(tall.height <= 2 * style.width, "height {}", tall.height);
+        let pm = raster(&tall);
+        assert_eq!(pm.height(), tall.height);
+        let wide = scene(
+            &p,
+            glam::DVec2::ZERO,
+            glam::DVec2::new(2.0, 1.0),
+            &[],
+            0.0,
+            &style,
+        );
+        assert_eq!(wide.width, style.width);
+        assert!(wide.height < style.width, "height {}", wide.height);
+    }
+
+    /// Rows with infinite, NaN and huge values (a run that blew up) are
+    /// plotted, not looped over: the ranges leave them out.
+    #[test]
+    fn plots_survive_non_finite_rows() {
+        let dir = std::env::temp_dir().join(format!("areia-plots-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut rows = Vec::new();
+        for (k, x) in [0.0, f64::INFINITY, f64::NAN, 1e308, -1e308, 1.0]
+            .into_iter()
+            .enumerate()
+        {
+            let mut s = crate::sim::Sample {
+                step: k as u64,
+                time: k as f64 * 1e-3,
+                ..Default::default()
+            };
+            s.energies.kinetic = x;
+            s.energies.potential = -x;
+            s.max_overlap_rel = x;
+            rows.push(s);
+        }
+        plots(&rows, &dir.join("plots")).unwrap();
+        assert!(dir.join("plots.png").exists() && dir.join("plots.svg").exists());
+        // all rows non-finite: empty axes
+        for r in &mut rows {
+            r.energies.kinetic = f64::NAN;
+            r.time = f64::INFINITY;
+        }
+        plots(&rows, &dir.join("plots2")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -35,6 +35,12 @@ pub struct RunTally {
     pub max_overlap_rel: f64,
 }
 
+/// The largest overlap, relative to the smaller radius, a DEM run should
+/// reach (1 %, the usual guard for stiffness: beyond it the grains behave
+/// as softer ones); `areia check` warns when the predicted peak exceeds it,
+/// and the summary when the run's did.
+pub const OVERLAP_GUARD: f64 = 0.01;
+
 /// What a run did.
 #[derive(Clone, Debug)]
 pub struct Summary {
@@ -106,6 +112,13 @@ impl Summary {
             format!("escaped            {}", self.escaped),
             format!("pair-list builds   {}", self.list_builds),
         ];
+        if self.max_overlap_rel > OVERLAP_GUARD {
+            v.push(format!(
+                "warning            the largest overlap, {:.2} % of the smaller radius, exceeds the usual DEM guard of {:.0} %: contact forces and packing are those of softer grains; raise the stiffness (k_r, or the Young's modulus) or lower the impact speed",
+                100.0 * self.max_overlap_rel,
+                100.0 * OVERLAP_GUARD
+            ));
+        }
         if let Some(e) = &self.error {
             v.push(format!("STOPPED EARLY      {e}"));
         }
@@ -121,6 +134,36 @@ impl Summary {
         }
         v
     }
+}
+
+/// The PNG frames `frames/frame_<step>.png` of every frame step from 0 to
+/// `upto`, in order, if all are there at the frame size; `None` otherwise.
+fn earlier_frames(
+    frames: &Path,
+    every: u64,
+    upto: u64,
+    width: u32,
+    height: u32,
+) -> Option<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut s = 0;
+    while s <= upto {
+        let f = frames.join(format!("frame_{s:08}.png"));
+        let size = std::fs::File::open(&f)
+            .ok()
+            .and_then(|r| {
+                png::Decoder::new(std::io::BufReader::new(r))
+                    .read_info()
+                    .ok()
+            })
+            .map(|r| (r.info().width, r.info().height));
+        if size != Some((width, height)) {
+            return None;
+        }
+        out.push(f);
+        s += every;
+    }
+    Some(out)
 }
 
 /// Errors of a run that are not the physics' fault.
@@ -204,6 +247,7 @@ fn run_loop<D: Dim>(
         output_every,
         files: files.clone(),
         warnings: Vec::new(),
+        memory: Default::default(),
     };
     let (mut sim, mut tally) = match resume {
         None => (setup.into_simulation()?, None),
@@ -354,14 +398,28 @@ fn run_loop<D: Dim>(
             }
             if let Some(gif) = files.video {
                 if video.is_none() {
-                    let name = if resumed {
-                        format!("video.from-{start_step:08}")
+                    // a resumed run's video starts again from the PNG frames
+                    // of the steps before the resume, when they are all there
+                    let earlier = if resumed {
+                        earlier_frames(&frames, every, start_step, scene.width, scene.height)
                     } else {
-                        "video".to_string()
+                        Some(Vec::new())
                     };
-                    let (v, note) =
+                    let name = if earlier.is_some() {
+                        "video".to_string()
+                    } else {
+                        notes.push(format!(
+                            "the video holds the frames from step {start_step} on: the run's earlier frames are not all in frames/ as PNG"
+                        ));
+                        format!("video.from-{start_step:08}")
+                    };
+                    let (mut v, note) =
                         Video::open(&dir.join(name), scene.width, scene.height, files.fps, gif)?;
                     notes.extend(note);
+                    for f in earlier.unwrap_or_default() {
+                        let pm = tiny_skia::Pixmap::load_png(&f).map_err(std::io::Error::other)?;
+                        v.push(&pm)?;
+                    }
                     *video = Some(v);
                 }
                 if let Some(v) = video.as_mut() {

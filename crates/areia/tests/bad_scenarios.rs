@@ -40,7 +40,10 @@ fn every_bad_scenario_gives_its_message() {
         };
         let shown = err.to_string();
         println!("{shown}");
-        let ok = err.line == line
+        // a message echoes the file's text, bounded (long_bad_string.toml
+        // holds a 100 kB value)
+        let ok = shown.chars().count() <= 1000
+            && err.line == line
             && err.field == field
             && err.message.contains(&msg)
             && shown.starts_with(&format!("{}:{line}:", f.display()));

@@ -16,9 +16,10 @@ use crate::sim::{SearchKind, SimParams, Simulation};
 
 /// An invalid scenario: where and why.
 ///
-/// Displays as `file:line:col: field `name`: message`.
+/// Displays as `file:line:col: field `name`: message`, or `file: message`
+/// for a file that cannot be read (`line` 0).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{file}:{line}:{col}: field `{field}`: {message}")]
+#[error("{}", self.render())]
 pub struct ScenarioError {
     /// The scenario file (as given).
     pub file: String,
@@ -30,6 +31,70 @@ pub struct ScenarioError {
     pub field: String,
     /// What is wrong, and what would be right.
     pub message: String,
+}
+
+impl ScenarioError {
+    fn render(&self) -> String {
+        if self.line == 0 {
+            format!("{}: {}", self.file, self.message)
+        } else {
+            format!(
+                "{}:{}:{}: field `{}`: {}",
+                self.file, self.line, self.col, self.field, self.message
+            )
+        }
+    }
+}
+
+/// Most steps one run may take (a day at 10⁷ steps per second is 10¹²):
+/// beyond, the step counter and `time = step · dt` lose their meaning.
+pub const MAX_STEPS: u64 = 1_000_000_000_000;
+
+/// Largest scenario file read (bytes): a larger one (or an endless one
+/// such as `/dev/zero`) is refused before it fills the memory.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 30;
+
+/// Reads a text input file of at most `limit` bytes: the system's reason
+/// when it cannot be read, or the line and column of the first byte that
+/// is not UTF-8.
+pub(crate) fn read_text(path: &Path, limit: u64) -> Result<String, ScenarioError> {
+    use std::io::Read;
+    let name = path.display().to_string();
+    let fail = |line: usize, col: usize, message: String| ScenarioError {
+        file: name.clone(),
+        line,
+        col,
+        field: "-".into(),
+        message,
+    };
+    let f = std::fs::File::open(path).map_err(|e| fail(0, 0, format!("cannot read: {e}")))?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| fail(0, 0, format!("cannot read: {e}")))?;
+    if bytes.len() as u64 > limit {
+        return Err(fail(
+            0,
+            0,
+            format!("larger than {limit} bytes: not read (is it the right file?)"),
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let head = &e.as_bytes()[..at];
+        let line = 1 + head.iter().filter(|&&b| b == b'\n').count();
+        let start = head.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        // the column in characters of the valid text before the byte
+        let col = 1 + std::str::from_utf8(&head[start..]).map_or(0, |t| t.chars().count());
+        fail(
+            line,
+            col,
+            format!(
+                "not UTF-8 text: byte 0x{:02x} at offset {at} (save the file as UTF-8)",
+                e.as_bytes()[at]
+            ),
+        )
+    })
 }
 
 mod laws;
@@ -57,6 +122,8 @@ pub struct Setup<D: Dim> {
     pub files: crate::output::FileOutputs,
     /// Valid but doubtful choices (printed by the CLI).
     pub warnings: Vec<String>,
+    /// The memory the run is expected to need.
+    pub memory: MemoryEstimate,
 }
 
 impl<D: Dim> Setup<D> {
@@ -71,6 +138,103 @@ impl<D: Dim> Setup<D> {
     }
 }
 
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// What a run is expected to hold in memory, in bytes, estimated before it
+/// allocates (`areia check` prints it; a scenario over the machine's memory
+/// is refused).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MemoryEstimate {
+    /// Particle arrays and the simulation's own per-particle arrays
+    /// (`BYTES_PER_PARTICLE` each).
+    pub particles: f64,
+    /// Listed pairs: their expected number ([`MemoryEstimate::pair_count`])
+    /// times `BYTES_PER_PAIR`.
+    pub pairs: f64,
+    /// Expected number of listed pairs: each particle lists the others whose
+    /// centres lie within the list cutoff 2 R_max + skin, at the particles'
+    /// mean number density over the region they occupy.
+    pub pair_count: f64,
+    /// The cell grid's per-cell arrays.
+    pub cells: f64,
+}
+
+impl MemoryEstimate {
+    /// Bytes in all.
+    pub fn total(&self) -> f64 {
+        self.particles + self.pairs + self.cells
+    }
+}
+
+/// Bytes per particle: the particle table and the simulation's own arrays
+/// (236 B measured at 10⁶ discs, docs/performance.md), with room for 3D.
+const BYTES_PER_PARTICLE: f64 = 320.0;
+/// Bytes per listed pair: the pair (8), its image code (1), the sorted
+/// list's and the contact store's share, rounded up.
+const BYTES_PER_PAIR: f64 = 48.0;
+
+fn estimate_memory<D: Dim>(p: &Particles<D>, cutoff: f64, search: &SearchKind) -> MemoryEstimate {
+    let n = p.len() as f64;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for x in &p.pos {
+        for k in 0..D::DIM {
+            lo[k] = lo[k].min(x.get(k));
+            hi[k] = hi[k].max(x.get(k));
+        }
+    }
+    // the occupied region, each side at least one cutoff
+    let mut region = 1.0;
+    for k in 0..D::DIM {
+        region *= (hi[k] - lo[k]).max(cutoff);
+    }
+    let ball = if D::DIM == 2 {
+        std::f64::consts::PI * cutoff * cutoff
+    } else {
+        4.0 / 3.0 * std::f64::consts::PI * cutoff.powi(3)
+    };
+    let per_particle = (n * ball / region).min((n - 1.0).max(0.0));
+    let pair_count = n * per_particle / 2.0;
+    let cells = match search {
+        SearchKind::CellGrid { .. } => 16.0 * n,
+        _ => 0.0,
+    };
+    MemoryEstimate {
+        particles: n * BYTES_PER_PARTICLE,
+        pairs: pair_count * BYTES_PER_PAIR,
+        pair_count,
+        cells,
+    }
+}
+
+/// The memory this process may use, in bytes: the smallest of the machine's
+/// memory (`/proc/meminfo`) and the cgroup's limit (v2 `memory.max`, v1
+/// `memory.limit_in_bytes`); `None` where none can be read.
+pub fn memory_limit() -> Option<u64> {
+    let mut limit: Option<u64> = None;
+    let mut take = |v: u64| limit = Some(limit.map_or(v, |l| l.min(v)));
+    if let Ok(s) = std::fs::read_to_string("/proc/meminfo") {
+        if let Some(kb) = s
+            .lines()
+            .find_map(|l| l.strip_prefix("MemTotal:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        {
+            take(kb.saturating_mul(1024));
+        }
+    }
+    for f in [
+        "/sys/fs/cgroup/memory.max",
+        "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+    ] {
+        if let Some(v) = std::fs::read_to_string(f)
+            .ok()
+            .and_then(|s| s.trim().parse::<u64>().ok())
+        {
+            take(v);
+        }
+    }
+    limit
+}
+
 /// A scenario in whichever dimension it declares.
 pub enum AnyScenario {
     /// `dimension = 2`.
@@ -83,13 +247,7 @@ pub enum AnyScenario {
 /// particle files) are resolved against the file's folder.
 pub fn load_file(path: &Path) -> Result<AnyScenario, ScenarioError> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-        file: name.clone(),
-        line: 0,
-        col: 0,
-        field: "-".into(),
-        message: format!("cannot read the scenario: {e}"),
-    })?;
+    let text = read_text(path, MAX_SCENARIO_BYTES)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     load_str(&text, &name, &base)
 }
@@ -124,6 +282,26 @@ struct Cx<'a> {
 
 type R<T> = Result<T, ScenarioError>;
 
+/// The longest message or field name an error shows whole, in characters:
+/// a message echoes what the file holds, which may be a megabyte string.
+const MAX_SHOWN: usize = 400;
+
+/// `s` whole when short, else its head and tail around a note of what was
+/// left out.
+fn bounded(s: String) -> String {
+    let n = s.chars().count();
+    if n <= MAX_SHOWN {
+        return s;
+    }
+    let keep = MAX_SHOWN / 2;
+    let head: String = s.chars().take(keep).collect();
+    let tail: String = s.chars().skip(n - keep).collect();
+    format!(
+        "{head} [... {} characters left out ...] {tail}",
+        n - 2 * keep
+    )
+}
+
 impl Cx<'_> {
     fn line_col(&self, offset: usize) -> (usize, usize) {
         let offset = offset.min(self.text.len());
@@ -139,8 +317,8 @@ impl Cx<'_> {
             file: self.file.to_string(),
             line,
             col,
-            field: field.to_string(),
-            message: msg.into(),
+            field: bounded(field.to_string()),
+            message: bounded(msg.into()),
         }
     }
 
@@ -272,10 +450,40 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     let dt = cx.positive(&t.dt, "time.dt")?;
     let steps = match (&t.duration, &t.steps) {
         (Some(d), None) => {
-            let d = cx.positive(d, "time.duration")?;
-            (d / dt).round() as u64
+            let dv = cx.positive(d, "time.duration")?;
+            let n = (dv / dt).round();
+            // in floating point first: a step count that saturates or
+            // rounds to zero is refused, not run
+            if n.is_nan() || n > MAX_STEPS as f64 {
+                return Err(cx.err(
+                    d.span(),
+                    "time.duration",
+                    format!(
+                        "{dv:e} s at dt = {dt:e} s is {:.3e} steps, more than {MAX_STEPS:.0e}: a shorter duration or a larger dt",
+                        dv / dt
+                    ),
+                ));
+            }
+            if n < 1.0 {
+                return Err(cx.err(
+                    d.span(),
+                    "time.duration",
+                    format!("{dv:e} s is shorter than one step of {dt:e} s"),
+                ));
+            }
+            n as u64
         }
-        (None, Some(s)) => cx.count(s, "time.steps")? as u64,
+        (None, Some(s)) => {
+            let n = cx.count(s, "time.steps")? as u64;
+            if n > MAX_STEPS {
+                return Err(cx.err(
+                    s.span(),
+                    "time.steps",
+                    format!("{n} is more than {MAX_STEPS:.0e} steps"),
+                ));
+            }
+            n
+        }
         (Some(_), Some(s)) => {
             return Err(cx.err(
                 s.span(),
@@ -381,7 +589,15 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     let mut source_ends = Vec::new();
     for (k, src) in raw.particles.iter().enumerate() {
         let field = format!("particles[{k}]");
-        for mut p in source::<D>(cx, src, &field, &laws)? {
+        let made = source::<D>(cx, src, &field, &laws)?;
+        if made.is_empty() {
+            return Err(cx.err(
+                src.span(),
+                &field,
+                "this source gives no particles (an empty list or file); give it particles or remove it",
+            ));
+        }
+        for mut p in made {
             if laws.names.is_empty() {
                 // without materials: grains 0, frozen particles the walls' 1
                 p.material = u16::from(p.frozen);
@@ -405,8 +621,60 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     }
 
+    // derived quantities, not only the fields as written: a density of
+    // 1e308 gives an infinite mass, a speed of 1e200 an infinite energy
+    for i in 0..n_source {
+        let k = source_of(i);
+        let bad = |what: String| {
+            Err(cx.err(
+                raw.particles[k].span(),
+                &format!("particles[{k}]"),
+                format!("particle {i} of the scenario: {what}"),
+            ))
+        };
+        let m = particles.mass[i];
+        if !(m > 0.0 && m.is_finite()) {
+            return bad(format!(
+                "its mass comes out as {m:e} kg (radius {:e} m): not a positive finite number; check density, mass and radius",
+                particles.radius[i]
+            ));
+        }
+        let inertia = particles.inertia[i];
+        if !(inertia >= 0.0 && inertia.is_finite()) {
+            return bad(format!(
+                "its moment of inertia comes out as {inertia:e} kg m^2"
+            ));
+        }
+        let v2 = particles.vel[i].length_squared();
+        let w2: f64 = crate::math::Angular::to_array3(particles.omega[i])
+            .iter()
+            .map(|w| w * w)
+            .sum();
+        let e = 0.5 * m * v2 + 0.5 * inertia * w2;
+        if !e.is_finite() {
+            return bad(
+                "its kinetic energy is not finite (velocity or angular velocity too large)"
+                    .to_string(),
+            );
+        }
+        if !particles.charge[i].is_finite() {
+            return bad(format!("charge {} is not finite", particles.charge[i]));
+        }
+    }
+
     // walls
     let walls = walls::walls::<D>(cx, raw, box_min, box_max, &laws, periodic, &mut particles)?;
+    if particles.len() > sources::MAX_PARTICLES {
+        return Err(cx.err(
+            raw.walls.first().map_or(0..0, |w| w.span()),
+            "walls",
+            format!(
+                "{} particles with the walls' is more than this build allows ({:.0e})",
+                particles.len(),
+                sources::MAX_PARTICLES as f64
+            ),
+        ));
+    }
 
     // search
     let max_r = particles.max_radius();
@@ -468,6 +736,40 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     }
 
+    // memory, before anything allocates pairs: a skin or a cell that lists
+    // every pair would abort the process rather than fail
+    let memory_estimate = estimate_memory::<D>(&particles, 2.0 * max_r + skin, &search);
+    if let Some(limit) = memory_limit() {
+        if memory_estimate.total() > limit as f64 {
+            let e = &memory_estimate;
+            let (span, field, change) = if e.pairs > e.particles {
+                match &raw.search {
+                    Some(s) if s.get_ref().skin.is_some() => (
+                        s.get_ref().skin.as_ref().unwrap().span(),
+                        "search.skin",
+                        "lower search.skin",
+                    ),
+                    _ => (0..0, "particles", "lower the number of particles"),
+                }
+            } else {
+                (0..0, "particles", "lower the number of particles")
+            };
+            return Err(cx.err(
+                span,
+                field,
+                format!(
+                    "the run would need about {:.1} GiB ({:.1} GiB for {} particles, {:.1} GiB for about {:.3e} listed pairs), more than the {:.1} GiB of this machine; {change}",
+                    e.total() / GIB,
+                    e.particles / GIB,
+                    particles.len(),
+                    e.pairs / GIB,
+                    e.pair_count,
+                    limit as f64 / GIB,
+                ),
+            ));
+        }
+    }
+
     // output
     let (output_every, overlap_limit, files) = output::output(cx, raw, dt, steps)?;
 
@@ -516,6 +818,34 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
 
     // time step against the contact time
     let tc = crate::sim::estimate_contact_time(&params, &particles);
+    if !tc.is_finite() && particles.frozen.iter().any(|f| !f) {
+        // every law overdamped, or one whose numbers overflow: the
+        // undamped contact of the lightest particle must have a duration
+        let (mut m_min, mut r_min) = (f64::INFINITY, f64::INFINITY);
+        for i in 0..particles.len() {
+            if !particles.frozen[i] {
+                m_min = m_min.min(particles.mass[i]);
+                r_min = r_min.min(particles.radius[i]);
+            }
+        }
+        for law in params.laws.laws() {
+            let undamped = crate::contact::NormalLaw {
+                damping: crate::contact::Damping::None,
+                ..law.normal
+            };
+            let c = undamped.collision(m_min / 2.0, r_min / 2.0, 1.0);
+            if !(c.duration.is_finite() && c.duration > 0.0) {
+                return Err(cx.err(
+                    raw.contact.span(),
+                    "contact",
+                    format!(
+                        "the contact law gives no finite contact time for the lightest particles (m = {m_min:e} kg, R = {r_min:e} m): its constants overflow or vanish in double precision ({:?})",
+                        law.normal.stiffness
+                    ),
+                ));
+            }
+        }
+    }
     if tc.is_finite() {
         if dt > tc / 3.0 {
             return Err(cx.err(
@@ -578,5 +908,6 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         output_every,
         files,
         warnings,
+        memory: memory_estimate,
     })
 }

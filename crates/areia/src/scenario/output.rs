@@ -93,7 +93,15 @@ pub(super) fn output(
             files.frames_every = Some(output_every);
         }
         if let Some(r) = &o.video_fps {
-            files.fps = cx.count(r, "output.video_fps")? as u32;
+            let v = cx.count(r, "output.video_fps")?;
+            if v > 1000 {
+                return Err(cx.err(
+                    r.span(),
+                    "output.video_fps",
+                    format!("must lie in 1..=1000 frames per second, got {v}"),
+                ));
+            }
+            files.fps = v as u32;
         }
         if let Some(c) = &o.color_by {
             let name = cx.choice(
@@ -116,11 +124,13 @@ pub(super) fn output(
         }
         if let Some(v) = &o.view {
             let d = v.get_ref();
-            if d.len() != 3 || d.iter().all(|x| *x == 0.0) || d.iter().any(|x| !x.is_finite()) {
+            // the direction is normalised: its length must be representable
+            let len = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if d.len() != 3 || !(len.is_normal() && len.is_finite()) {
                 return Err(cx.err(
                     v.span(),
                     "output.view",
-                    "needs a non-zero direction [x, y, z]",
+                    "needs a non-zero direction [x, y, z] of finite length",
                 ));
             }
             files.style.view = [d[0], d[1], d[2]];

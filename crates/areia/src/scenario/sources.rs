@@ -140,7 +140,7 @@ fn source_particles<D: Dim>(
     };
     let kind_idx = match &r.kind {
         Some(k) if *k.get_ref() < 0 || *k.get_ref() > u32::MAX as i64 => {
-            return Err(cx.err(k.span(), &f("type"), "must be a non-negative integer"));
+            return Err(cx.err(k.span(), &f("type"), "must be an integer in 0..=4294967295"));
         }
         Some(k) => *k.get_ref() as u32,
         None => 0,
@@ -287,11 +287,11 @@ fn source_particles<D: Dim>(
                     init.omega = omega_of(w, &format!("{pf}.angular_velocity"))?;
                 }
                 if let Some(t) = &q.kind {
-                    if *t.get_ref() < 0 {
+                    if *t.get_ref() < 0 || *t.get_ref() > u32::MAX as i64 {
                         return Err(cx.err(
                             t.span(),
                             &format!("{pf}.type"),
-                            "must be a non-negative integer",
+                            "must be an integer in 0..=4294967295",
                         ));
                     }
                     init.kind = *t.get_ref() as u32;
@@ -331,12 +331,16 @@ fn source_particles<D: Dim>(
                     format!("needs {} counts, each >= 1", D::DIM),
                 ));
             }
-            let total: i64 = c.iter().product();
-            if total > 50_000_000 {
+            // checked: a product that wraps must not pass the cap
+            let total = c.iter().try_fold(1i64, |a, &n| a.checked_mul(n));
+            if total.is_none_or(|t| t > MAX_PARTICLES as i64) {
+                let shown = c.iter().map(|&n| n as f64).product::<f64>();
                 return Err(cx.err(
                     counts.span(),
                     &f("counts"),
-                    format!("{total} particles is more than this build allows (5e7)"),
+                    format!(
+                        "{shown:.3e} particles is more than this build allows ({MAX_PARTICLES:.0e})"
+                    ),
                 ));
             }
             let Some(origin) = &r.origin else {
@@ -415,6 +419,13 @@ fn source_particles<D: Dim>(
                 return Err(cx.err(s.span(), &f("count"), "missing: how many particles"));
             };
             let n = cx.count(count, &f("count"))?;
+            if n > MAX_PARTICLES {
+                return Err(cx.err(
+                    count.span(),
+                    &f("count"),
+                    format!("{n} particles is more than this build allows ({MAX_PARTICLES:.0e})"),
+                ));
+            }
             let (rmin, rmax) = match (&r.radius_range, fixed_radius) {
                 (Some(rr), None) => {
                     let v = rr.get_ref();
@@ -452,6 +463,50 @@ fn source_particles<D: Dim>(
                     ));
                 }
             }
+            // random sequential placement jams near a packing fraction of
+            // 0.547 (2D) and 0.38 (3D) (Feder 1980; Cooper 1988): refuse a
+            // fill that cannot be placed now, not after minutes of attempts
+            let region: f64 = (0..D::DIM).map(|k| hi_v.get(k) - lo.get(k)).product();
+            let d = D::DIM as i32;
+            let mean_rd = if rmax > rmin {
+                (rmax.powi(d + 1) - rmin.powi(d + 1)) / ((d + 1) as f64 * (rmax - rmin))
+            } else {
+                rmax.powi(d)
+            };
+            let unit = if D::DIM == 2 {
+                std::f64::consts::PI
+            } else {
+                4.0 / 3.0 * std::f64::consts::PI
+            };
+            let phi = n as f64 * unit * mean_rd / region;
+            // the bound holds for equal sizes (with 3 % for finite regions
+            // and a narrow spread); small grains fill the gaps of a wide
+            // size range, whose jamming fraction has no closed form: there
+            // only more volume than the region is refused here, and the
+            // attempts below end a hopeless fill early
+            let jam = if D::DIM == 2 { 0.547 } else { 0.384 };
+            let (bound, why) = if rmin >= 0.9 * rmax {
+                (
+                    jam * 1.03,
+                    format!(
+                        "random placement of equal sizes jams at {:.1} % in {}D",
+                        100.0 * jam,
+                        D::DIM
+                    ),
+                )
+            } else {
+                (1.0, "their volume exceeds the region's".to_string())
+            };
+            if phi > bound {
+                return Err(cx.err(
+                    count.span(),
+                    &f("count"),
+                    format!(
+                        "too dense: {n} particles fill {:.1} % of the region; {why}; enlarge the region, lower count, or use a lattice source",
+                        100.0 * phi,
+                    ),
+                ));
+            }
             let attempts = match &r.max_attempts {
                 Some(a) => cx.count(a, &f("max_attempts"))?,
                 None => 1000 * n + 10_000,
@@ -462,6 +517,7 @@ fn source_particles<D: Dim>(
                 .map_err(|e| cx.err(s.span(), field, e.to_string()))?;
             let mut placed = Particles::<D>::new();
             let mut tries = 0usize;
+            let mut misses = 0usize;
             // rejection sampling; overlap test against the placed set through a
             // per-cell bucket rebuilt lazily (cheap: the grid rebuild is O(n))
             let dims = grid.dims();
@@ -474,6 +530,19 @@ fn source_particles<D: Dim>(
                         count.span(),
                         &f("count"),
                         format!("placed only {} of {n} non-overlapping particles in {attempts} attempts: the region is too dense; enlarge it or lower count", placed.len()),
+                    ));
+                }
+                // after k failures in a row the acceptance rate is below
+                // 20/k (else k misses in a row have probability e^-20 <
+                // 3e-9) and it only falls as the region fills: placing the
+                // m particles left needs more than m k / 20 attempts, so
+                // stop as soon as that exceeds the budget left
+                let left = (n - placed.len()) as f64;
+                if left * misses as f64 / 20.0 > (attempts - tries) as f64 {
+                    return Err(cx.err(
+                        count.span(),
+                        &f("count"),
+                        format!("placed only {} of {n} non-overlapping particles, the last {misses} attempts all overlapped: the {} left cannot be placed in the {attempts} attempts allowed; the region is too dense; enlarge it or lower count", placed.len(), n - placed.len()),
                     ));
                 }
                 let radius = rmin + (rmax - rmin) * uni();
@@ -508,6 +577,7 @@ fn source_particles<D: Dim>(
                         }
                     }
                 }
+                misses = if ok { 0 } else { misses + 1 };
                 if ok {
                     buckets[grid.flat(c)].push(placed.len() as u32);
                     placed.push(ParticleInit::new(x, radius, 1.0));
@@ -526,6 +596,51 @@ fn source_particles<D: Dim>(
 }
 
 #[allow(clippy::type_complexity)]
+/// Most particles one scenario may create (all sources together are
+/// checked again after the walls are built).
+pub(crate) const MAX_PARTICLES: usize = 50_000_000;
+
+/// Longest line of a CSV source (bytes): a file without line breaks (a
+/// binary file, `/dev/zero`) is refused instead of read whole.
+const MAX_CSV_LINE: usize = 1 << 16;
+
+/// A reader that fails once more than `limit` bytes pass without a newline.
+struct LineBound<R> {
+    inner: R,
+    limit: usize,
+    run: usize,
+}
+
+impl<R> LineBound<R> {
+    fn new(inner: R, limit: usize) -> Self {
+        LineBound {
+            inner,
+            limit,
+            run: 0,
+        }
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for LineBound<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.run = 0;
+            } else {
+                self.run += 1;
+                if self.run > self.limit {
+                    return Err(std::io::Error::other(format!(
+                        "a line longer than {} bytes: not a CSV table",
+                        self.limit
+                    )));
+                }
+            }
+        }
+        Ok(n)
+    }
+}
+
 fn read_csv<D: Dim>(
     cx: &Cx,
     file: &S<String>,
@@ -536,11 +651,12 @@ fn read_csv<D: Dim>(
     make: &dyn Fn(D::Vector, f64, f64) -> ParticleInit<D::Vector>,
 ) -> R<Vec<ParticleInit<D::Vector>>> {
     let shown = path.display().to_string();
+    let f = std::fs::File::open(path)
+        .map_err(|e| cx.err(file.span(), field, format!("cannot read {shown}: {e}")))?;
     let mut rd = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_path(path)
-        .map_err(|e| cx.err(file.span(), field, format!("cannot read {shown}: {e}")))?;
+        .from_reader(LineBound::new(f, MAX_CSV_LINE));
     let headers = rd
         .headers()
         .map_err(|e| cx.err(file.span(), field, format!("{shown}: {e}")))?
@@ -581,6 +697,13 @@ fn read_csv<D: Dim>(
             .and_then(|r| r.position())
             .map_or(k + 2, |p| p.line() as usize);
         let rec = rec.map_err(|e| cx.err(file.span(), field, format!("{shown}:{line}: {e}")))?;
+        if k >= MAX_PARTICLES {
+            return Err(cx.err(
+                file.span(),
+                field,
+                format!("{shown}: more than {MAX_PARTICLES:.0e} rows, more particles than this build allows"),
+            ));
+        }
         let num = |c: usize, name: &str| -> R<f64> {
             let s = rec.get(c).unwrap_or("");
             s.parse::<f64>()
@@ -635,12 +758,12 @@ fn read_csv<D: Dim>(
         }
         if let Some(c) = t_col {
             let t = num(c, "type")?;
-            if t < 0.0 || t.fract() != 0.0 {
+            if !(0.0..=u32::MAX as f64).contains(&t) || t.fract() != 0.0 {
                 return Err(cx.err(
                     file.span(),
                     field,
                     format!(
-                        "{shown}:{line}: column `type`: must be a non-negative integer, got {t}"
+                        "{shown}:{line}: column `type`: must be an integer in 0..=4294967295, got {t}"
                     ),
                 ));
             }

@@ -55,7 +55,19 @@ pub(super) fn walls<D: Dim>(
                                 )
                             })
                     })
-                    .collect(),
+                    .collect::<R<Vec<_>>>()
+                    .and_then(|list| {
+                        for (k, b) in list.iter().enumerate() {
+                            if list[..k].contains(b) {
+                                return Err(cx.err(
+                                    s.span(),
+                                    &format!("{field}.sides"),
+                                    format!("side \"{}\" is listed twice", s.get_ref()[k]),
+                                ));
+                            }
+                        }
+                        Ok(list)
+                    }),
             }
         };
         match cx.choice(
@@ -157,7 +169,17 @@ pub(super) fn walls<D: Dim>(
                 let count = match (&ww.count, &ww.spacing) {
                     (Some(c), None) => cx.count(c, &format!("{field}.count"))?.max(2),
                     (None, Some(s)) => {
-                        (extent / cx.positive(s, &format!("{field}.spacing"))?).round() as usize + 1
+                        let per_side =
+                            (extent / cx.positive(s, &format!("{field}.spacing"))?).round() + 1.0;
+                        // in floating point: a tiny spacing must not wrap
+                        if per_side > 5e7 {
+                            return Err(cx.err(
+                                s.span(),
+                                &format!("{field}.spacing"),
+                                format!("{per_side:.3e} particles per side; use a larger spacing"),
+                            ));
+                        }
+                        per_side as usize
                     }
                     (Some(_), Some(s)) => {
                         return Err(cx.err(

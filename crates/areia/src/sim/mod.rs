@@ -40,7 +40,7 @@ use ledger::{Partner, Tally, Worst};
 
 /// The simulation's own per-particle arrays, aligned with the particles'
 /// slots: they are reordered and filtered with the particles through the
-/// same [`FieldOp`] ([`Aux::visit`]).
+/// same [`FieldOp`] (`Aux::visit`).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 #[serde(bound = "")]
 pub struct Aux<D: Dim> {
@@ -265,6 +265,26 @@ impl<D: Dim> Simulation<D> {
             suggested_dt: self.suggested_dt,
             cell_size: self.cell_size,
         }
+    }
+
+    /// Why `s` cannot be continued with `params` (a length, index or slot
+    /// out of place, a non-finite value, a material without a law, an
+    /// invalid time step, box or skin), or `Ok`: what
+    /// [`Simulation::from_state`] checks, without building anything.
+    pub fn check_resumable(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
+        Self::check_state(params, s)?;
+        Self::check_materials(params, &s.particles)?;
+        if !(params.dt > 0.0 && params.dt.is_finite()) {
+            return Err(SetupError::BadTimeStep(params.dt));
+        }
+        let (lo, hi) = (params.box_min, params.box_max);
+        if !(lo.is_finite() && hi.is_finite() && (0..D::DIM).all(|k| lo.get(k) < hi.get(k))) {
+            return Err(SetupError::BadBox);
+        }
+        if !(params.skin >= 0.0 && params.skin.is_finite()) {
+            return Err(SetupError::BadSkin(params.skin));
+        }
+        Ok(())
     }
 
     /// Continues from a saved state with the same parameters; the forces
@@ -719,10 +739,23 @@ impl<D: Dim> Simulation<D> {
                 other,
                 rel: w.rel,
                 limit: self.params.overlap_limit,
-                suggested_dt: self.suggested_dt,
+                suggested_dt: self.advice_dt(),
             });
         }
         Ok(StepReport { escaped })
+    }
+
+    /// The time step to advise after a failure: t_c / 50 when it is below
+    /// the step that failed; otherwise (the contact time was resolved, and
+    /// faster impacts or an unbounded force broke the run) a quarter of
+    /// the failing step. Always smaller than the step that failed.
+    fn advice_dt(&self) -> f64 {
+        let dt = self.params.dt;
+        if self.suggested_dt < dt && self.suggested_dt > 0.0 {
+            self.suggested_dt
+        } else {
+            dt / 4.0
+        }
     }
 
     /// The error for a non-finite state.
@@ -735,7 +768,7 @@ impl<D: Dim> Simulation<D> {
             step: self.step,
             time: self.time,
             id: p.id.get(i).copied().unwrap_or(0),
-            suggested_dt: self.suggested_dt,
+            suggested_dt: self.advice_dt(),
         }
     }
 

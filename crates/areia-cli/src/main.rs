@@ -50,7 +50,9 @@ enum Command {
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
-        /// Worker threads (default: all cores, or RAYON_NUM_THREADS).
+        /// Worker threads (default: every core of the machine, or
+        /// RAYON_NUM_THREADS; the summary says how many ran). Results do not
+        /// depend on it.
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -70,7 +72,8 @@ enum Command {
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
-        /// Worker threads.
+        /// Worker threads (default: every core of the machine, or
+        /// RAYON_NUM_THREADS).
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -372,6 +375,49 @@ fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool) -> ExitCode {
     go(setup, Some((state, tally)), out, quiet)
 }
 
+/// The parts, most important first, that fit in `width` columns, joined
+/// by two spaces (the first always, cut to the width; a later part that
+/// does not fit is left out, a shorter one after it may still fit).
+fn fit(parts: &[String], width: usize) -> String {
+    let mut line = String::new();
+    for (k, p) in parts.iter().enumerate() {
+        if k == 0 {
+            // the first part always shows, cut to the width if need be
+            line = p.chars().take(width).collect();
+            continue;
+        }
+        let extra = if line.is_empty() { 0 } else { 2 };
+        if line.chars().count() + extra + p.chars().count() > width {
+            continue;
+        }
+        if !line.is_empty() {
+            line += "  ";
+        }
+        line += p;
+    }
+    line
+}
+
+/// Columns of the terminal on stderr (`TIOCGWINSZ`), else `$COLUMNS`, else 80.
+fn terminal_width() -> usize {
+    #[cfg(unix)]
+    {
+        // SAFETY: TIOCGWINSZ fills the winsize struct it is given, and
+        // nothing else; a failure leaves it zeroed
+        let mut ws: libc::winsize = unsafe { std::mem::zeroed() };
+        if unsafe { libc::ioctl(libc::STDERR_FILENO, libc::TIOCGWINSZ, &mut ws) } == 0
+            && ws.ws_col > 0
+        {
+            return ws.ws_col as usize;
+        }
+    }
+    std::env::var("COLUMNS")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .filter(|&c: &usize| c > 0)
+        .unwrap_or(80)
+}
+
 fn unix_now() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -421,22 +467,27 @@ fn go<D: Dim>(
             "#".repeat(filled.min(20)),
             ".".repeat(20 - filled.min(20))
         );
-        let line = format!(
-            "{bar} {:>5.1} %  step {}/{total}  t = {:.4e} s  {:.3e} steps/s  {:.3e} particle-steps/s  ETA {:.0} s  max overlap {:.3} %  total E {:.6e} J  escaped {}",
-            100.0 * sample.step as f64 / total.max(1) as f64,
-            sample.step,
-            sample.time,
-            rate,
-            rate * sample.particles as f64,
-            eta,
-            100.0 * sample.max_overlap_rel,
-            sample.energies.total(),
-            sample.escaped
-        );
+        // most important first: a terminal line keeps what fits its width
+        let parts = [
+            format!(
+                "{bar} {:>5.1} %",
+                100.0 * sample.step as f64 / total.max(1) as f64
+            ),
+            format!("ETA {eta:.0} s"),
+            format!("step {}/{total}", sample.step),
+            format!("t = {:.4e} s", sample.time),
+            format!("max overlap {:.3} %", 100.0 * sample.max_overlap_rel),
+            format!("escaped {}", sample.escaped),
+            format!("{:.3e} particle-steps/s", rate * sample.particles as f64),
+            format!("{rate:.3e} steps/s"),
+            format!("total E {:.6e} J", sample.energies.total()),
+        ];
         if tty {
-            eprint!("\r{line}");
+            let width = terminal_width().saturating_sub(1).max(20);
+            // padded: clears what a longer previous line left
+            eprint!("\r{:<width$}", fit(&parts, width));
         } else {
-            eprintln!("{line}");
+            eprintln!("{}", parts.join("  "));
         }
     };
     let manifest = |status: &str, summary: &str| {
@@ -741,4 +792,35 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         println!("warning: {w}");
     }
     ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fit;
+
+    /// The progress line fits the terminal: on 80 columns it no longer
+    /// wraps into a stack of partial lines (it was 170 characters).
+    #[test]
+    fn progress_fits_the_width() {
+        let parts: Vec<String> = [
+            "[##########..........]  50.0 %",
+            "ETA 12 s",
+            "step 1000/2000",
+            "t = 1.0000e-2 s",
+            "max overlap 1.230 %",
+            "escaped 0",
+            "2.281e7 particle-steps/s",
+            "7.128e5 steps/s",
+            "total E -1.365000e-5 J",
+        ]
+        .map(String::from)
+        .to_vec();
+        for w in [20, 40, 79, 120, 200] {
+            let line = fit(&parts, w);
+            assert!(line.chars().count() <= w, "{w}: {line}");
+            assert!(line.starts_with('['), "{line}");
+        }
+        assert_eq!(fit(&parts, 500), parts.join("  "));
+        assert!(fit(&parts, 79).contains("ETA 12 s"));
+    }
 }

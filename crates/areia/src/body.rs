@@ -34,6 +34,17 @@ pub trait BodyForce<D: Dim>: Send + Sync {
     }
 }
 
+/// A shared force is a force: a [`crate::scenario::Setup`] keeps its user
+/// forces as `Arc`s, so that each simulation it builds gets them.
+impl<D: Dim, T: BodyForce<D> + ?Sized> BodyForce<D> for std::sync::Arc<T> {
+    fn force(&self, p: &BodyInput<D::Vector>) -> D::Vector {
+        (**self).force(p)
+    }
+    fn potential(&self, p: &BodyInput<D::Vector>) -> f64 {
+        (**self).potential(p)
+    }
+}
+
 /// The built-in uniform fields.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Fields<V> {

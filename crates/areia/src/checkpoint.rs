@@ -231,6 +231,7 @@ impl<D: Dim> Checkpoint<D> {
             files: self.files,
             warnings: Vec::new(),
             memory: Default::default(),
+            body_forces: Vec::new(),
         };
         (setup, self.state, self.tally)
     }

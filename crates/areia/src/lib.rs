@@ -44,6 +44,15 @@ pub mod scenario;
 pub mod sim;
 pub mod wall;
 
+/// The vector library of areia's API (`glam::DVec2`, `glam::DVec3`), at
+/// the version areia was built with.
+pub use glam;
+
+/// The README's code, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;
+
 /// The types most programs need.
 pub mod prelude {
     pub use crate::body::{BodyForce, BodyInput, Fields};
@@ -53,4 +62,5 @@ pub mod prelude {
     pub use crate::particles::{ParticleInit, Particles};
     pub use crate::sim::{Sample, SearchKind, SimParams, Simulation, StepError};
     pub use crate::wall::{BoxSide, Plane};
+    pub use glam::{DVec2, DVec3};
 }

@@ -248,6 +248,7 @@ fn run_loop<D: Dim>(
         files: files.clone(),
         warnings: Vec::new(),
         memory: Default::default(),
+        body_forces: Vec::new(),
     };
     let (mut sim, mut tally) = match resume {
         None => (setup.into_simulation()?, None),

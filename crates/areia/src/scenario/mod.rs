@@ -124,17 +124,35 @@ pub struct Setup<D: Dim> {
     pub warnings: Vec<String>,
     /// The memory the run is expected to need.
     pub memory: MemoryEstimate,
+    /// User-defined body forces ([`Setup::add_body_force`]), given to every
+    /// simulation the setup builds (checkpoints cannot hold them: a resumed
+    /// run has only the scenario's fields).
+    pub body_forces: Vec<std::sync::Arc<dyn crate::body::BodyForce<D>>>,
 }
 
 impl<D: Dim> Setup<D> {
     /// Builds the simulation (the setup keeps its copy of the particles).
     pub fn simulation(&self) -> Result<Simulation<D>, crate::sim::SetupError> {
-        Simulation::new(self.params.clone(), self.particles.clone())
+        let mut sim = Simulation::new(self.params.clone(), self.particles.clone())?;
+        for f in &self.body_forces {
+            sim.add_body_force(Box::new(f.clone()));
+        }
+        Ok(sim)
     }
 
     /// Builds the simulation, moving the particles into it (no copy).
     pub fn into_simulation(self) -> Result<Simulation<D>, crate::sim::SetupError> {
-        Simulation::new(self.params, self.particles)
+        let mut sim = Simulation::new(self.params, self.particles)?;
+        for f in self.body_forces {
+            sim.add_body_force(Box::new(f));
+        }
+        Ok(sim)
+    }
+
+    /// Adds a user-defined body force to the simulations this setup builds,
+    /// so that [`crate::run::run`] writes every output of a custom model.
+    pub fn add_body_force(&mut self, f: impl crate::body::BodyForce<D> + 'static) {
+        self.body_forces.push(std::sync::Arc::new(f));
     }
 }
 
@@ -282,9 +300,127 @@ struct Cx<'a> {
 
 type R<T> = Result<T, ScenarioError>;
 
+/// Every key a scenario file may hold, in any table (`raw.rs`; a unit test
+/// keeps the two in step): the names a misspelt or misplaced key is
+/// compared with.
+const KEYS: &[&str] = &[
+    "alpha",
+    "angular_velocity",
+    "beta",
+    "body_forces",
+    "box",
+    "cell_size",
+    "charge",
+    "checkpoint_every",
+    "checkpoint_interval",
+    "color_by",
+    "contact",
+    "convention",
+    "count",
+    "counts",
+    "damping_ratio",
+    "density",
+    "dimension",
+    "dt",
+    "duration",
+    "electric_field",
+    "every",
+    "file",
+    "files_every",
+    "files_interval",
+    "formats",
+    "frames",
+    "frames_every",
+    "frames_interval",
+    "friction",
+    "frozen",
+    "gamma_n",
+    "gamma_roll",
+    "gamma_t",
+    "gamma_twist",
+    "gravity",
+    "history",
+    "image_width",
+    "inertia",
+    "integrator",
+    "interval",
+    "k_r",
+    "k_roll",
+    "k_t",
+    "k_twist",
+    "k_v",
+    "kind",
+    "lattice",
+    "law",
+    "lever",
+    "mass",
+    "mass_model",
+    "material",
+    "materials",
+    "max",
+    "max_attempts",
+    "method",
+    "min",
+    "name",
+    "normal",
+    "origin",
+    "output",
+    "overlap_limit",
+    "overlap_tolerance",
+    "particle",
+    "particles",
+    "periodic",
+    "point",
+    "poisson_ratio",
+    "pos",
+    "radius",
+    "radius_range",
+    "region_max",
+    "region_min",
+    "repulsive_only",
+    "restitution",
+    "restitution_speed",
+    "rolling",
+    "rolling_friction",
+    "search",
+    "seed",
+    "sides",
+    "skin",
+    "slip",
+    "source",
+    "spacing",
+    "steps",
+    "tangential",
+    "time",
+    "twisting",
+    "twisting_friction",
+    "type",
+    "vel",
+    "velocity",
+    "velocity_jitter",
+    "video",
+    "video_fps",
+    "view",
+    "wall",
+    "walls",
+    "youngs_modulus",
+];
+
+/// The known key nearest to `name` (at most two edits away, and not
+/// `name` itself), from `candidates`.
+fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
+        .into_iter()
+        .filter(|c| *c != name)
+        .map(|c| (strsim::damerau_levenshtein(name, c), c))
+        .filter(|(d, c)| *d <= 2 && *d < c.len().max(name.len()))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
 /// The longest message or field name an error shows whole, in characters:
 /// a message echoes what the file holds, which may be a megabyte string.
-const MAX_SHOWN: usize = 400;
+const MAX_SHOWN: usize = 800;
 
 /// `s` whole when short, else its head and tail around a note of what was
 /// left out.
@@ -344,6 +480,22 @@ impl Cx<'_> {
                     .trim_matches(['[', ']'])
                     .to_string()
             });
+        // a hint: the nearest of the names serde expected (an unknown
+        // key), or of every key (a value of the wrong type: `count` for
+        // `counts`)
+        let hint = if msg.starts_with("unknown field") {
+            let expected = msg.split_once("expected").map_or("", |(_, e)| e);
+            let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+            nearest(&field, names)
+        } else if msg.starts_with("invalid type") {
+            nearest(&field, KEYS.iter().copied())
+        } else {
+            None
+        };
+        let msg = match hint {
+            Some(h) => format!("{msg}; did you mean `{h}`?"),
+            None => msg,
+        };
         self.err(span, if field.is_empty() { "-" } else { &field }, msg)
     }
 
@@ -909,5 +1061,34 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         files,
         warnings,
         memory: memory_estimate,
+        body_forces: Vec::new(),
     })
+}
+
+#[cfg(test)]
+mod key_tests {
+    use super::KEYS;
+
+    /// KEYS holds exactly the keys of `raw.rs` (its `pub name:` fields and
+    /// their serde renames).
+    #[test]
+    fn keys_match_the_raw_tables() {
+        let raw = include_str!("raw.rs");
+        let mut found: Vec<String> = Vec::new();
+        let mut rename: Option<String> = None;
+        for line in raw.lines().map(str::trim) {
+            if let Some(r) = line.strip_prefix("#[serde(rename = \"") {
+                rename = r.split('"').next().map(String::from);
+            } else if let Some(f) = line.strip_prefix("pub ") {
+                if let Some((name, _)) = f.split_once(':') {
+                    found.push(rename.take().unwrap_or_else(|| name.to_string()));
+                }
+            }
+        }
+        found.sort();
+        found.dedup();
+        let mut keys: Vec<String> = KEYS.iter().map(|k| k.to_string()).collect();
+        keys.sort();
+        assert_eq!(keys, found);
+    }
 }

@@ -435,9 +435,12 @@ impl<D: Dim> Simulation<D> {
         Ok(search)
     }
 
-    /// Adds a user-defined body force (acts from the next force evaluation).
+    /// Adds a user-defined body force. The forces and energies of the
+    /// current state are evaluated again with it ([`Self::refresh`]), so the
+    /// next step already feels it and the ledger counts its potential.
     pub fn add_body_force(&mut self, f: Box<dyn BodyForce<D>>) {
         self.custom.push(f);
+        self.refresh();
     }
 
     /// Re-evaluates forces and energies of the current state (after the

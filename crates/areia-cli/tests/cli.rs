@@ -401,7 +401,7 @@ fn ctrl_c_to_the_process_group_keeps_the_mp4() {
             std::env::var_os("CI").is_none(),
             "ffmpeg is missing: .ci/run must install it"
         );
-        eprintln!("SKIPPED: ffmpeg not found");
+        skipped("ffmpeg not found");
         return;
     }
     let d = tmp("sigint-group");
@@ -468,7 +468,7 @@ fn a_resumed_video_holds_the_whole_run() {
             std::env::var_os("CI").is_none(),
             "ffprobe is missing: .ci/run must install it"
         );
-        eprintln!("SKIPPED: ffprobe not found");
+        skipped("ffprobe not found");
         return;
     }
     let d = tmp("resume-video");
@@ -697,4 +697,12 @@ fn render_without_snapshots_says_why() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Says that a check was skipped where the test summary shows it: written
+/// to the process's stderr directly, which the test harness does not
+/// capture (it captures `println!`/`eprintln!` of passing tests only).
+fn skipped(why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
 }

@@ -72,9 +72,9 @@ fn python(module: &str) -> Option<String> {
     if std::env::var_os("CI").is_some() {
         panic!("{py} cannot import {module}: .ci/run must install it (pip install vtk ovito)");
     }
-    eprintln!(
-        "SKIPPED: {py} cannot import {module}; set AREIA_PYTHON to a Python with vtk and ovito"
-    );
+    skipped(&format!(
+        "{py} cannot import {module}; set AREIA_PYTHON to a Python with vtk and ovito"
+    ));
     None
 }
 
@@ -240,4 +240,12 @@ fn csv_snapshot_round_trips_into_a_new_run() {
     // and it runs
     let mut sim = s.simulation().unwrap();
     sim.run(100).unwrap();
+}
+
+/// Says that a check was skipped where the test summary shows it: written
+/// to the process's stderr directly, which the test harness does not
+/// capture (it captures `println!`/`eprintln!` of passing tests only).
+fn skipped(why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
 }

@@ -69,7 +69,7 @@ fn tool(name: &str, arg: &str) -> bool {
         if std::env::var_os("CI").is_some() {
             panic!("{name} is missing: .ci/run must install it");
         }
-        eprintln!("SKIPPED: {name} not found");
+        skipped(&format!("{name} not found"));
     }
     ok
 }
@@ -273,4 +273,12 @@ fn overlap_colouring() {
     let mut by_x: Vec<_> = sc.discs.iter().map(|d| (d.x, d.rgb)).collect();
     by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
     assert_eq!([by_x[0].1, by_x[1].1, by_x[2].1], [top, top, bottom]);
+}
+
+/// Says that a check was skipped where the test summary shows it: written
+/// to the process's stderr directly, which the test harness does not
+/// capture (it captures `println!`/`eprintln!` of passing tests only).
+fn skipped(why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
 }

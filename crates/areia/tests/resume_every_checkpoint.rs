@@ -245,7 +245,7 @@ sides = ["x_min", "y_min", "y_max", "z_min"]
 [[particles]]
 source = "random"
 region_min = [0.005, 0.005, 0.005]
-region_max = [0.1, 0.055, 0.09]
+region_max = [0.09, 0.055, 0.09]
 count = 300
 radius_range = [0.002, 0.004]
 seed = 11

@@ -100,6 +100,7 @@ pub(crate) fn read_text(path: &Path, limit: u64) -> Result<String, ScenarioError
 mod laws;
 mod output;
 mod raw;
+pub mod sizes;
 mod sources;
 mod walls;
 
@@ -375,6 +376,14 @@ const KEYS: &[&str] = &[
     "pos",
     "radius",
     "radius_range",
+    "size_distribution",
+    "radius_mean",
+    "radius_std",
+    "radius_median",
+    "radius_sigma",
+    "radii",
+    "fractions",
+    "fractions_by",
     "region_max",
     "region_min",
     "repulsive_only",

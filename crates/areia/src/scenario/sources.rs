@@ -8,6 +8,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
 use super::raw::*;
+use super::sizes::{self, SizeDistribution};
 use super::{Cx, R};
 use crate::math::{Dim, Vector};
 use crate::neighbor::CellGrid;
@@ -194,7 +195,7 @@ fn source_particles<D: Dim>(
     };
     // fields that belong to another kind of source
     let span_of = |v: &Option<S<String>>| v.as_ref().map(|x| x.span());
-    let misplaced: [(&str, &str, Option<Range<usize>>); 12] = [
+    let misplaced: [(&str, &str, Option<Range<usize>>); 13] = [
         (
             "particles",
             "list",
@@ -223,6 +224,7 @@ fn source_particles<D: Dim>(
             r.region_max.as_ref().map(|x| x.span()),
         ),
         ("count", "random", r.count.as_ref().map(|x| x.span())),
+        ("size_distribution", "random", span_of(&r.size_distribution)),
         (
             "max_attempts",
             "random",
@@ -426,34 +428,15 @@ fn source_particles<D: Dim>(
                     format!("{n} particles is more than this build allows ({MAX_PARTICLES:.0e})"),
                 ));
             }
-            let (rmin, rmax) = match (&r.radius_range, fixed_radius) {
-                (Some(rr), None) => {
-                    let v = rr.get_ref();
-                    if v.len() != 2 || !(v[0] > 0.0 && v[1] >= v[0] && v[1].is_finite()) {
-                        return Err(cx.err(
-                            rr.span(),
-                            &f("radius_range"),
-                            "needs [r_min, r_max] with 0 < r_min <= r_max",
-                        ));
-                    }
-                    (v[0], v[1])
-                }
-                (None, Some(x)) => (x, x),
-                (Some(rr), Some(_)) => {
-                    return Err(cx.err(
-                        rr.span(),
-                        &f("radius_range"),
-                        "give radius or radius_range, not both",
-                    ));
-                }
-                (None, None) => {
-                    return Err(cx.err(
-                        s.span(),
-                        &f("radius"),
-                        "missing: give radius or radius_range",
-                    ));
-                }
+            let attempts = match &r.max_attempts {
+                Some(a) => cx.count(a, &f("max_attempts"))?,
+                None => 1000 * n + 10_000,
             };
+            let dist = size_distribution(cx, r, s.span(), fixed_radius, &f, &mass_for)?;
+            let (rmin, rmax) = dist.bounds();
+            // the masses the weighting needs (errors of the mass model first)
+            mass_for(rmin)?;
+            mass_for(rmax)?;
             for k in 0..D::DIM {
                 if hi_v.get(k) - lo.get(k) < 2.0 * rmax {
                     return Err(cx.err(
@@ -463,22 +446,44 @@ fn source_particles<D: Dim>(
                     ));
                 }
             }
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(r.seed.unwrap_or(0));
+            let mut uni = move || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            // the sizes first, then their places: rejections cannot bias them
+            let m_lo = mass_for(rmin)?;
+            // one size: nothing to draw. Its placements draw one number per
+            // attempt before the position, as every fill did before sizes
+            // were drawn first, so that equal-size fills (S3's bed, whose
+            // LIGGGHTS reference starts from it) stay as they were
+            let single = rmin == rmax;
+            let radii = if single {
+                Some(vec![rmin; n])
+            } else {
+                dist.draw(n, &mut uni, &|x| mass_for(x).unwrap_or(m_lo))
+            }
+                .ok_or_else(|| {
+                    cx.err(
+                        r.size_distribution.as_ref().map_or(s.span(), |d| d.span()),
+                        &f("radius_range"),
+                        format!(
+                            "the radius range [{rmin:e}, {rmax:e}] m holds almost none of the distribution ({} draws in a row outside it)",
+                            sizes::MAX_REJECTIONS
+                        ),
+                    )
+                })?;
             // random sequential placement jams near a packing fraction of
             // 0.547 (2D) and 0.38 (3D) (Feder 1980; Cooper 1988): refuse a
             // fill that cannot be placed now, not after minutes of attempts
             let region: f64 = (0..D::DIM).map(|k| hi_v.get(k) - lo.get(k)).product();
-            let d = D::DIM as i32;
-            let mean_rd = if rmax > rmin {
-                (rmax.powi(d + 1) - rmin.powi(d + 1)) / ((d + 1) as f64 * (rmax - rmin))
-            } else {
-                rmax.powi(d)
-            };
             let unit = if D::DIM == 2 {
                 std::f64::consts::PI
             } else {
                 4.0 / 3.0 * std::f64::consts::PI
             };
-            let phi = n as f64 * unit * mean_rd / region;
+            let volume: f64 = radii.iter().map(|r| unit * r.powi(D::DIM as i32)).sum();
+            let phi = volume / region;
+            let (rmin, rmax) = radii
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
             // the bound holds for equal sizes (with 3 % for finite regions
             // and a narrow spread); small grains fill the gaps of a wide
             // size range, whose jamming fraction has no closed form: there
@@ -507,12 +512,6 @@ fn source_particles<D: Dim>(
                     ),
                 ));
             }
-            let attempts = match &r.max_attempts {
-                Some(a) => cx.count(a, &f("max_attempts"))?,
-                None => 1000 * n + 10_000,
-            };
-            let mut rng = Xoshiro256PlusPlus::seed_from_u64(r.seed.unwrap_or(0));
-            let mut uni = move || (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
             let grid = CellGrid::<D>::new(lo, hi_v, 2.0 * rmax)
                 .map_err(|e| cx.err(s.span(), field, e.to_string()))?;
             let mut placed = Particles::<D>::new();
@@ -523,6 +522,10 @@ fn source_particles<D: Dim>(
             let dims = grid.dims();
             let ncell = dims[0] * dims[1] * dims[2];
             let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); ncell];
+            // the largest first (they need the most room); listed in the
+            // order drawn
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]));
             while placed.len() < n {
                 tries += 1;
                 if tries > attempts {
@@ -545,7 +548,10 @@ fn source_particles<D: Dim>(
                         format!("placed only {} of {n} non-overlapping particles, the last {misses} attempts all overlapped: the {} left cannot be placed in the {attempts} attempts allowed; the region is too dense; enlarge it or lower count", placed.len(), n - placed.len()),
                     ));
                 }
-                let radius = rmin + (rmax - rmin) * uni();
+                let radius = radii[order[placed.len()]];
+                if single {
+                    uni();
+                }
                 let mut x = lo;
                 for k in 0..D::DIM {
                     x.set(
@@ -583,16 +589,248 @@ fn source_particles<D: Dim>(
                     placed.push(ParticleInit::new(x, radius, 1.0));
                 }
             }
-            for i in 0..placed.len() {
-                out.push(make(
-                    placed.pos[i],
-                    placed.radius[i],
-                    mass_for(placed.radius[i])?,
-                ));
+            let mut pos = vec![lo; n];
+            for (k, &i) in order.iter().enumerate() {
+                pos[i] = placed.pos[k];
+            }
+            for (i, x) in pos.into_iter().enumerate() {
+                out.push(make(x, radii[i], mass_for(radii[i])?));
             }
         }
     }
     Ok(out)
+}
+
+/// The size distribution of a random source (see [`sizes`]).
+fn size_distribution(
+    cx: &Cx,
+    r: &RawSource,
+    whole: Range<usize>,
+    fixed_radius: Option<f64>,
+    f: &dyn Fn(&str) -> String,
+    mass: &dyn Fn(f64) -> R<f64>,
+) -> R<SizeDistribution> {
+    let kind = match &r.size_distribution {
+        None => None,
+        Some(k) => Some(cx.choice(
+            k,
+            &f("size_distribution"),
+            &["uniform", "uniform-mass", "normal", "lognormal", "discrete"],
+        )?),
+    };
+    let range = match &r.radius_range {
+        None => None,
+        Some(rr) => {
+            let v = rr.get_ref();
+            if v.len() != 2 || !(v[0] > 0.0 && v[1] >= v[0] && v[1].is_finite()) {
+                return Err(cx.err(
+                    rr.span(),
+                    &f("radius_range"),
+                    "needs [r_min, r_max] with 0 < r_min <= r_max",
+                ));
+            }
+            Some((v[0], v[1]))
+        }
+    };
+    // the fields of each kind, and who may use them
+    // (field, where it is written, the kinds that use it)
+    type Use<'a> = (&'a str, Option<Range<usize>>, &'a [&'a str]);
+    let used: [Use; 8] = [
+        (
+            "radius",
+            fixed_radius.and(r.radius.as_ref().map(|x| x.span())),
+            &[],
+        ),
+        (
+            "radius_mean",
+            r.radius_mean.as_ref().map(|x| x.span()),
+            &["normal"],
+        ),
+        (
+            "radius_std",
+            r.radius_std.as_ref().map(|x| x.span()),
+            &["normal"],
+        ),
+        (
+            "radius_median",
+            r.radius_median.as_ref().map(|x| x.span()),
+            &["lognormal"],
+        ),
+        (
+            "radius_sigma",
+            r.radius_sigma.as_ref().map(|x| x.span()),
+            &["lognormal"],
+        ),
+        ("radii", r.radii.as_ref().map(|x| x.span()), &["discrete"]),
+        (
+            "fractions",
+            r.fractions.as_ref().map(|x| x.span()),
+            &["discrete"],
+        ),
+        (
+            "fractions_by",
+            r.fractions_by.as_ref().map(|x| x.span()),
+            &["discrete"],
+        ),
+    ];
+    for (name, span, owners) in used {
+        if let Some(span) = span {
+            let ok = match kind {
+                None => name == "radius" && range.is_none(),
+                Some(k) => owners.contains(&k),
+            };
+            if !ok {
+                return Err(cx.err(
+                    span,
+                    &f(name),
+                    match kind {
+                        None if owners.is_empty() => {
+                            "give radius or radius_range, not both".to_string()
+                        }
+                        Some(k) if owners.is_empty() => {
+                            format!("a single radius does not go with size_distribution = \"{k}\"")
+                        }
+                        None => format!("used only with size_distribution = \"{}\"", owners[0]),
+                        Some(k) => format!("not used by size_distribution = \"{k}\""),
+                    },
+                ));
+            }
+        }
+    }
+    let need_range = |what: &str| {
+        range.ok_or_else(|| {
+            cx.err(
+                r.size_distribution
+                    .as_ref()
+                    .map_or(whole.clone(), |d| d.span()),
+                &f("radius_range"),
+                format!(
+                    "missing: size_distribution = \"{what}\" needs radius_range = [r_min, r_max]"
+                ),
+            )
+        })
+    };
+    let positive = |v: &Option<S<f64>>, name: &str| -> R<f64> {
+        match v {
+            Some(x) => cx.positive(x, &f(name)),
+            None => Err(cx.err(
+                r.size_distribution
+                    .as_ref()
+                    .map_or(whole.clone(), |d| d.span()),
+                &f(name),
+                format!(
+                    "missing: the {} distribution needs {name}",
+                    kind.unwrap_or("")
+                ),
+            )),
+        }
+    };
+    Ok(match kind {
+        None => match (range, fixed_radius) {
+            (Some((lo, hi)), None) => SizeDistribution::Uniform { lo, hi },
+            (None, Some(x)) => SizeDistribution::Uniform { lo: x, hi: x },
+            (Some(_), Some(_)) => unreachable!("refused above"),
+            (None, None) => {
+                return Err(cx.err(
+                    whole,
+                    &f("radius"),
+                    "missing: give radius, radius_range or size_distribution",
+                ));
+            }
+        },
+        Some("uniform") => {
+            let (lo, hi) = need_range("uniform")?;
+            SizeDistribution::Uniform { lo, hi }
+        }
+        Some("uniform-mass") => {
+            let (lo, hi) = need_range("uniform-mass")?;
+            SizeDistribution::UniformMass { lo, hi }
+        }
+        Some("normal") => {
+            let (mean, std) = (
+                positive(&r.radius_mean, "radius_mean")?,
+                positive(&r.radius_std, "radius_std")?,
+            );
+            let (lo, hi) = match range {
+                Some(b) => b,
+                None if mean - 3.0 * std > 0.0 => (mean - 3.0 * std, mean + 3.0 * std),
+                None => {
+                    return Err(cx.err(
+                        r.radius_std.as_ref().map_or(whole, |x| x.span()),
+                        &f("radius_std"),
+                        format!("mean - 3 std = {:e} m is not a radius: give radius_range to truncate the distribution", mean - 3.0 * std),
+                    ));
+                }
+            };
+            SizeDistribution::Normal { mean, std, lo, hi }
+        }
+        Some("lognormal") => {
+            let median = positive(&r.radius_median, "radius_median")?;
+            let sigma = positive(&r.radius_sigma, "radius_sigma")?;
+            let (lo, hi) =
+                range.unwrap_or((median * (-3.0 * sigma).exp(), median * (3.0 * sigma).exp()));
+            if !(lo > 0.0 && hi.is_finite()) {
+                return Err(cx.err(
+                    r.radius_sigma.as_ref().map_or(whole, |x| x.span()),
+                    &f("radius_sigma"),
+                    "the distribution's range median e^(+-3 sigma) is not representable: give radius_range",
+                ));
+            }
+            SizeDistribution::LogNormal {
+                median,
+                sigma,
+                lo,
+                hi,
+            }
+        }
+        _ => {
+            // discrete
+            let (Some(radii), Some(fractions)) = (&r.radii, &r.fractions) else {
+                return Err(cx.err(
+                    r.size_distribution.as_ref().map_or(whole, |d| d.span()),
+                    &f("radii"),
+                    "missing: size_distribution = \"discrete\" needs radii = [...] and fractions = [...]",
+                ));
+            };
+            if range.is_some() {
+                return Err(cx.err(
+                    r.radius_range.as_ref().map_or(whole.clone(), |x| x.span()),
+                    &f("radius_range"),
+                    "not used by size_distribution = \"discrete\" (the radii are listed)",
+                ));
+            }
+            let (rv, fv) = (radii.get_ref(), fractions.get_ref());
+            if rv.is_empty() || rv.iter().any(|x| !(*x > 0.0 && x.is_finite())) {
+                return Err(cx.err(
+                    radii.span(),
+                    &f("radii"),
+                    "needs one or more positive, finite radii",
+                ));
+            }
+            if fv.len() != rv.len()
+                || fv.iter().any(|x| !(*x >= 0.0 && x.is_finite()))
+                || fv.iter().sum::<f64>() <= 0.0
+            {
+                return Err(cx.err(
+                    fractions.span(),
+                    &f("fractions"),
+                    format!(
+                        "needs {} non-negative fractions (one per radius), not all 0",
+                        rv.len()
+                    ),
+                ));
+            }
+            let by_mass = match &r.fractions_by {
+                None => false,
+                Some(b) => cx.choice(b, &f("fractions_by"), &["number", "mass"])? == "mass",
+            };
+            let mut numbers = Vec::with_capacity(rv.len());
+            for (r, w) in rv.iter().zip(fv) {
+                numbers.push(if by_mass { w / mass(*r)? } else { *w });
+            }
+            SizeDistribution::discrete(rv, &numbers)
+        }
+    })
 }
 
 #[allow(clippy::type_complexity)]

@@ -16,7 +16,7 @@ mod folder;
 
 use areia::checkpoint::{AnyCheckpoint, Checkpoint};
 use areia::run::{RunTally, Summary, run_resumed, run_with};
-use areia::scenario::{AnyScenario, Setup, load_file, load_str};
+use areia::scenario::{AnyScenario, Setup, load_file_with, load_str};
 use areia::sim::SimState;
 use clap::{Parser, Subcommand};
 
@@ -55,6 +55,11 @@ enum Command {
         /// depend on it.
         #[arg(long)]
         threads: Option<usize>,
+        /// Override a scenario field, PATH=VALUE (repeatable), e.g.
+        /// `time.dt=5e-6`, `particles[0].count=200`. The run's
+        /// scenario.toml holds the result, its manifest the command line.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<areia::scenario::overrides::Override>,
     },
     /// Continue a run from a checkpoint (written at the scenario's
     /// checkpoint interval and on Ctrl-C / SIGTERM).
@@ -99,6 +104,9 @@ enum Command {
     Check {
         /// The scenario file (TOML).
         scenario: PathBuf,
+        /// Override a scenario field, PATH=VALUE (repeatable), as for run.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        sets: Vec<areia::scenario::overrides::Override>,
     },
 }
 
@@ -153,16 +161,13 @@ fn main() -> ExitCode {
             force,
             quiet,
             threads,
+            sets,
         }) => {
             if let Err(code) = set_threads(threads) {
                 return code;
             }
-            match load_file(&scenario) {
-                Ok(s) => {
-                    // read again to keep a copy: load_file has read it whole
-                    let text = std::fs::read_to_string(&scenario).unwrap_or_default();
-                    start(s, &text, &out, force, quiet)
-                }
+            match load_file_with(&scenario, &sets) {
+                Ok((s, text)) => start(s, &text, &out, force, quiet),
                 Err(e) => invalid(&e),
             }
         }
@@ -200,9 +205,9 @@ fn main() -> ExitCode {
             color_by,
             width,
         }) => render_cmd(&dir, formats, &video, color_by, width),
-        Some(Command::Check { scenario }) => match load_file(&scenario) {
-            Ok(AnyScenario::D2(s)) => check(&s),
-            Ok(AnyScenario::D3(s)) => check(&s),
+        Some(Command::Check { scenario, sets }) => match load_file_with(&scenario, &sets) {
+            Ok((AnyScenario::D2(s), _)) => check(&s),
+            Ok((AnyScenario::D3(s), _)) => check(&s),
             Err(e) => invalid(&e),
         },
     }

@@ -706,3 +706,49 @@ fn skipped(why: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
 }
+
+/// `--set PATH=VALUE` overrides scenario fields (repeatable): the run
+/// follows them, its scenario.toml holds them at their lines, the manifest
+/// records the command line; a bad override is refused with exit 2.
+#[test]
+fn set_overrides_scenario_fields() {
+    let d = tmp("set");
+    let sc = d.join("s.toml");
+    std::fs::write(&sc, SMALL).unwrap();
+    let out = d.join("out");
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ])
+        .args(["--set", "time.steps=500", "--set", "output.every=50"])
+        .args(["--set", "particles[0].counts=[4, 2]"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("steps              500"), "{stdout}");
+    assert!(stdout.contains("8 mobile"), "{stdout}");
+    let kept = std::fs::read_to_string(out.join("scenario.toml")).unwrap();
+    assert_eq!(
+        kept,
+        SMALL
+            .replace("steps = 2000", "steps = 500")
+            .replace("every = 100", "every = 50")
+            .replace("counts = [8, 4]", "counts = [4, 2]")
+    );
+    let rows = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 11);
+    let m = std::fs::read_to_string(out.join("manifest.toml")).unwrap();
+    assert!(m.contains("--set time.steps=500"), "{m}");
+    let o = areia()
+        .args(["check", sc.to_str().unwrap(), "--set", "time.dt=-1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("(with --set):7:6: field `time.dt`"), "{err}");
+}

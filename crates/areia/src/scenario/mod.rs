@@ -99,6 +99,7 @@ pub(crate) fn read_text(path: &Path, limit: u64) -> Result<String, ScenarioError
 
 mod laws;
 mod output;
+pub mod overrides;
 mod raw;
 pub mod sizes;
 mod sources;
@@ -269,6 +270,34 @@ pub fn load_file(path: &Path) -> Result<AnyScenario, ScenarioError> {
     let text = read_text(path, MAX_SCENARIO_BYTES)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     load_str(&text, &name, &base)
+}
+
+/// Reads a scenario file, applies command-line overrides
+/// ([`overrides::apply`]) and validates the result; returns it with the
+/// text that was validated (what a run folder keeps as `scenario.toml`).
+/// With overrides, messages name the file as `FILE (with --set)`: the
+/// lines are the file's, a replaced value sits where it was written.
+pub fn load_file_with(
+    path: &Path,
+    sets: &[overrides::Override],
+) -> Result<(AnyScenario, String), ScenarioError> {
+    let name = path.display().to_string();
+    let text = read_text(path, MAX_SCENARIO_BYTES)?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    if sets.is_empty() {
+        return Ok((load_str(&text, &name, &base)?, text));
+    }
+    let text = overrides::apply(&text, sets).map_err(|message| ScenarioError {
+        file: name.clone(),
+        line: 0,
+        col: 0,
+        field: "--set".into(),
+        message,
+    })?;
+    Ok((
+        load_str(&text, &format!("{name} (with --set)"), &base)?,
+        text,
+    ))
 }
 
 /// Validates scenario text; `name` is used in messages, `base` resolves

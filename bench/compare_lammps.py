@@ -43,6 +43,8 @@ def scenario(n, steps):
     text = text.replace("counts = [25, 20]", f"counts = [{nx}, {ny}]")
     text = text.replace("steps = 30000", f"steps = {steps}")
     text = text.replace("every = 100", "every = 1000")
+    # no pictures in a timing run (LAMMPS draws none)
+    text = re.sub(r"^(frames|frames_every|video)\s*=.*$", "", text, flags=re.M)
     return text, nx * ny
 
 

@@ -68,6 +68,13 @@ pub struct FrameStyle {
     /// 3D: the direction the camera looks along (default +y: the x–z plane
     /// seen from the front).
     pub view: [f64; 3],
+    /// The values the colour map spans, `[min, max]` in the field's unit,
+    /// the same in every frame (values outside take the end colours);
+    /// `None`: a run fixes it at its first frame with a spread of values
+    /// (speed: from the scenario, see `output.color_range`), a redraw at the
+    /// range of the whole run.
+    #[serde(default)]
+    pub range: Option<[f64; 2]>,
 }
 
 impl Default for FrameStyle {
@@ -76,8 +83,60 @@ impl Default for FrameStyle {
             width: 800,
             color_by: ColorBy::Speed,
             view: [0.0, 1.0, 0.0],
+            range: None,
         }
     }
+}
+
+/// Ticks for a colour bar over `[lo, hi]`: 4 to 7 round values (1, 2, 2.5
+/// or 5 times a power of ten apart), each with its position in the bar
+/// (0 at `lo`, 1 at `hi`) and its label in plain notation where the values
+/// allow (scientific beyond 1e-3..1e5), without a "-0".
+pub fn bar_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Vec::new();
+    }
+    let span = hi - lo;
+    let mut best = None;
+    for e in (span.log10().floor() as i32 - 2)..=(span.log10().ceil() as i32 + 1) {
+        for m in [1.0, 2.0, 2.5, 5.0] {
+            let step = m * 10f64.powi(e);
+            let n = ((hi / step).floor() - (lo / step).ceil()) as i64 + 1;
+            if (4..=7).contains(&n) {
+                best = Some(step);
+                break;
+            }
+        }
+        if best.is_some() {
+            break;
+        }
+    }
+    let step = best.unwrap_or(span / 4.0);
+    let first = (lo / step).ceil();
+    let big = lo.abs().max(hi.abs());
+    let plain = (1e-3..1e5).contains(&big);
+    let decimals = (-(step.log10().floor()) as i32).max(0) as usize
+        + usize::from(step / 10f64.powf(step.log10().floor()) == 2.5);
+    let mut out = Vec::new();
+    let mut k = 0.0;
+    loop {
+        let v = (first + k) * step;
+        if v > hi + 1e-9 * span {
+            break;
+        }
+        let v = if v.abs() < 1e-12 * span { 0.0 } else { v };
+        let label = if plain {
+            format!("{v:.decimals$}")
+        } else {
+            format!("{v:.2e}")
+        };
+        out.push(((v - lo) / span, label));
+        k += 1.0;
+        if out.len() > 10 {
+            break;
+        }
+    }
+    out
 }
 
 /// One disc of a scene, in image pixels (y down).
@@ -112,6 +171,10 @@ pub struct Scene {
     pub bar: Option<(String, f64, f64)>,
     /// The plot area: left, top, right, bottom (px).
     pub area: [f64; 4],
+    /// The colouring field's values over the mobile particles, `[min, max]`,
+    /// when they spread (`None`: no mobile particle, one value, or colours
+    /// by type).
+    pub data_range: Option<[f64; 2]>,
 }
 
 const VIRIDIS: [[f64; 3]; 5] = [
@@ -270,11 +333,17 @@ pub fn scene<D: Dim>(
             vmax = vmax.max(v);
         }
     }
+    let data_range =
+        (vmin < vmax && vmin.is_finite() && vmax.is_finite() && style.color_by != ColorBy::Type)
+            .then_some([vmin, vmax]);
     if vmin > vmax {
         (vmin, vmax) = (0.0, 1.0);
     }
     if vmax - vmin < 1e-300 {
         vmax = vmin + 1.0;
+    }
+    if let Some([a, b]) = style.range {
+        (vmin, vmax) = (a, b);
     }
     let mut order: Vec<(f64, usize)> = (0..p.len())
         .map(|i| (project(p.pos[i].to_array3()).2, i))
@@ -291,7 +360,7 @@ pub fn scene<D: Dim>(
             } else if style.color_by == ColorBy::Type {
                 PALETTE[p.kind[i] as usize % PALETTE.len()]
             } else {
-                colormap((value(i) - vmin) / (vmax - vmin))
+                colormap(((value(i) - vmin) / (vmax - vmin)).clamp(0.0, 1.0))
             };
             Disc {
                 x,
@@ -347,6 +416,7 @@ pub fn scene<D: Dim>(
         bar: (style.color_by != ColorBy::Type)
             .then(|| (style.color_by.label().to_string(), vmin, vmax)),
         area: [plo[0], plo[1], phi[0], phi[1]],
+        data_range,
     }
 }
 
@@ -497,22 +567,14 @@ pub fn raster(s: &Scene) -> Pixmap {
             }
         }
         draw_text(&mut pm, x0 - 10.0, y0 - 20.0, 13.0, label, [0, 0, 0]);
-        draw_text(
-            &mut pm,
-            x0 + 24.0,
-            y0 - 6.0,
-            12.0,
-            &format!("{hi:.3e}"),
-            [0, 0, 0],
-        );
-        draw_text(
-            &mut pm,
-            x0 + 24.0,
-            y1 - 8.0,
-            12.0,
-            &format!("{lo:.3e}"),
-            [0, 0, 0],
-        );
+        paint.set_color_rgba8(0, 0, 0, 255);
+        for (t, text) in bar_ticks(*lo, *hi) {
+            let y = y1 - t as f32 * (y1 - y0);
+            if let Some(rect) = tiny_skia::Rect::from_xywh(x0 + 20.0, y - 0.5, 4.0, 1.0) {
+                pm.fill_rect(rect, &paint, Transform::identity(), None);
+            }
+            draw_text(&mut pm, x0 + 27.0, y - 7.0, 12.0, &text, [0, 0, 0]);
+        }
     }
     pm
 }
@@ -580,18 +642,17 @@ pub fn svg(s: &Scene) -> String {
             x0 - 10.0,
             y0 - 8.0
         );
-        let _ = writeln!(
-            o,
-            "<text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"12\">{hi:.3e}</text>",
-            x0 + 24.0,
-            y0 + 6.0
-        );
-        let _ = writeln!(
-            o,
-            "<text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"12\">{lo:.3e}</text>",
-            x0 + 24.0,
-            y1
-        );
+        for (t, text) in bar_ticks(*lo, *hi) {
+            let y = y1 - t * (y1 - y0);
+            let _ = writeln!(
+                o,
+                "<line x1=\"{}\" y1=\"{y}\" x2=\"{}\" y2=\"{y}\" stroke=\"black\"/><text x=\"{}\" y=\"{}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"12\">{text}</text>",
+                x0 + 20.0,
+                x0 + 24.0,
+                x0 + 27.0,
+                y + 4.0
+            );
+        }
     }
     o.push_str("</svg>\n");
     o
@@ -661,8 +722,16 @@ pub fn postscript(s: &Scene) -> String {
             "0 0 0 setrgbcolor /Helvetica findfont 12 scalefont setfont"
         );
         let _ = writeln!(o, "{} {} moveto ({label}) show", x0 - 10.0, h - y0 + 8.0);
-        let _ = writeln!(o, "{} {} moveto ({hi:.3e}) show", x0 + 24.0, h - y0 - 6.0);
-        let _ = writeln!(o, "{} {} moveto ({lo:.3e}) show", x0 + 24.0, h - y1);
+        for (t, text) in bar_ticks(*lo, *hi) {
+            let y = h - (y1 - t * (y1 - y0));
+            let _ = writeln!(
+                o,
+                "{} {y} moveto 4 0 rlineto stroke {} {} moveto ({text}) show",
+                x0 + 20.0,
+                x0 + 27.0,
+                y - 4.0
+            );
+        }
     }
     o.push_str("showpage\n%%EOF\n");
     o
@@ -1137,6 +1206,20 @@ fn render_dir_d<D: Dim>(
     }
     let mut vid: Option<Video> = None;
     let io = |e: io::Error| e.to_string();
+    // colours fixed over the whole run: its range, unless one is given
+    let mut style = style;
+    if style.range.is_none() && style.color_by != ColorBy::Type {
+        let mut range: Option<[f64; 2]> = None;
+        for (step, path) in &snaps {
+            let p: Particles<D> = crate::output::read_snapshot(path).map_err(io)?;
+            if let Some([a, b]) =
+                scene(&p, lo, hi, &walls, *step as f64 * info.dt, &style).data_range
+            {
+                range = Some(range.map_or([a, b], |[x, y]| [x.min(a), y.max(b)]));
+            }
+        }
+        style.range = range;
+    }
     for (step, path) in &snaps {
         let p: Particles<D> = crate::output::read_snapshot(path).map_err(io)?;
         let sc = scene(&p, lo, hi, &walls, *step as f64 * info.dt, &style);
@@ -1216,6 +1299,72 @@ mod tests {
         );
         assert_eq!(wide.width, style.width);
         assert!(wide.height < style.width, "height {}", wide.height);
+    }
+
+    /// Colour-bar ticks: 4 to 7 round values inside the range, plain
+    /// notation where it reads, no "-0", scientific beyond.
+    #[test]
+    fn bar_ticks_are_round_and_plain() {
+        let labels =
+            |lo, hi| -> Vec<String> { bar_ticks(lo, hi).into_iter().map(|t| t.1).collect() };
+        assert_eq!(
+            labels(0.0, 2.99),
+            ["0.0", "0.5", "1.0", "1.5", "2.0", "2.5"]
+        );
+        assert_eq!(labels(-1.0, 1.0), ["-1.0", "-0.5", "0.0", "0.5", "1.0"]);
+        assert_eq!(
+            labels(0.0, 1e-6),
+            [
+                "0.00e0", "2.00e-7", "4.00e-7", "6.00e-7", "8.00e-7", "1.00e-6"
+            ]
+        );
+        assert_eq!(labels(0.0, 499.0), ["0", "100", "200", "300", "400"]);
+        for (lo, hi) in [
+            (0.0, 2.99),
+            (-3.7, 12.1),
+            (1e-3, 2.3e-3),
+            (5.0, 5.4),
+            (0.0, 7.3e4),
+            (2e-9, 3e-7),
+        ] {
+            let t = bar_ticks(lo, hi);
+            assert!((4..=7).contains(&t.len()), "{lo} {hi}: {t:?}");
+            assert!(
+                t.iter().all(|(f, l)| (0.0..=1.0 + 1e-9).contains(f)
+                    && !l.starts_with("-0.0")
+                    && l != "-0"),
+                "{t:?}"
+            );
+        }
+        assert!(bar_ticks(1.0, 1.0).is_empty() && bar_ticks(0.0, f64::NAN).is_empty());
+    }
+
+    /// A fixed colour range holds whatever the frame's values: the bar
+    /// shows it, and a value beyond it takes the end colour.
+    #[test]
+    fn a_fixed_colour_range_holds_in_every_frame() {
+        use crate::math::D2;
+        let mut p = Particles::<D2>::new();
+        for (k, v) in [0.5, 1.0, 9.0].into_iter().enumerate() {
+            p.push(
+                crate::particles::ParticleInit::new(
+                    glam::DVec2::new(0.2 + 0.3 * k as f64, 0.5),
+                    0.05,
+                    1.0,
+                )
+                .with_vel(glam::DVec2::new(v, 0.0)),
+            );
+        }
+        let style = FrameStyle {
+            range: Some([0.0, 2.0]),
+            ..FrameStyle::default()
+        };
+        let sc = scene(&p, glam::DVec2::ZERO, glam::DVec2::ONE, &[], 0.0, &style);
+        assert_eq!(sc.bar.as_ref().map(|b| (b.1, b.2)), Some((0.0, 2.0)));
+        assert_eq!(sc.data_range, Some([0.5, 9.0]));
+        // 0.5 and 1.0 m/s at a quarter and half of the map, 9 m/s at its end
+        let has = |t: f64| sc.discs.iter().any(|d| d.rgb == colormap(t));
+        assert!(has(0.25) && has(0.5) && has(1.0));
     }
 
     /// Rows with infinite, NaN and huge values (a run that blew up) are

@@ -366,6 +366,7 @@ fn run_loop<D: Dim>(
     };
     let mut video: Option<Video> = None;
     let mut notes: Vec<String> = Vec::new();
+    let color_range = std::cell::Cell::new(files.style.range);
     let pictures = |sim: &Simulation<D>,
                     video: &mut Option<Video>,
                     notes: &mut Vec<String>|
@@ -378,14 +379,21 @@ fn run_loop<D: Dim>(
             return Ok(());
         }
         let prm = sim.params();
+        let mut style = files.style.clone();
+        style.range = color_range.get();
         let scene = render::scene(
             &sim.particles,
             prm.box_min,
             prm.box_max,
             &prm.walls,
             sim.time(),
-            &files.style,
+            &style,
         );
+        // the colours of the first frame with a spread of values hold for
+        // the rest of the run (and its checkpoints)
+        if color_range.get().is_none() {
+            color_range.set(scene.data_range);
+        }
         let frames = dir.join("frames");
         if !files.frames.is_empty() {
             std::fs::create_dir_all(&frames)?;
@@ -498,6 +506,7 @@ fn run_loop<D: Dim>(
             && (signalled || due)
         {
             let mut c = Checkpoint::new(&shell, sim.state());
+            c.files.style.range = color_range.get();
             c.tally = tally;
             c.tally.dump_bytes = dump.as_ref().map_or(0, DumpWriter::len);
             c.save(&checkpoint_path(dir))?;

@@ -82,6 +82,7 @@ fn png_frame_shows_particles_where_they_are() {
         width: 640,
         color_by: areia::render::ColorBy::Speed,
         view: [0.0, 1.0, 0.0],
+        range: None,
     };
     let prm = sim.params();
     let sc = scene(
@@ -256,6 +257,7 @@ fn overlap_colouring() {
         width: 400,
         color_by: areia::render::ColorBy::Overlap,
         view: [0.0, 1.0, 0.0],
+        range: None,
     };
     let sc = scene(
         &p,
@@ -281,4 +283,44 @@ fn overlap_colouring() {
 fn skipped(why: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
+}
+
+/// Every shipped scenario draws frames and a video, and a video without a
+/// given frame rate lasts at least 5 s (at most 25 fps); speed colours span
+/// 0 to the fall through the box (fixed for the whole run).
+#[test]
+fn every_shipped_scenario_makes_a_picture() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let (files, steps) = match areia::scenario::load_file(&path).unwrap() {
+            areia::scenario::AnyScenario::D2(s) => (s.files, s.steps),
+            areia::scenario::AnyScenario::D3(s) => (s.files, s.steps),
+        };
+        let name = path.display();
+        let every = files
+            .frames_every
+            .unwrap_or_else(|| panic!("{name}: no frames"));
+        assert!(!files.frames.is_empty() || files.video.is_some(), "{name}");
+        if files.video.is_some() {
+            let frames = steps / every + 1;
+            let seconds = frames as f64 / files.fps as f64;
+            assert!(seconds >= 5.0 || files.fps == 1, "{name}: {seconds} s");
+        }
+        n += 1;
+    }
+    assert!(n >= 7);
+    let s = match areia::scenario::load_file(&dir.join("block_drop.toml")).unwrap() {
+        areia::scenario::AnyScenario::D2(s) => s,
+        _ => panic!(),
+    };
+    // 31 frames at 6 fps; speed colours 0 to sqrt(2 g H), H = 0.33 m
+    assert_eq!(s.files.fps, 6);
+    let v = (2.0f64 * 9.81 * 0.33).sqrt();
+    let [a, b] = s.files.style.range.unwrap();
+    assert!(a == 0.0 && (b - v).abs() < 1e-12, "{b}");
 }

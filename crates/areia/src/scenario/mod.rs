@@ -344,6 +344,7 @@ const KEYS: &[&str] = &[
     "checkpoint_every",
     "checkpoint_interval",
     "color_by",
+    "color_range",
     "contact",
     "convention",
     "count",
@@ -962,6 +963,28 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
 
     // output
     let (output_every, overlap_limit, files) = output::output(cx, raw, dt, steps)?;
+
+    // speed colours span 0 to the fastest a grain should get: its initial
+    // speed or the free fall through the box along gravity
+    let mut files = files;
+    if files.style.range.is_none() && files.style.color_by == crate::render::ColorBy::Speed {
+        let g = fields.gravity;
+        let gl = g.length();
+        let mut h = 0.0;
+        if gl > 0.0 {
+            for k in 0..D::DIM {
+                h += (g.get(k) / gl).abs() * (box_max.get(k) - box_min.get(k));
+            }
+        }
+        let v0 = (0..particles.len())
+            .filter(|&i| !particles.frozen[i])
+            .map(|i| particles.vel[i].length())
+            .fold(0.0, f64::max);
+        let v = v0.max((2.0 * gl * h).sqrt());
+        if v > 0.0 && v.is_finite() {
+            files.style.range = Some([0.0, v]);
+        }
+    }
 
     let mut params = SimParams::new(box_min, box_max, dt, laws.table.laws()[0]);
     params.laws = laws.table;

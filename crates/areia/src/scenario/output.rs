@@ -92,6 +92,11 @@ pub(super) fn output(
         if files.any_picture() && files.frames_every.is_none() {
             files.frames_every = Some(output_every);
         }
+        // without a frame rate, a video lasts at least 5 s (at most 25 fps)
+        if let (Some(every), Some(_)) = (files.frames_every, files.video) {
+            let frames = steps / every.max(1) + 1;
+            files.fps = (frames / 5).clamp(1, 25) as u32;
+        }
         if let Some(r) = &o.video_fps {
             let v = cx.count(r, "output.video_fps")?;
             if v > 1000 {
@@ -110,6 +115,24 @@ pub(super) fn output(
                 &["speed", "force", "type", "id", "overlap"],
             )?;
             files.style.color_by = crate::render::ColorBy::parse(name).expect("listed");
+        }
+        if let Some(c) = &o.color_range {
+            let v = c.get_ref();
+            if v.len() != 2 || !(v[0].is_finite() && v[1].is_finite() && v[0] < v[1]) {
+                return Err(cx.err(
+                    c.span(),
+                    "output.color_range",
+                    "needs [min, max] with finite min < max (in the unit of color_by)",
+                ));
+            }
+            if files.style.color_by == crate::render::ColorBy::Type {
+                return Err(cx.err(
+                    c.span(),
+                    "output.color_range",
+                    "not used with color_by = \"type\" (a colour per type)",
+                ));
+            }
+            files.style.range = Some([v[0], v[1]]);
         }
         if let Some(w) = &o.image_width {
             let v = cx.count(w, "output.image_width")?;

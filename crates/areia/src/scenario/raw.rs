@@ -197,6 +197,7 @@ pub(super) struct RawOutput {
     pub video: Option<S<String>>,
     pub video_fps: Option<S<i64>>,
     pub color_by: Option<S<String>>,
+    pub color_range: Option<S<Vec<f64>>>,
     pub image_width: Option<S<i64>>,
     pub view: Option<S<Vec<f64>>>,
 }

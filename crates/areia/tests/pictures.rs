@@ -294,7 +294,10 @@ fn every_shipped_scenario_makes_a_picture() {
     let mut n = 0;
     for e in std::fs::read_dir(&dir).unwrap() {
         let path = e.unwrap().path();
-        if path.extension().is_none_or(|x| x != "toml") {
+        // s1_block2d.toml is the timing deck of the LAMMPS comparison: no
+        // pictures in the timed loop (block_drop.toml is the same drop with
+        // them)
+        if path.extension().is_none_or(|x| x != "toml") || path.ends_with("s1_block2d.toml") {
             continue;
         }
         let (files, steps) = match areia::scenario::load_file(&path).unwrap() {
@@ -313,7 +316,7 @@ fn every_shipped_scenario_makes_a_picture() {
         }
         n += 1;
     }
-    assert!(n >= 7);
+    assert!(n >= 6);
     let s = match areia::scenario::load_file(&dir.join("block_drop.toml")).unwrap() {
         areia::scenario::AnyScenario::D2(s) => s,
         _ => panic!(),

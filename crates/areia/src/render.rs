@@ -918,14 +918,43 @@ type Chart<'a, B> = plotters::chart::ChartContext<
 >;
 
 /// One plot panel against time, with its mesh and axis labels.
+/// A plot tick's label: "0" for values within 1e-9 of the axis span of
+/// zero (never "-0.0"), plain notation from 1e-3 to 1e5 without trailing
+/// zeros, scientific beyond; whole numbers only on a count axis.
+pub fn tick_label(v: f64, span: f64, integer: bool) -> String {
+    if !v.is_finite() {
+        return String::new();
+    }
+    if v.abs() <= 1e-9 * span.abs() || v == 0.0 {
+        return "0".to_string();
+    }
+    if integer {
+        return if (v - v.round()).abs() < 1e-9 * span.abs().max(1.0) {
+            format!("{:.0}", v.round())
+        } else {
+            String::new()
+        };
+    }
+    let a = v.abs();
+    if (1e-3..1e5).contains(&a) {
+        let t = format!("{v:.6}");
+        let t = t.trim_end_matches('0').trim_end_matches('.');
+        t.to_string()
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
 fn panel<'a, B: plotters::prelude::DrawingBackend>(
     area: &'a plotters::drawing::DrawingArea<B, plotters::coord::Shift>,
     caption: &str,
     y_desc: &str,
     x: std::ops::Range<f64>,
     y: std::ops::Range<f64>,
+    integer: bool,
 ) -> Result<Chart<'a, B>, String> {
     use plotters::prelude::*;
+    let (xs, ys) = (x.end - x.start, y.end - y.start);
     let mut c = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 20))
         .margin(10)
@@ -933,10 +962,16 @@ fn panel<'a, B: plotters::prelude::DrawingBackend>(
         .y_label_area_size(80)
         .build_cartesian_2d(x, y)
         .map_err(|e| e.to_string())?;
+    let x_fmt = move |v: &f64| tick_label(*v, xs, false);
+    let y_fmt = move |v: &f64| tick_label(*v, ys, integer);
     c.configure_mesh()
         .x_desc("time (s)")
         .y_desc(y_desc)
         .label_style(("sans-serif", 14))
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .bold_line_style(BLACK.mix(0.12))
+        .light_line_style(BLACK.mix(0.04))
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(c)
@@ -1025,12 +1060,15 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         }
     };
     let (lo, hi) = range(&mut series.iter().flat_map(|s| s.2.iter().copied()));
+    // room above the lines for the legend, so that it covers no data
+    let hi = hi + 0.45 * (hi - lo);
     let mut c = panel(
         &panels[0],
         "energy change since t = 0 (J)",
         "J",
         t0..t1,
         lo..hi,
+        false,
     )?;
     for (name, col, v) in &series {
         let col = *col;
@@ -1040,6 +1078,7 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
     }
     c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
@@ -1053,6 +1092,7 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         "%",
         t0..t1,
         lo.min(0.0)..hi,
+        false,
     )?;
     c.draw_series(LineSeries::new(
         finite_points(&t, &ov),
@@ -1067,7 +1107,8 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         "contacts and escaped particles",
         "count",
         t0..t1,
-        0.0..hi.max(1.0),
+        0.0..(1.35 * hi).max(1.0),
+        true,
     )?;
     let blue = RGBColor(31, 119, 180);
     let red = RGBColor(214, 39, 40);
@@ -1083,6 +1124,7 @@ fn draw_plots<B: plotters::prelude::DrawingBackend>(
         .label("escaped")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
     c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
@@ -1365,6 +1407,20 @@ mod tests {
         // 0.5 and 1.0 m/s at a quarter and half of the map, 9 m/s at its end
         let has = |t: f64| sc.discs.iter().any(|d| d.rgb == colormap(t));
         assert!(has(0.25) && has(0.5) && has(1.0));
+    }
+
+    /// Plot ticks: no "-0.0", whole numbers on count axes, plain notation.
+    #[test]
+    fn tick_labels() {
+        assert_eq!(tick_label(-1e-17, 2.0, false), "0");
+        assert_eq!(tick_label(-0.0, 2.0, false), "0");
+        assert_eq!(tick_label(0.25, 1.0, false), "0.25");
+        assert_eq!(tick_label(-1.5, 4.0, false), "-1.5");
+        assert_eq!(tick_label(3e-7, 1e-6, false), "3.00e-7");
+        assert_eq!(tick_label(200.0, 700.0, true), "200");
+        assert_eq!(tick_label(2.5, 7.0, true), "");
+        assert_eq!(tick_label(-1e-15, 4e-6, false), "0");
+        assert_eq!(tick_label(1e-6, 4e-6, false), "1.00e-6");
     }
 
     /// Rows with infinite, NaN and huge values (a run that blew up) are

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 pub fn is_areia_file(name: &str) -> bool {
     const FIXED: &[&str] = &[
         "diagnostics.csv",
+        "diagnostics_units.csv",
         "escapes.csv",
         "walls.csv",
         "walls.vtp",

@@ -64,6 +64,75 @@ impl<W: Write> DiagnosticsWriter<W> {
     }
 }
 
+/// The units and meaning of each `diagnostics.csv` column, in header
+/// order, as `diagnostics_units.csv` holds them (`column,unit,meaning`), so
+/// that the agreed header stays a plain CSV header.
+pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 18] = [
+    ("step", "1", "step number"),
+    ("time", "s", "simulated time"),
+    (
+        "kinetic",
+        "J",
+        "translational kinetic energy of the mobile particles",
+    ),
+    (
+        "potential",
+        "J",
+        "potential energy in the body-force fields",
+    ),
+    ("elastic", "J", "energy stored in the normal springs"),
+    (
+        "dissipated",
+        "J",
+        "removed by the normal dashpots since the start",
+    ),
+    ("total", "J", "sum of every energy term, conserved"),
+    ("max_overlap", "m", "largest overlap since the previous row"),
+    (
+        "max_overlap_rel",
+        "1",
+        "largest overlap over the smaller radius since the previous row",
+    ),
+    (
+        "contacts",
+        "1",
+        "contacts with overlap > 0 (pairs and walls)",
+    ),
+    ("particles", "1", "mobile particles"),
+    ("escaped", "1", "particles removed so far"),
+    ("rotational", "J", "rotational kinetic energy"),
+    ("tangential", "J", "energy stored in the tangential springs"),
+    (
+        "rolling",
+        "J",
+        "energy stored in the rolling and twisting springs",
+    ),
+    (
+        "friction",
+        "J",
+        "removed by sliding and the tangential dashpots since the start",
+    ),
+    (
+        "rolling_dissipated",
+        "J",
+        "removed by rolling and twisting resistance since the start",
+    ),
+    (
+        "removed",
+        "J",
+        "kinetic and potential energy carried out by escaped particles",
+    ),
+];
+
+/// `diagnostics_units.csv`'s text.
+pub fn diagnostics_units() -> String {
+    let mut s = String::from("column,unit,meaning\n");
+    for (c, u, m) in DIAGNOSTICS_UNITS {
+        s += &format!("{c},{u},\"{m}\"\n");
+    }
+    s
+}
+
 /// Column names of `escapes.csv`.
 pub const ESCAPES_HEADER: &str = "id,step,time,x,y,z,vx,vy,vz,through";
 
@@ -114,6 +183,9 @@ mod tests {
         let text = String::from_utf8(buf).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next().unwrap(), DIAGNOSTICS_HEADER);
+        // the companion file lists the header's columns, in order
+        let names: Vec<&str> = DIAGNOSTICS_UNITS.iter().map(|c| c.0).collect();
+        assert_eq!(names.join(","), DIAGNOSTICS_HEADER);
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
         assert_eq!(row.len(), 18);
         assert_eq!(row[1].parse::<f64>().unwrap(), 0.1 + 0.2);

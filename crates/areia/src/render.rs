@@ -163,8 +163,15 @@ pub struct Scene {
     pub height: u32,
     /// Discs in drawing order (far to near).
     pub discs: Vec<Disc>,
-    /// Segments (walls, box outline), px.
+    /// Segments (walls, box outline), px: the first `back` are drawn
+    /// behind the discs (the far edges of a 3D box), the rest over them.
     pub lines: Vec<[[f64; 2]; 2]>,
+    /// How many of `lines` lie behind the discs.
+    pub back: usize,
+    /// Thin marks over everything (2D scale bar, 3D axis triad), px.
+    pub marks: Vec<[[f64; 2]; 2]>,
+    /// Their labels: left end, baseline (px) and text.
+    pub labels: Vec<(f64, f64, String)>,
     /// Time stamp text.
     pub stamp: String,
     /// Colour bar: label and value range (continuous fields).
@@ -372,6 +379,7 @@ pub fn scene<D: Dim>(
         })
         .collect();
     let mut lines = Vec::new();
+    let mut back = 0;
     let (plo, phi) = (to_px(a0, b1), to_px(a1, b0));
     if D::DIM == 2 {
         let half = (box_max - box_min).length();
@@ -389,7 +397,14 @@ pub fn scene<D: Dim>(
             }
         }
     } else {
-        // the box's edges
+        // the box's edges: those farther than the box's centre behind the
+        // spheres, the others in front
+        let (_, _, mid) = project([
+            0.5 * (lo[0] + hi[0]),
+            0.5 * (lo[1] + hi[1]),
+            0.5 * (lo[2] + hi[2]),
+        ]);
+        let mut front = Vec::new();
         for c in 0..8usize {
             for bit in [1usize, 2, 4] {
                 if c & bit == 0 {
@@ -400,10 +415,41 @@ pub fn scene<D: Dim>(
                             if c & 4 == 0 { lo[2] } else { hi[2] },
                         ]
                     };
-                    let (a, b, _) = project(corner(c));
-                    let (e, f, _) = project(corner(c | bit));
-                    lines.push([to_px(a, b), to_px(e, f)]);
+                    let (a, b, d0) = project(corner(c));
+                    let (e, f, d1) = project(corner(c | bit));
+                    let seg = [to_px(a, b), to_px(e, f)];
+                    // depth grows away from the camera (far drawn first)
+                    if 0.5 * (d0 + d1) > mid + 1e-12 * (hi[0] - lo[0]).abs() {
+                        lines.push(seg);
+                    } else {
+                        front.push(seg);
+                    }
                 }
+            }
+        }
+        back = lines.len();
+        lines.extend(front);
+    }
+    // a scale bar (2D) or an axis triad (3D) in the header, right of the
+    // time stamp
+    let (mut marks, mut labels) = (Vec::new(), Vec::new());
+    let (hx, hy) = (width as f64 * 0.5, if D::DIM == 2 { 24.0 } else { 32.0 });
+    if D::DIM == 2 {
+        let (len, text) = scale_length((a1 - a0) / 5.0);
+        let px = len * scale;
+        marks.push([[hx, hy], [hx + px, hy]]);
+        marks.push([[hx, hy - 5.0], [hx, hy + 5.0]]);
+        marks.push([[hx + px, hy - 5.0], [hx + px, hy + 5.0]]);
+        labels.push((hx + px + 8.0, hy + 5.0, text));
+    } else {
+        for (k, name) in ["x", "y", "z"].into_iter().enumerate() {
+            let mut u = [0.0; 3];
+            u[k] = 1.0;
+            let (a, b, _) = project(u);
+            let (ex, ey) = (hx + 18.0 * a, hy - 18.0 * b);
+            if a.abs() + b.abs() > 1e-6 {
+                marks.push([[hx, hy], [ex, ey]]);
+                labels.push((ex + 3.0, ey + 5.0, name.to_string()));
             }
         }
     }
@@ -417,7 +463,35 @@ pub fn scene<D: Dim>(
             .then(|| (style.color_by.label().to_string(), vmin, vmax)),
         area: [plo[0], plo[1], phi[0], phi[1]],
         data_range,
+        back,
+        marks,
+        labels,
     }
+}
+
+/// A round length near `target` (m), 1, 2 or 5 times a power of ten, and
+/// its label in m, cm, mm or µm.
+pub fn scale_length(target: f64) -> (f64, String) {
+    if !(target > 0.0 && target.is_finite()) {
+        return (0.0, String::new());
+    }
+    let e = target.log10().floor();
+    let p = 10f64.powf(e);
+    let m = [5.0, 2.0, 1.0]
+        .into_iter()
+        .find(|m| m * p <= target)
+        .unwrap_or(1.0);
+    let len = m * p;
+    let text = if len >= 1.0 {
+        format!("{} m", len)
+    } else if len >= 1e-2 {
+        format!("{} cm", (len * 1e2 * 1e6).round() / 1e6)
+    } else if len >= 1e-3 {
+        format!("{} mm", (len * 1e3 * 1e6).round() / 1e6)
+    } else {
+        format!("{} µm", (len * 1e6 * 1e6).round() / 1e6)
+    };
+    (len, text)
 }
 
 /// Each particle's largest overlap (m) with another particle or an analytic
@@ -495,6 +569,22 @@ pub fn raster(s: &Scene) -> Pixmap {
         anti_alias: true,
         ..Paint::default()
     };
+    let stroke = Stroke {
+        width: 2.0,
+        ..Stroke::default()
+    };
+    let segment = |pm: &mut Pixmap, paint: &Paint, l: &[[f64; 2]; 2], stroke: &Stroke| {
+        let mut pb = PathBuilder::new();
+        pb.move_to(l[0][0] as f32, l[0][1] as f32);
+        pb.line_to(l[1][0] as f32, l[1][1] as f32);
+        if let Some(path) = pb.finish() {
+            pm.stroke_path(&path, paint, stroke, Transform::identity(), None);
+        }
+    };
+    paint.set_color_rgba8(0, 0, 0, 255);
+    for l in &s.lines[..s.back] {
+        segment(&mut pm, &paint, l, &stroke);
+    }
     for d in &s.discs {
         let Some(path) = PathBuilder::from_circle(d.x as f32, d.y as f32, d.r.max(0.4) as f32)
         else {
@@ -539,17 +629,15 @@ pub fn raster(s: &Scene) -> Pixmap {
         );
     }
     paint.set_color_rgba8(0, 0, 0, 255);
-    let stroke = Stroke {
-        width: 2.0,
-        ..Stroke::default()
-    };
-    for l in &s.lines {
-        let mut pb = PathBuilder::new();
-        pb.move_to(l[0][0] as f32, l[0][1] as f32);
-        pb.line_to(l[1][0] as f32, l[1][1] as f32);
-        if let Some(path) = pb.finish() {
-            pm.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
-        }
+    paint.shader = tiny_skia::Shader::SolidColor(Color::BLACK);
+    for l in &s.lines[s.back..] {
+        segment(&mut pm, &paint, l, &stroke);
+    }
+    for l in &s.marks {
+        segment(&mut pm, &paint, l, &stroke);
+    }
+    for (x, y, text) in &s.labels {
+        draw_text(&mut pm, *x as f32, *y as f32 - 12.0, 13.0, text, [0, 0, 0]);
     }
     draw_text(&mut pm, 20.0, 10.0, 18.0, &s.stamp, [0, 0, 0]);
     if let Some((label, lo, hi)) = &s.bar {
@@ -594,6 +682,16 @@ pub fn svg(s: &Scene) -> String {
         "<rect width=\"{}\" height=\"{}\" fill=\"white\"/>",
         s.width, s.height
     );
+    let line = |o: &mut String, l: &[[f64; 2]; 2]| {
+        let _ = writeln!(
+            o,
+            "<line x1=\"{:.3}\" y1=\"{:.3}\" x2=\"{:.3}\" y2=\"{:.3}\" stroke=\"black\" stroke-width=\"2\"/>",
+            l[0][0], l[0][1], l[1][0], l[1][1]
+        );
+    };
+    for l in &s.lines[..s.back] {
+        line(&mut o, l);
+    }
     for d in &s.discs {
         let [r, g, b] = d.rgb;
         let _ = writeln!(
@@ -604,11 +702,13 @@ pub fn svg(s: &Scene) -> String {
             d.r.max(0.4)
         );
     }
-    for l in &s.lines {
+    for l in s.lines[s.back..].iter().chain(&s.marks) {
+        line(&mut o, l);
+    }
+    for (x, y, text) in &s.labels {
         let _ = writeln!(
             o,
-            "<line x1=\"{:.3}\" y1=\"{:.3}\" x2=\"{:.3}\" y2=\"{:.3}\" stroke=\"black\" stroke-width=\"2\"/>",
-            l[0][0], l[0][1], l[1][0], l[1][1]
+            "<text x=\"{x:.3}\" y=\"{y:.3}\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"13\">{text}</text>"
         );
     }
     let _ = writeln!(
@@ -673,6 +773,20 @@ pub fn postscript(s: &Scene) -> String {
         "/c {{ newpath 0 360 arc fill }} def\n1 1 1 setrgbcolor 0 0 {} {} rectfill",
         s.width, s.height
     );
+    let line = |o: &mut String, l: &[[f64; 2]; 2]| {
+        let _ = writeln!(
+            o,
+            "newpath {:.3} {:.3} moveto {:.3} {:.3} lineto stroke",
+            l[0][0],
+            h - l[0][1],
+            l[1][0],
+            h - l[1][1]
+        );
+    };
+    let _ = writeln!(o, "0 0 0 setrgbcolor 2 setlinewidth");
+    for l in &s.lines[..s.back] {
+        line(&mut o, l);
+    }
     for d in &s.discs {
         let [r, g, b] = d.rgb;
         let _ = writeln!(
@@ -687,14 +801,17 @@ pub fn postscript(s: &Scene) -> String {
         );
     }
     let _ = writeln!(o, "0 0 0 setrgbcolor 2 setlinewidth");
-    for l in &s.lines {
+    for l in s.lines[s.back..].iter().chain(&s.marks) {
+        line(&mut o, l);
+    }
+    let _ = writeln!(o, "/Helvetica findfont 13 scalefont setfont");
+    for (x, y, text) in &s.labels {
+        // PostScript's standard fonts have no µ: micrometres as "um"
         let _ = writeln!(
             o,
-            "newpath {:.3} {:.3} moveto {:.3} {:.3} lineto stroke",
-            l[0][0],
-            h - l[0][1],
-            l[1][0],
-            h - l[1][1]
+            "{x:.3} {:.3} moveto ({}) show",
+            h - y,
+            text.replace('µ', "u")
         );
     }
     let _ = writeln!(
@@ -1407,6 +1524,60 @@ mod tests {
         // 0.5 and 1.0 m/s at a quarter and half of the map, 9 m/s at its end
         let has = |t: f64| sc.discs.iter().any(|d| d.rgb == colormap(t));
         assert!(has(0.25) && has(0.5) && has(1.0));
+    }
+
+    /// Scale-bar lengths: round, about the target, with their unit.
+    #[test]
+    fn scale_lengths() {
+        assert_eq!(scale_length(0.066), (0.05, "5 cm".to_string()));
+        assert_eq!(scale_length(2.3), (2.0, "2 m".to_string()));
+        assert_eq!(scale_length(0.0012), (0.001, "1 mm".to_string()));
+        assert_eq!(scale_length(3e-5).1, "20 µm");
+        assert_eq!(scale_length(0.0).1, "");
+    }
+
+    /// A 3D frame draws the box's far edges before the spheres and the
+    /// near ones after (some of its 12 edges each), and carries an axis
+    /// triad; a 2D frame a scale bar.
+    #[test]
+    fn box_edges_and_marks() {
+        use crate::math::{D2, D3};
+        let mut p = Particles::<D3>::new();
+        p.push(crate::particles::ParticleInit::new(
+            glam::DVec3::splat(0.5),
+            0.1,
+            1.0,
+        ));
+        let sc = scene(
+            &p,
+            glam::DVec3::ZERO,
+            glam::DVec3::ONE,
+            &[],
+            0.0,
+            &FrameStyle::default(),
+        );
+        assert_eq!(sc.lines.len(), 12);
+        assert!(sc.back > 0 && sc.back < 12, "{}", sc.back);
+        assert!(sc.labels.iter().any(|l| l.2 == "x") && sc.labels.iter().any(|l| l.2 == "z"));
+        let mut q = Particles::<D2>::new();
+        q.push(crate::particles::ParticleInit::new(
+            glam::DVec2::splat(0.5),
+            0.01,
+            1.0,
+        ));
+        let sc = scene(
+            &q,
+            glam::DVec2::ZERO,
+            glam::DVec2::splat(0.33),
+            &[],
+            0.0,
+            &FrameStyle::default(),
+        );
+        assert_eq!(
+            sc.labels.iter().map(|l| l.2.as_str()).collect::<Vec<_>>(),
+            ["5 cm"]
+        );
+        assert_eq!(sc.back, 0);
     }
 
     /// Plot ticks: no "-0.0", whole numbers on count axes, plain notation.

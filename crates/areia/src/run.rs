@@ -264,6 +264,10 @@ fn run_loop<D: Dim>(
     let mut diag = match out {
         Some(dir) => {
             let path = dir.join("diagnostics.csv");
+            write_atomic(
+                &dir.join("diagnostics_units.csv"),
+                crate::output::diagnostics_units().as_bytes(),
+            )?;
             if resumed {
                 keep_rows_up_to(&path, start_step, DIAGNOSTICS_HEADER)?;
                 Some(DiagnosticsWriter::append(BufWriter::new(

@@ -752,3 +752,59 @@ fn set_overrides_scenario_fields() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("(with --set):7:6: field `time.dt`"), "{err}");
 }
+
+/// Overlaps above the usual 1 % guard are warned about: predicted by
+/// `check` (the block drop's soft grains: 15.5 % and 21.9 % of the radius),
+/// and reached by a run (the summary); a stiff enough law is not.
+#[test]
+fn overlaps_above_one_percent_are_warned() {
+    let o = areia()
+        .args([
+            "check",
+            repo().join("scenarios/block_drop.toml").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("particle-wall: the predicted peak overlap, 21.90 % of the radius")
+            && s.contains("particle-particle: the predicted peak overlap, 15.48 %"),
+        "{s}"
+    );
+    let d = tmp("overlap-guard");
+    let sc = d.join("s.toml");
+    std::fs::write(&sc, SMALL).unwrap();
+    let run = |extra: &[&str]| {
+        let o = areia()
+            .args([
+                "run",
+                sc.to_str().unwrap(),
+                "--out",
+                d.join("out").to_str().unwrap(),
+            ])
+            .args(["-q", "--force"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    // 0.2 s, k_r = 1e5: 1.23 % reached after the fall
+    let soft = run(&["--set", "time.steps=20000"]);
+    assert!(
+        soft.contains(
+            "the largest overlap, 1.23 % of the smaller radius, exceeds the usual DEM guard of 1 %"
+        ),
+        "{soft}"
+    );
+    // k_r = 1e7 (dt 1e-6): 0.122 %
+    let stiff = run(&[
+        "--set",
+        "time.steps=200000",
+        "--set",
+        "contact.particle.k_r=1e7",
+        "--set",
+        "time.dt=1e-6",
+    ]);
+    assert!(!stiff.contains("exceeds the usual DEM guard"), "{stiff}");
+}

@@ -196,6 +196,14 @@ fn blow_up_exits_3_and_keeps_output() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("runaway overlap at step"), "{e}");
     assert!(e.contains("try dt <="), "{e}");
+    // the advice is always a step smaller than the one that failed (1e-5 s)
+    let advised: f64 = e
+        .split("try dt <= ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.trim_end_matches([',', ';', ')']).parse().ok())
+        .unwrap_or_else(|| panic!("{e}"));
+    assert!(advised > 0.0 && advised < 1e-5, "{advised}: {e}");
     let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
     let last = diag.lines().last().unwrap();
     let rel: f64 = last.split(',').nth(8).unwrap().parse().unwrap();

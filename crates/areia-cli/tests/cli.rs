@@ -816,3 +816,95 @@ fn overlaps_above_one_percent_are_warned() {
     ]);
     assert!(!stiff.contains("exceeds the usual DEM guard"), "{stiff}");
 }
+
+/// Killed (SIGKILL) at several moments, a run's folder is always either
+/// visibly incomplete (manifest "running", no summary) or complete; a
+/// checkpoint left behind always resumes, and the resumed run equals the
+/// uninterrupted one.
+#[test]
+fn killed_at_any_moment_the_folder_stays_consistent() {
+    let d = tmp("kill-moments");
+    // about 3 s of run here (2.6 µs a step), a checkpoint every 0.26 s
+    let text = SMALL
+        .replace("steps = 2000", "steps = 1200000")
+        .replace("every = 100", "every = 1000")
+        + "checkpoint_every = 100000\nformats = [\"csv\"]\nfiles_every = 200000\n";
+    let sc = d.join("k.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let reference = d.join("ref");
+    let o = areia()
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--out",
+            reference.to_str().unwrap(),
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let want = std::fs::read_to_string(reference.join("diagnostics.csv")).unwrap();
+    let status = |dir: &Path| -> Option<String> {
+        std::fs::read_to_string(dir.join("manifest.toml"))
+            .ok()?
+            .parse::<toml::Table>()
+            .ok()?
+            .get("status")?
+            .as_str()
+            .map(String::from)
+    };
+    let mut resumed = 0;
+    for (k, ms) in [5u64, 150, 400, 800, 1500, 2500].into_iter().enumerate() {
+        let out = d.join(format!("run{k}"));
+        let mut child = areia()
+            .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args(["-q", "--threads", "1"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+        let _ = child.kill();
+        child.wait().unwrap();
+        match status(&out).as_deref() {
+            Some("complete") => {
+                assert!(out.join("summary.txt").exists());
+                assert_eq!(
+                    std::fs::read_to_string(out.join("diagnostics.csv")).unwrap(),
+                    want
+                );
+                continue;
+            }
+            Some("running") | None => {
+                assert!(
+                    !out.join("summary.txt").exists(),
+                    "killed at {ms} ms: a summary"
+                );
+            }
+            Some(s) => panic!("killed at {ms} ms: status {s}"),
+        }
+        let ckp = out.join("checkpoint.ckp");
+        if !ckp.exists() {
+            continue;
+        }
+        let o = areia()
+            .args(["resume", ckp.to_str().unwrap(), "-q"])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "killed at {ms} ms: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(status(&out).as_deref(), Some("complete"));
+        assert_eq!(
+            std::fs::read_to_string(out.join("diagnostics.csv")).unwrap(),
+            want,
+            "killed at {ms} ms"
+        );
+        resumed += 1;
+    }
+    println!("{resumed} of 6 killed runs resumed from their checkpoint");
+    // kills after the first checkpoint leave one to resume from
+    assert!(resumed >= 1, "no kill left a checkpoint");
+}

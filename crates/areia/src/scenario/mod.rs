@@ -851,6 +851,34 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         if !particles.charge[i].is_finite() {
             return bad(format!("charge {} is not finite", particles.charge[i]));
         }
+        // the work of the body forces across the box, and the speed it
+        // gives, must be numbers: gravity of 1e308 overflows both
+        let diag = (box_max - box_min).length();
+        let work = m * fields.gravity.length() * diag
+            + particles.charge[i].abs() * fields.electric.length() * diag;
+        if !(work.is_finite() && (2.0 * work / m + v2).is_finite()) {
+            let span = raw
+                .body_forces
+                .as_ref()
+                .and_then(|b| b.gravity.as_ref().map(|g| g.span()))
+                .unwrap_or_else(|| raw.particles[k].span());
+            let field = if raw
+                .body_forces
+                .as_ref()
+                .is_some_and(|b| b.gravity.is_some())
+            {
+                "body_forces.gravity"
+            } else {
+                "body_forces"
+            };
+            return Err(cx.err(
+                span,
+                field,
+                format!(
+                    "the body forces do {work:e} J of work on particle {i} across the box: not a finite energy; check gravity and electric_field"
+                ),
+            ));
+        }
     }
 
     // walls
@@ -897,7 +925,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                             c.span(),
                             "search.cell_size",
                             format!(
-                                "{v} m is smaller than 2 R_max + skin = {} m: contacts would be missed",
+                                "{v:e} m is smaller than 2 R_max + skin = {:e} m: contacts would be missed",
                                 2.0 * max_r + skin
                             ),
                         ));

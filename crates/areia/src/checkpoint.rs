@@ -19,7 +19,9 @@ use crate::sim::{SimParams, SimState};
 /// The checkpoint format this build reads and writes.
 pub const FORMAT_VERSION: u32 = 3;
 const MAGIC: &[u8; 8] = b"AREIACKP";
-const HEADER: usize = 8 + 4 + 1 + 8 + 8;
+/// Bytes before the payload: magic, version, dimension, length, hash (the
+/// hash is the last 8 of them).
+pub const HEADER: usize = 8 + 4 + 1 + 8 + 8;
 
 /// Everything needed to continue a run.
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -70,7 +72,8 @@ pub enum CheckpointError {
     },
 }
 
-fn fnv1a(data: &[u8]) -> u64 {
+/// The payload's checksum as the header holds it: FNV-1a, 64 bits.
+pub fn fnv1a(data: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in data {
         h ^= u64::from(*b);

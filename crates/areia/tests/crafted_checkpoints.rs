@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use areia::checkpoint::{AnyCheckpoint, Checkpoint, CheckpointError, from_bytes};
+use areia::checkpoint::{AnyCheckpoint, Checkpoint, CheckpointError, HEADER, from_bytes};
 use areia::math::D2;
 use areia::scenario::{AnyScenario, load_str};
 use serde_json::{Value, json};
@@ -150,11 +150,8 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
     pat.extend_from_slice(&1234.5678f64.to_be_bytes());
     let at = b.windows(9).position(|w| w == pat).expect("the marker");
     b[at + 1..at + 9].copy_from_slice(&f64::NAN.to_be_bytes());
-    let mut h: u64 = 0xcbf29ce484222325;
-    for &x in &b[29..] {
-        h = (h ^ x as u64).wrapping_mul(0x100000001b3);
-    }
-    b[21..29].copy_from_slice(&h.to_le_bytes());
+    let h = areia::checkpoint::fnv1a(&b[HEADER..]);
+    b[HEADER - 8..HEADER].copy_from_slice(&h.to_le_bytes());
     match from_bytes(&b, "nan.ckp") {
         Err(e) => assert!(
             e.to_string().starts_with("nan.ckp: ") && e.to_string().contains("non-finite"),

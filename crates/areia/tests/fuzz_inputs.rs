@@ -191,14 +191,7 @@ fn random_bytes_in_a_checkpoint() {
         sim.step().unwrap();
     }
     let good = Checkpoint::new(&setup, sim.state()).to_bytes();
-    let header = 29;
-    let fnv = |d: &[u8]| {
-        let mut h: u64 = 0xcbf29ce484222325;
-        for &x in d {
-            h = (h ^ x as u64).wrapping_mul(0x100000001b3);
-        }
-        h
-    };
+    let header = areia::checkpoint::HEADER;
     let flips = proptest::collection::vec((header..good.len(), any::<u8>()), 1..6);
     runner(1000)
         .run(&flips, |flips| {
@@ -207,8 +200,8 @@ fn random_bytes_in_a_checkpoint() {
                 b[i] = x;
             }
             // a valid checksum: the content itself must be checked
-            let h = fnv(&b[header..]);
-            b[21..29].copy_from_slice(&h.to_le_bytes());
+            let h = areia::checkpoint::fnv1a(&b[header..]);
+            b[header - 8..header].copy_from_slice(&h.to_le_bytes());
             let r = catch_unwind(AssertUnwindSafe(|| match from_bytes(&b, "fuzz.ckp") {
                 Ok(AnyCheckpoint::D2(c)) => {
                     // accepted: it must continue without a panic

@@ -266,10 +266,7 @@ pub enum AnyScenario {
 /// Reads and validates a scenario file. Relative paths inside it (CSV
 /// particle files) are resolved against the file's folder.
 pub fn load_file(path: &Path) -> Result<AnyScenario, ScenarioError> {
-    let name = path.display().to_string();
-    let text = read_text(path, MAX_SCENARIO_BYTES)?;
-    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    load_str(&text, &name, &base)
+    load_file_with(path, &[]).map(|(s, _)| s)
 }
 
 /// Reads a scenario file, applies command-line overrides

@@ -117,54 +117,40 @@ impl SizeDistribution {
             let (u1, u2) = (1.0 - uni(), uni());
             (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
         };
+        // a draw repeated until `accept`, at most MAX_REJECTIONS times
+        let until = |uni: &mut dyn FnMut() -> f64,
+                     draw: &dyn Fn(&mut dyn FnMut() -> f64) -> f64,
+                     accept: &dyn Fn(f64, &mut dyn FnMut() -> f64) -> bool| {
+            for _ in 0..=MAX_REJECTIONS {
+                let r = draw(uni);
+                if accept(r, uni) {
+                    return Some(r);
+                }
+            }
+            None
+        };
         for _ in 0..n {
             let r = match self {
                 Self::Uniform { lo, hi } => lo + (hi - lo) * uni(),
                 Self::UniformMass { lo, hi } => {
                     let m_lo = mass(*lo);
-                    let mut k = 0;
-                    loop {
-                        let r = lo + (hi - lo) * uni();
-                        if uni() * mass(r) <= m_lo {
-                            break r;
-                        }
-                        k += 1;
-                        if k > MAX_REJECTIONS {
-                            return None;
-                        }
-                    }
+                    until(uni, &|u| lo + (hi - lo) * u(), &|r, u| {
+                        u() * mass(r) <= m_lo
+                    })?
                 }
                 Self::Normal { mean, std, lo, hi } => {
-                    let mut k = 0;
-                    loop {
-                        let r = mean + std * gauss(uni);
-                        if (*lo..=*hi).contains(&r) {
-                            break r;
-                        }
-                        k += 1;
-                        if k > MAX_REJECTIONS {
-                            return None;
-                        }
-                    }
+                    until(uni, &|u| mean + std * gauss(u), &|r, _| {
+                        (*lo..=*hi).contains(&r)
+                    })?
                 }
                 Self::LogNormal {
                     median,
                     sigma,
                     lo,
                     hi,
-                } => {
-                    let mut k = 0;
-                    loop {
-                        let r = median * (sigma * gauss(uni)).exp();
-                        if (*lo..=*hi).contains(&r) {
-                            break r;
-                        }
-                        k += 1;
-                        if k > MAX_REJECTIONS {
-                            return None;
-                        }
-                    }
-                }
+                } => until(uni, &|u| median * (sigma * gauss(u)).exp(), &|r, _| {
+                    (*lo..=*hi).contains(&r)
+                })?,
                 Self::Discrete { radii, cumulative } => {
                     let u = uni();
                     radii[cumulative.partition_point(|&c| c <= u).min(radii.len() - 1)]

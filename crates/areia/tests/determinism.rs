@@ -101,8 +101,10 @@ fn compare(a: &[Sample], pa: &Particles<D2>, ba: u64, b: &[Sample], pb: &Particl
 /// on a frozen base (friction, rolling and twisting resistance with
 /// history, pairs through the periodic faces far apart in slot order), on
 /// 1, 2 and 3 threads: bitwise the same states and contact histories.
+/// Without `rolling` the pairs take the lean path (friction only).
 fn chute_on(
     threads: usize,
+    rolling: bool,
 ) -> (
     Vec<Sample>,
     Particles<D3>,
@@ -119,12 +121,20 @@ fn chute_on(
         let law = ContactLaw {
             normal: NormalLaw::linear(2e5, Damping::MassScaled(50.0)),
             tangential: TangentialLaw::linear(2.0 / 7.0 * 2e5, 0.5),
-            rolling: RollingLaw::Sds {
-                k: 2e4,
-                gamma: 1.0,
-                mu: 0.1,
+            rolling: if rolling {
+                RollingLaw::Sds {
+                    k: 2e4,
+                    gamma: 1.0,
+                    mu: 0.1,
+                }
+            } else {
+                RollingLaw::None
             },
-            twisting: TwistingLaw::Marshall,
+            twisting: if rolling {
+                TwistingLaw::Marshall
+            } else {
+                TwistingLaw::None
+            },
         };
         let mut prm = areia::sim::SimParams::<D3>::new(
             DVec3::new(0.0, 0.0, -0.5),
@@ -180,17 +190,23 @@ fn chute_on(
 
 #[test]
 fn frictional_periodic_runs_are_bitwise_identical_on_any_thread_count() {
-    let (a, pa, ha) = chute_on(1);
+    for rolling in [true, false] {
+        chutes_agree(rolling);
+    }
+}
+
+fn chutes_agree(rolling: bool) {
+    let (a, pa, ha) = chute_on(1, rolling);
     assert!(pa.mobile_count() >= areia::sim::PARALLEL_MIN);
     assert!(a.last().unwrap().energies.friction > 0.0);
-    assert!(a.last().unwrap().energies.rolling_dissipated > 0.0);
+    assert_eq!(a.last().unwrap().energies.rolling_dissipated > 0.0, rolling);
     assert!(
         ha.pairs.len() > 1000,
         "contacts with history: {}",
         ha.pairs.len()
     );
     for threads in [2, 3] {
-        let (b, pb, hb) = chute_on(threads);
+        let (b, pb, hb) = chute_on(threads, rolling);
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(

@@ -294,6 +294,9 @@ pub(super) struct Granular<'a, V: Vector> {
     pub roll: bool,
     /// a pair that does not touch keeps its history (LIGGGHTS)
     pub keep_open: bool,
+    /// every pair through [`contact`], even without rolling or twisting
+    /// (the reference the lean path is tested against)
+    pub general: bool,
 }
 
 /// One touching contact: force on particle 1, torques on both, the
@@ -751,6 +754,21 @@ impl<V: Vector> Granular<'_, V> {
                 if a >= near_start {
                     continue;
                 }
+                if !s.roll && !s.general {
+                    let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+                    let mut none = Tally::default();
+                    s.lean::<A, H, SHAPE, true>(
+                        k as usize,
+                        a,
+                        j,
+                        (lo, hi),
+                        mot,
+                        hist,
+                        acc,
+                        &mut none,
+                    );
+                    continue;
+                }
                 let mut h = s.hist_get(hist, k as usize);
                 if let Some(o) = s.pair::<A, SHAPE>(k as usize, a, j, mot, &mut h) {
                     let q = j - lo;
@@ -767,6 +785,12 @@ impl<V: Vector> Granular<'_, V> {
                 for k in list.first(a) {
                     let j = list.second(k);
                     if j < lo || j >= hi {
+                        continue;
+                    }
+                    if !s.roll && !s.general {
+                        let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+                        let mut none = Tally::default();
+                        s.lean::<A, H, SHAPE, true>(k, a, j, (lo, hi), mot, hist, acc, &mut none);
                         continue;
                     }
                     let mut h = s.hist_get(hist, k);
@@ -798,6 +822,11 @@ impl<V: Vector> Granular<'_, V> {
             let (k0, k1) = (offsets[start] as usize, offsets[end] as usize);
             for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
                 let (i, j) = (i as usize, j as usize);
+                if !s.roll && !s.general {
+                    let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+                    s.lean::<A, H, SHAPE, false>(k, i, j, (lo, hi), mot, hist, acc, &mut tl);
+                    continue;
+                }
                 let mut h = s.hist_get(hist, k);
                 let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
                     if s.update {
@@ -970,6 +999,182 @@ impl<V: Vector> Granular<'_, V> {
         }
     }
 
+    /// Pair `k` = `(i, j)` of a block, for laws without rolling or
+    /// twisting: [`contact`]'s arithmetic in the same order, scattered to
+    /// the range's accumulators (`j` only when `j < hi`) and tallied, with
+    /// no intermediate record. `INCOMING`: a pair of an earlier range that
+    /// ends in this one: only `j`'s share is added, the history is that
+    /// range's to write and the tally its to count.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(always)]
+    fn lean<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8, const INCOMING: bool>(
+        &self,
+        k: usize,
+        i: usize,
+        j: usize,
+        (lo, hi): (usize, usize),
+        mot: &A,
+        hist: &mut H,
+        (f, t, fd, ft): (&mut [V], &mut [V::Angular], &mut [V], &mut [V]),
+        tl: &mut Tally,
+    ) {
+        let images = self.list.images();
+        let mut xj = self.pos[j];
+        if !images.is_empty() {
+            let c = images[k];
+            if c != crate::neighbor::NO_IMAGE {
+                xj += self.shifts[c as usize];
+            }
+        }
+        let d = xj - self.pos[i];
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let rsum = ri + rj;
+        let d2 = d.length_squared();
+        let inv_sum = self.inv_mass[i] + self.inv_mass[j];
+        let write = self.update && !INCOMING;
+        if d2 >= rsum * rsum || inv_sum == 0.0 {
+            if write && !self.keep_open {
+                hist.put_t(k, V::ZERO);
+            }
+            return;
+        }
+        let dist = d2.sqrt();
+        let n = d * (1.0 / dist.max(f64::MIN_POSITIVE));
+        let c = self.law(i, j);
+        let xi = rsum - dist;
+        let m_eff = 1.0 / inv_sum;
+        let vrel = mot.v(i) - mot.v(j);
+        let xi_dot = vrel.dot(n);
+        let (f_n, f_el, elastic, sr) = match SHAPE {
+            SHAPE_LINEAR => {
+                let k_r = c.k;
+                let mut k_v = c.kv0 + c.kvm * m_eff;
+                if c.kvs != 0.0 {
+                    k_v += c.kvs * (k_r * m_eff).sqrt();
+                }
+                let f_el = -k_r * xi;
+                let mut f_n = f_el - k_v * xi_dot;
+                if f_n > c.cap {
+                    f_n = c.cap;
+                }
+                (f_n, f_el, 0.5 * k_r * xi * xi, 0.0)
+            }
+            SHAPE_HERTZ => {
+                let r_eff = ri * rj / rsum;
+                let sr = (r_eff * xi).sqrt();
+                let f_el = -c.k * xi * sr;
+                let k_r = c.k * r_eff.sqrt();
+                let mut k_v = c.kv0 + c.kvm * m_eff;
+                if c.kvs != 0.0 {
+                    k_v += c.kvs * (k_r * m_eff).sqrt();
+                }
+                let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
+                let mut f_n = f_el - k_v * xa * xi_dot;
+                if f_n > c.cap {
+                    f_n = c.cap;
+                }
+                (f_n, f_el, -0.4 * f_el * xi, sr)
+            }
+            _ => {
+                let nf = c.law.normal.eval(xi, xi_dot, m_eff, ri * rj / rsum);
+                (nf.f_n, nf.f_n - nf.f_damp, nf.elastic_energy, 0.0)
+            }
+        };
+        let mut force = n * f_n;
+        let damp = n * (f_n - f_el);
+        let (qi, qj) = (i.wrapping_sub(lo), j.wrapping_sub(lo));
+        let mut ut = 0.0;
+        if c.tan {
+            let (ai, aj) = (ri - c.half * xi, rj - c.half * xi);
+            let vt = vrel - n * xi_dot + V::ang_cross(mot.w(i) * ai + mot.w(j) * aj, n);
+            let k_t = if c.mindlin {
+                let sr = if SHAPE == SHAPE_HERTZ {
+                    sr
+                } else {
+                    (ri * rj / rsum * xi).sqrt()
+                };
+                c.kt * sr
+            } else {
+                c.kt
+            };
+            let c_t = c.ctm * m_eff
+                + if c.cts > 0.0 {
+                    c.cts * (k_t * m_eff).sqrt()
+                } else {
+                    0.0
+                };
+            let mut sh = hist.get_t(k) + vt * self.step_dt();
+            sh -= n * sh.dot(n);
+            let limit = c.mu * f_n.abs();
+            let fs = if c.liggghts {
+                let s2 = sh.length_squared();
+                if k_t * k_t * s2 > limit * limit {
+                    if s2 > 0.0 {
+                        let fs = sh * (-limit / s2.sqrt());
+                        sh = fs * (-1.0 / k_t);
+                        fs
+                    } else {
+                        V::ZERO
+                    }
+                } else {
+                    -(sh * k_t) - vt * c_t
+                }
+            } else {
+                let mut fs = -(sh * k_t + vt * c_t);
+                let fs2 = fs.length_squared();
+                if fs2 > limit * limit {
+                    let ratio = limit / fs2.sqrt();
+                    if c_t > 0.0 {
+                        let dd = vt * (c_t / k_t);
+                        sh = (sh + dd) * ratio - dd;
+                    } else {
+                        sh *= ratio;
+                    }
+                    fs *= ratio;
+                }
+                fs
+            };
+            if write {
+                hist.put_t(k, sh);
+            }
+            force += fs;
+            let nxf = n.cross(fs);
+            if !INCOMING {
+                t[qi] += nxf * ai;
+                ft[qi] += fs;
+            }
+            if j < hi {
+                t[qj] += nxf * aj;
+                ft[qj] -= fs;
+            }
+            ut = 0.5 * k_t * sh.length_squared();
+        } else if write {
+            hist.put_t(k, V::ZERO);
+        }
+        if !INCOMING {
+            f[qi] += force;
+            fd[qi] += damp;
+        }
+        if j < hi {
+            f[qj] -= force;
+            fd[qj] -= damp;
+        }
+        if INCOMING {
+            return;
+        }
+        tl.elastic += elastic;
+        tl.tangential += ut;
+        tl.contacts += 1;
+        self.tally_overlap(tl, i, j, xi);
+    }
+
+    /// The step's Δt for the springs (0 for a force evaluation between
+    /// steps).
+    #[inline(always)]
+    fn step_dt(&self) -> f64 {
+        if self.update { self.dt } else { 0.0 }
+    }
+
     /// Adds a touching pair to the block's sums and worst overlap.
     #[inline(always)]
     fn tally_pair(&self, t: &mut Tally, i: usize, j: usize, o: &Out<V>) {
@@ -977,8 +1182,14 @@ impl<V: Vector> Granular<'_, V> {
         t.tangential += o.ut;
         t.rolling += o.ur;
         t.contacts += 1;
-        if o.overlap > t.worst.overlap {
-            t.worst.overlap = o.overlap;
+        self.tally_overlap(t, i, j, o.overlap);
+    }
+
+    /// The worst overlaps, with pair `(i, j)`'s `overlap`.
+    #[inline(always)]
+    fn tally_overlap(&self, t: &mut Tally, i: usize, j: usize, overlap: f64) {
+        if overlap > t.worst.overlap {
+            t.worst.overlap = overlap;
         }
         let (ri, rj) = (self.radius[i], self.radius[j]);
         let (slot, other, r_ref) = if self.inv_mass[i] == 0.0 {
@@ -988,8 +1199,8 @@ impl<V: Vector> Granular<'_, V> {
         } else {
             (i, j, ri.min(rj))
         };
-        if o.overlap > t.worst.rel * r_ref {
-            let rel = o.overlap / r_ref;
+        if overlap > t.worst.rel * r_ref {
+            let rel = overlap / r_ref;
             if rel > t.worst.rel {
                 t.worst.rel = rel;
                 t.worst.slot = slot;

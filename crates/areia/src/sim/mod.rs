@@ -114,6 +114,9 @@ pub struct Simulation<D: Dim> {
     custom: Vec<Box<dyn BodyForce<D>>>,
     aux: Aux<D>,
     kernel: Kernel,
+    /// the general pass takes every pair through its full contact record
+    /// (tests compare it with the lean path, bit for bit)
+    general_pass: bool,
     /// history of the listed pairs (granular kernel), by list slot
     hist: HistArrays<D::Vector>,
     /// scratch: the new pair histories of the parallel pass
@@ -188,6 +191,7 @@ impl<D: Dim> Simulation<D> {
             custom: Vec::new(),
             aux: Aux::default(),
             kernel: Kernel::Granular,
+            general_pass: false,
             hist: HistArrays::default(),
             hist_next: HistArrays::default(),
             wall_hist: HistArrays::default(),
@@ -1401,6 +1405,7 @@ impl<D: Dim> Simulation<D> {
                 .laws()
                 .iter()
                 .any(|l| l.tangential.keep_open_history),
+            general: self.general_pass,
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
@@ -1623,6 +1628,205 @@ mod tests {
         };
         p.walls = walls;
         p
+    }
+
+    /// Runs `text` for `steps` on the lean and on the general pass and
+    /// returns both final states (positions, velocities, spins, the
+    /// histories and the ledger) as bits.
+    fn lean_and_general(text: &str, steps: u64) -> [Vec<u64>; 2] {
+        fn bits<D: Dim>(sim: &Simulation<D>) -> Vec<u64> {
+            let p = &sim.particles;
+            let mut out = Vec::new();
+            for i in 0..p.len() {
+                out.extend(p.pos[i].to_array3().map(f64::to_bits));
+                out.extend(p.vel[i].to_array3().map(f64::to_bits));
+                out.extend(p.omega[i].to_array3().map(f64::to_bits));
+            }
+            for h in &sim.hist.t {
+                out.extend(h.to_array3().map(f64::to_bits));
+            }
+            out.extend(sim.dissipated.map(f64::to_bits));
+            out.extend(sim.springs.map(f64::to_bits));
+            out.push(sim.elastic.to_bits());
+            out.push(sim.contact_count as u64);
+            out
+        }
+        fn go<D: Dim>(setup: &crate::scenario::Setup<D>, steps: u64, general: bool) -> Vec<u64> {
+            let mut sim = setup.simulation().unwrap();
+            sim.general_pass = general;
+            sim.run(steps).unwrap();
+            assert!(sim.contact_count > 0, "the test has contacts");
+            bits(&sim)
+        }
+        use crate::scenario::AnyScenario;
+        match crate::scenario::load_str(text, "lean.toml", std::path::Path::new(".")).unwrap() {
+            AnyScenario::D2(s) => [go(&s, steps, false), go(&s, steps, true)],
+            AnyScenario::D3(s) => [go(&s, steps, false), go(&s, steps, true)],
+        }
+    }
+
+    #[test]
+    fn the_lean_pass_is_the_general_pass_bit_for_bit() {
+        // Hertz-Mindlin with LIGGGHTS conventions in a walled box; linear
+        // with history, periodic x and y over a frozen base; two materials
+        // (a law per pair); a 2D heap of discs
+        let hertz = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.03, 0.03, 0.05]
+[time]
+dt = 2e-5
+steps = 1
+[search]
+skin = 0.001
+[contact.particle]
+law = "hertz"
+convention = "liggghts"
+[[materials]]
+name = "glass"
+youngs_modulus = 5e6
+poisson_ratio = 0.45
+restitution = 0.3
+friction = 0.5
+density = 2500.0
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "random"
+region_min = [0.002, 0.002, 0.002]
+region_max = [0.028, 0.028, 0.048]
+count = 200
+radius_range = [0.0015, 0.0025]
+velocity = [0.05, 0.0, -0.2]
+seed = 1
+"#;
+        let chute = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, -0.5]
+max = [6.0, 5.0, 12.0]
+periodic = ["x", "y"]
+[time]
+dt = 1e-4
+steps = 1
+[search]
+skin = 0.1
+[contact.particle]
+law = "linear"
+k_r = 2e5
+gamma_n = 50.0
+friction = 0.5
+[body_forces]
+gravity = [0.4383711467890773, 0.0, -0.898794046299167]
+[[particles]]
+source = "lattice"
+lattice = "cubic"
+origin = [0.0, 0.0, -0.5]
+counts = [6, 5, 1]
+radius = 0.5
+mass = 0.5235987755982988
+frozen = true
+[[particles]]
+source = "lattice"
+lattice = "cubic"
+origin = [0.0, 0.0, 0.5]
+counts = [6, 5, 8]
+radius = 0.5
+mass = 0.5235987755982988
+velocity_jitter = 0.5
+seed = 26
+"#;
+        let materials = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.03, 0.03, 0.05]
+[time]
+dt = 2e-5
+steps = 1
+[contact.particle]
+law = "hertz"
+[[materials]]
+name = "soft"
+youngs_modulus = 5e6
+poisson_ratio = 0.3
+restitution = 0.5
+friction = 0.3
+density = 2500.0
+[[materials]]
+name = "hard"
+youngs_modulus = 5e7
+poisson_ratio = 0.2
+restitution = 0.8
+friction = 0.6
+density = 4000.0
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "random"
+region_min = [0.002, 0.002, 0.002]
+region_max = [0.028, 0.028, 0.022]
+count = 60
+radius = 0.002
+material = "soft"
+seed = 2
+[[particles]]
+source = "random"
+region_min = [0.002, 0.002, 0.022]
+region_max = [0.028, 0.028, 0.048]
+count = 60
+radius = 0.002
+material = "hard"
+seed = 3
+"#;
+        let heap = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.2, 0.3]
+[time]
+dt = 1e-5
+steps = 1
+[contact.particle]
+law = "linear"
+k_r = 2e4
+restitution = 0.1
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "particles"
+sides = ["y_min"]
+spacing = 0.008
+radius = 0.004
+[[particles]]
+source = "random"
+region_min = [0.05, 0.02]
+region_max = [0.15, 0.25]
+count = 150
+radius_range = [0.0035, 0.0045]
+density = 2500.0
+mass_model = "sphere"
+velocity = [0.3, -0.5]
+seed = 4
+"#;
+        for (name, text, steps) in [
+            ("hertz", hertz, 3000),
+            ("chute", chute, 3000),
+            ("materials", materials, 3000),
+            ("heap", heap, 3000),
+        ] {
+            let [lean, general] = lean_and_general(text, steps);
+            assert!(
+                lean == general,
+                "{name}: the lean pass differs from the general one"
+            );
+        }
     }
 
     #[test]

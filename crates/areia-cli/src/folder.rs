@@ -20,6 +20,7 @@ pub fn is_areia_file(name: &str) -> bool {
         "scenario.toml",
         "checkpoint.ckp",
         "particles.pvd",
+        "contacts.pvd",
         "dump.lammpstrj",
         "dump.lammpstrj.gz",
         "video.mp4",
@@ -40,6 +41,7 @@ pub fn is_areia_file(name: &str) -> bool {
         // an atomic write's temporary
         || name.strip_suffix(".tmp").is_some_and(is_areia_file)
         || numbered("particles_", &[".vtp"])
+        || numbered("contacts_", &[".vtp"])
         || numbered("state_", &[".csv"])
         || numbered("video.from-", &[".mp4", ".gif"])
 }
@@ -160,6 +162,8 @@ mod tests {
         for n in [
             "diagnostics.csv",
             "particles_00000100.vtp",
+            "contacts_00000100.vtp",
+            "contacts.pvd",
             "state_00000000.csv",
             "video.from-00002000.mp4",
             "checkpoint.ckp",
@@ -170,6 +174,7 @@ mod tests {
         for n in [
             "notes.txt",
             "particles_.vtp",
+            "contacts_x.vtp",
             "state_x.csv",
             "my.csv",
             "frames",

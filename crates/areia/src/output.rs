@@ -208,6 +208,10 @@ pub struct FileOutputs {
     pub dump: Option<bool>,
     /// `state_<step>.csv` snapshots that a scenario can read back.
     pub csv: bool,
+    /// ParaView's force chains: `contacts_<step>.vtp` per output and
+    /// `contacts.pvd` ([`contacts_vtp`]).
+    #[serde(default)]
+    pub contacts: bool,
     /// Steps between checkpoints (`None`: only on interruption).
     pub checkpoint_every: Option<u64>,
     /// Steps between frames (`None`: no frames and no video).
@@ -226,7 +230,7 @@ pub struct FileOutputs {
 impl FileOutputs {
     /// True if any state-file format is on.
     pub fn any_format(&self) -> bool {
-        self.vtk || self.dump.is_some() || self.csv
+        self.vtk || self.dump.is_some() || self.csv || self.contacts
     }
 
     /// True if frames or a video are wanted.
@@ -378,6 +382,19 @@ fn vtp_bytes(
     polys: &[Vec<i64>],
     arrays: &[(&str, &str, usize, Vec<u8>)],
 ) -> Vec<u8> {
+    vtp_cells(points, verts, lines, polys, arrays, &[])
+}
+
+/// [`vtp_bytes`] with cell data too (one entry per vertex, line and
+/// polygon, in that order).
+fn vtp_cells(
+    points: &[[f64; 3]],
+    verts: bool,
+    lines: &[[i64; 2]],
+    polys: &[Vec<i64>],
+    arrays: &[(&str, &str, usize, Vec<u8>)],
+    cell_arrays: &[(&str, &str, usize, Vec<u8>)],
+) -> Vec<u8> {
     let n = points.len();
     let mut blocks: Vec<Vec<u8>> = Vec::new();
     let mut xml = String::new();
@@ -404,7 +421,16 @@ fn vtp_bytes(
         let o = add(&mut blocks, data.clone());
         xml.push_str(&format!("    <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{o}\"/>\n"));
     }
-    xml.push_str("   </PointData>\n   <Points>\n");
+    xml.push_str("   </PointData>\n");
+    if !cell_arrays.is_empty() {
+        xml.push_str("   <CellData>\n");
+        for (name, ty, comps, data) in cell_arrays {
+            let o = add(&mut blocks, data.clone());
+            xml.push_str(&format!("    <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{o}\"/>\n"));
+        }
+        xml.push_str("   </CellData>\n");
+    }
+    xml.push_str("   <Points>\n");
     let o = add(
         &mut blocks,
         f64s(&mut points.iter().flat_map(|p| p.iter().copied())),
@@ -530,6 +556,72 @@ pub fn particles_vtp<D: Dim>(f: &Frame<'_, D>) -> Vec<u8> {
         ),
     ];
     vtp_bytes(&pts, true, &[], &[], &arrays)
+}
+
+/// The contact network as VTK PolyData (ParaView's force chains): one line
+/// per touching contact from the centre of particle `a` to the centre of
+/// `b` (its periodic image as `a` sees it) or to `a`'s foot on an analytic
+/// wall, sorted by the ids `(a, b)`. Cell data: `force` (on `a`, N),
+/// `normal_force` (N, `−f_n`: positive when the contact pushes the two
+/// apart), `tangential_force` (on `a`, N), `overlap` (m), `point` (the
+/// contact point, m), `id_a`, `id_b` (particle ids; an analytic wall `k`
+/// is `−1 − k`).
+pub fn contacts_vtp<D: Dim>(
+    contacts: &[crate::sim::ContactForce<D::Vector>],
+    p: &Particles<D>,
+) -> Vec<u8> {
+    use crate::sim::Touching;
+    let id_b = |c: &crate::sim::ContactForce<D::Vector>| match c.b {
+        Touching::Particle(b) => p.id[b] as i64,
+        Touching::Wall(k) => -1 - k as i64,
+    };
+    let mut order: Vec<usize> = (0..contacts.len()).collect();
+    order.sort_by_key(|&k| (p.id[contacts[k].a] as i64, id_b(&contacts[k])));
+    let pts: Vec<[f64; 3]> = order
+        .iter()
+        .flat_map(|&k| [contacts[k].xa.to_array3(), contacts[k].xb.to_array3()])
+        .collect();
+    let lines: Vec<[i64; 2]> = (0..order.len() as i64)
+        .map(|k| [2 * k, 2 * k + 1])
+        .collect();
+    let f64s = |v: &dyn Fn(&crate::sim::ContactForce<D::Vector>) -> Vec<f64>| {
+        order
+            .iter()
+            .flat_map(|&k| v(&contacts[k]))
+            .flat_map(f64::to_le_bytes)
+            .collect::<Vec<u8>>()
+    };
+    let i64s = |v: &dyn Fn(&crate::sim::ContactForce<D::Vector>) -> i64| {
+        order
+            .iter()
+            .flat_map(|&k| v(&contacts[k]).to_le_bytes())
+            .collect::<Vec<u8>>()
+    };
+    let cells = vec![
+        (
+            "force",
+            "Float64",
+            3,
+            f64s(&|c| c.force.to_array3().to_vec()),
+        ),
+        ("normal_force", "Float64", 1, f64s(&|c| vec![-c.f_n])),
+        (
+            "tangential_force",
+            "Float64",
+            3,
+            f64s(&|c| c.tangential.to_array3().to_vec()),
+        ),
+        ("overlap", "Float64", 1, f64s(&|c| vec![c.overlap])),
+        (
+            "point",
+            "Float64",
+            3,
+            f64s(&|c| c.point.to_array3().to_vec()),
+        ),
+        ("id_a", "Int64", 1, i64s(&|c| p.id[c.a] as i64)),
+        ("id_b", "Int64", 1, i64s(&id_b)),
+    ];
+    vtp_cells(&pts, false, &lines, &[], &[], &cells)
 }
 
 /// The analytic walls as VTK PolyData: each wall is drawn as a patch (3D,

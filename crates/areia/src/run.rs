@@ -11,8 +11,8 @@ use std::time::Instant;
 use crate::checkpoint::Checkpoint;
 use crate::math::Dim;
 use crate::output::{
-    DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, particles_vtp, pvd_bytes,
-    read_diagnostics, snapshot_csv, walls_vtp, write_atomic, write_escapes,
+    DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, contacts_vtp, particles_vtp,
+    pvd_bytes, read_diagnostics, snapshot_csv, walls_vtp, write_atomic, write_escapes,
 };
 use crate::render::{self, Video};
 use crate::scenario::Setup;
@@ -303,6 +303,7 @@ fn run_loop<D: Dim>(
         _ => None,
     };
     let mut pvd: Vec<(f64, String)> = Vec::new();
+    let mut contacts_pvd: Vec<(f64, String)> = Vec::new();
     let mut dump = None;
     if let (Some(dir), Some(every)) = (out, files.every) {
         if files.vtk {
@@ -321,6 +322,13 @@ fn run_loop<D: Dim>(
                 .map(|s| (s as f64 * dt, format!("particles_{s:08}.vtp")))
                 .collect();
         }
+        if files.contacts {
+            let dt = sim.params().dt;
+            contacts_pvd = (0..=start_step)
+                .filter(|s| resumed && s % every == 0)
+                .map(|s| (s as f64 * dt, format!("contacts_{s:08}.vtp")))
+                .collect();
+        }
         if let Some(gz) = files.dump {
             let path = dir.join(if gz {
                 "dump.lammpstrj.gz"
@@ -335,6 +343,7 @@ fn run_loop<D: Dim>(
     }
     let write_files = |sim: &Simulation<D>,
                        pvd: &mut Vec<(f64, String)>,
+                       contacts_pvd: &mut Vec<(f64, String)>,
                        dump: &mut Option<DumpWriter>|
      -> std::io::Result<()> {
         let (Some(dir), Some(every)) = (out, files.every) else {
@@ -356,6 +365,13 @@ fn run_loop<D: Dim>(
             write_atomic(&dir.join(&name), &particles_vtp(&frame))?;
             pvd.push((sim.time(), name));
             write_atomic(&dir.join("particles.pvd"), &pvd_bytes(pvd))?;
+        }
+        if files.contacts {
+            let name = format!("contacts_{s:08}.vtp");
+            let bytes = contacts_vtp(&sim.contacts(), &sim.particles);
+            write_atomic(&dir.join(&name), &bytes)?;
+            contacts_pvd.push((sim.time(), name));
+            write_atomic(&dir.join("contacts.pvd"), &pvd_bytes(contacts_pvd))?;
         }
         if let Some(d) = dump.as_mut() {
             d.write(&frame)?;
@@ -463,7 +479,7 @@ fn run_loop<D: Dim>(
         if let Some(w) = walls_csv.as_mut() {
             write_wall_rows(w, &sim)?;
         }
-        write_files(&sim, &mut pvd, &mut dump)?;
+        write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
         tally = Some(RunTally {
             dump_bytes: 0,
             total_start: first.energies.total(),
@@ -502,7 +518,7 @@ fn run_loop<D: Dim>(
             error = Some(e);
             break;
         }
-        write_files(&sim, &mut pvd, &mut dump)?;
+        write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
         pictures(&sim, &mut video, &mut notes)?;
         let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
         let due = files.checkpoint_every.is_some_and(|c| k % c == 0);

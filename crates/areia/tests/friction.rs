@@ -9,7 +9,7 @@ use areia::contact::{
 };
 use areia::math::{Angular, D2, D3, Dim, Vector};
 use areia::particles::{DISC_INERTIA, ParticleInit, Particles, SPHERE_INERTIA};
-use areia::sim::{SimParams, Simulation};
+use areia::sim::{SimParams, Simulation, Touching};
 use areia::wall::Plane;
 
 const R: f64 = 0.01;
@@ -663,4 +663,37 @@ fn walls_bear_the_weight_of_a_settled_pile() {
         sum_x.abs() < 1e-12 * weight,
         "horizontal loads cancel: {sum_x}"
     );
+    // the contact network (force chains): one record per touching contact,
+    // each particle in equilibrium under its contacts and its weight
+    let contacts = sim.contacts();
+    assert_eq!(contacts.len(), sim.sample().contacts);
+    let p = &sim.particles;
+    let mut net = vec![glam::DVec2::ZERO; p.len()];
+    let mut on_walls = glam::DVec2::ZERO;
+    for c in &contacts {
+        assert!(c.overlap > 0.0 && c.f_n < 0.0, "{c:?}");
+        assert!((c.normal.length() - 1.0).abs() < 1e-15);
+        assert!(c.tangential.dot(c.normal).abs() <= 1e-12 * c.tangential.length());
+        assert!((c.force - (c.normal * c.f_n + c.tangential)).length() <= 1e-15 * c.force.length());
+        net[c.a] += c.force;
+        match c.b {
+            Touching::Particle(b) if p.inv_mass[b] > 0.0 => net[b] -= c.force,
+            _ => on_walls -= c.force,
+        }
+    }
+    let mut worst: f64 = 0.0;
+    for i in 0..p.len() {
+        if p.inv_mass[i] > 0.0 {
+            let w = p.mass[i] * G;
+            worst = worst.max((net[i] + glam::DVec2::new(0.0, -w)).length() / w);
+        }
+    }
+    println!(
+        "{} contacts; worst particle imbalance {worst:.1e} of its weight; walls bear {:.6e} N",
+        contacts.len(),
+        -on_walls.y
+    );
+    // measured 3.2e-13
+    assert!(worst < 1e-12, "particles in equilibrium: {worst}");
+    assert!((-on_walls.y / weight - 1.0).abs() < 1e-12);
 }

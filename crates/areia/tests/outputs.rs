@@ -214,6 +214,130 @@ fn dumps_read_by_ovito() {
     }
 }
 
+/// The contact network (force chains) read by VTK: one line per touching
+/// contact, as many as the diagnostics count, from the centre of `id_a`
+/// (exactly the snapshot's position) to its partner; each force is its
+/// normal part along that line plus a tangential part across it, and the
+/// overlap is what the line's length leaves of the radii.
+#[test]
+fn force_chains_read_by_vtk() {
+    let text = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.06, 0.06, 0.1]
+[time]
+dt = 2e-5
+steps = 10000
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.3
+friction = 0.5
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "lattice"
+origin = [0.005, 0.005, 0.0001]
+counts = [5, 5, 3]
+radius = 0.005
+density = 2500.0
+velocity = [0.1, 0.05, 0.0]
+[output]
+every = 2500
+formats = ["contacts", "csv"]
+"#;
+    let AnyScenario::D3(setup) = load_str(text, "chains.toml", Path::new(".")).unwrap() else {
+        panic!()
+    };
+    let dir = tmp("contacts");
+    run(setup, Some(&dir), |_, _| {}).unwrap();
+    let Some(py) = python("vtk") else { return };
+    let v = reader(&py, "check_contacts.py", &dir);
+    let files: Vec<&str> = (v["files"].as_array().unwrap().iter())
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        files,
+        (0..=4)
+            .map(|k| format!("contacts_{:08}.vtp", 2500 * k))
+            .collect::<Vec<_>>()
+    );
+    let diag = areia::output::read_diagnostics(&dir.join("diagnostics.csv")).unwrap();
+    let last = diag.last().unwrap();
+    assert_eq!(last.step, 10000);
+    let n = v["lines"].as_u64().unwrap() as usize;
+    assert!(n > 50, "a settled bed has contacts: {n}");
+    assert_eq!(n, last.contacts);
+    assert_eq!(v["cells"].as_u64().unwrap() as usize, n);
+    // the snapshot of the same step, by id (x, y, z, vx, vy, vz, wx, wy, wz, radius, ...)
+    let state = std::fs::read_to_string(dir.join("state_00010000.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = (state.lines().skip(1))
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let f3 = |name: &str, k: usize| -> glam::DVec3 {
+        let a = v[name].as_array().unwrap()[k].as_array().unwrap();
+        glam::DVec3::new(
+            a[0].as_f64().unwrap(),
+            a[1].as_f64().unwrap(),
+            a[2].as_f64().unwrap(),
+        )
+    };
+    let f1 = |name: &str, k: usize| v[name].as_array().unwrap()[k].as_f64().unwrap();
+    let mut walls = 0;
+    let mut prev = (-1, i64::MIN);
+    for k in 0..n {
+        let (ia, ib) = (f1("id_a", k) as i64, f1("id_b", k) as i64);
+        assert!((ia, ib) > prev, "sorted by (id_a, id_b)");
+        prev = (ia, ib);
+        let end = |e: usize| {
+            let p = v["ends"].as_array().unwrap()[k].as_array().unwrap()[e]
+                .as_array()
+                .unwrap();
+            glam::DVec3::new(
+                p[0].as_f64().unwrap(),
+                p[1].as_f64().unwrap(),
+                p[2].as_f64().unwrap(),
+            )
+        };
+        let (xa, xb) = (end(0), end(1));
+        let ra = &rows[ia as usize];
+        assert_eq!(
+            xa,
+            glam::DVec3::new(ra[0], ra[1], ra[2]),
+            "line {k} starts at particle {ia}"
+        );
+        let len = (xb - xa).length();
+        let expected = if ib < 0 {
+            walls += 1;
+            ra[9] - len
+        } else {
+            let rb = &rows[ib as usize];
+            assert_eq!(xb, glam::DVec3::new(rb[0], rb[1], rb[2]));
+            ra[9] + rb[9] - len
+        };
+        let overlap = f1("overlap", k);
+        assert!(overlap > 0.0);
+        assert!(
+            (overlap - expected).abs() <= 1e-15,
+            "overlap {overlap} vs {expected}"
+        );
+        let nrm = (xb - xa) / len;
+        let (force, t) = (f3("force", k), f3("tangential_force", k));
+        assert!(t.dot(nrm).abs() <= 1e-9 * t.length().max(1e-300));
+        let rebuilt = nrm * -f1("normal_force", k) + t;
+        assert!(
+            (force - rebuilt).length() <= 1e-12 * force.length(),
+            "line {k}: {force} vs {rebuilt}"
+        );
+        let point = f3("point", k);
+        assert!((point - xa).length() <= ra[9]);
+    }
+    assert!(walls >= 25, "the floor carries the bottom layer: {walls}");
+}
+
 /// A CSV snapshot seeds a new run: the particles come back exactly.
 #[test]
 fn csv_snapshot_round_trips_into_a_new_run() {

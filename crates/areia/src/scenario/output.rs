@@ -43,11 +43,12 @@ pub(super) fn output(
                     "dump" => files.dump = Some(false),
                     "dump.gz" => files.dump = Some(true),
                     "csv" => files.csv = true,
+                    "contacts" => files.contacts = true,
                     other => {
                         return Err(cx.err(
                             f.span(),
                             "output.formats",
-                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv"),
+                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv, contacts"),
                         ));
                     }
                 }

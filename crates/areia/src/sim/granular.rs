@@ -303,6 +303,7 @@ pub(super) struct Granular<'a, V: Vector> {
 /// non-conservative parts and the energies.
 struct Out<V: Vector> {
     force: V,
+    f_n: f64,
     damp: V,
     ft: V,
     ti: V::Angular,
@@ -477,6 +478,7 @@ fn contact<V: Vector, const SHAPE: u8>(
     let fn_abs = f_n.abs();
     let mut out = Out {
         force: n * f_n,
+        f_n,
         damp: n * (f_n - f_el),
         ft: V::ZERO,
         ti: V::Angular::ZERO,
@@ -1227,56 +1229,93 @@ pub struct WallLoad<V: Vector> {
 /// particles (by wall index).
 pub type WallLoads<V> = (Vec<WallLoad<V>>, Vec<(u32, WallLoad<V>)>);
 
-/// The loads of the analytic walls (in order) and of the walls of frozen
-/// particles (by their [`crate::particles::Particles::wall`] index) at the
-/// current state: each contact force evaluated from the state without
-/// advancing its history (the springs as the last step left them).
-#[allow(clippy::too_many_arguments)]
-pub(super) fn wall_loads<V: Vector>(
-    pos: &[V],
-    vel: &[V],
-    omega: &[V::Angular],
-    radius: &[f64],
-    mass: &[f64],
-    inv_mass: &[f64],
-    material: &[u16],
-    wall_of: &[u32],
-    list: &PairList<V>,
-    hist: &HistArrays<V>,
-    wall_hist: &HistArrays<V>,
-    laws: &[Compiled],
-    materials: usize,
-    walls: &[Plane<V>],
-    shifts: &[V; 27],
-) -> WallLoads<V> {
-    let zero = WallLoad {
-        force: V::ZERO,
-        torque: V::Angular::ZERO,
-        contacts: 0,
-    };
-    let mut planes = vec![zero; walls.len()];
-    let law = |a: u16, b: u16| &laws[a as usize * materials + b as usize];
-    let (wo, wi) = (list.wall_offsets(), list.wall_indices());
-    for i in list.wall_particles() {
+/// What particle `a` of a [`ContactForce`] touches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Touching {
+    /// Another particle (its slot); frozen when `a` is mobile and the pair
+    /// has one frozen partner.
+    Particle(usize),
+    /// Analytic wall `k` (index into [`crate::sim::SimParams::walls`]).
+    Wall(usize),
+}
+
+/// One touching contact at the current state, evaluated from the state
+/// (end-of-step velocities, the springs as the last step left them)
+/// without advancing its history: what force chains are drawn from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactForce<V: Vector> {
+    /// Slot of particle `a`: the first of a mobile pair in list order, the
+    /// mobile one of a pair with a frozen partner.
+    pub a: usize,
+    /// What `a` touches.
+    pub b: Touching,
+    /// Centre of `a` (m).
+    pub xa: V,
+    /// Centre of `b` as `a` sees it (its periodic image), or, for an
+    /// analytic wall, the foot of `a` on the plane (m).
+    pub xb: V,
+    /// Contact point (m): from `xa` along the normal by `a`'s radius less
+    /// half the overlap (on the plane for a wall).
+    pub point: V,
+    /// Unit normal from `a` to `b`.
+    pub normal: V,
+    /// Overlap ξ (m, > 0).
+    pub overlap: f64,
+    /// Total contact force on `a` (N); `b` receives its opposite.
+    pub force: V,
+    /// Normal force `f_n` (N) along `normal`, the normal law's sign:
+    /// negative when it pushes `a` away from `b`.
+    pub f_n: f64,
+    /// Tangential force on `a` (N), perpendicular to `normal`.
+    pub tangential: V,
+}
+
+/// The state the contacts are evaluated from ([`contacts`], [`wall_loads`]).
+pub(super) struct ContactState<'a, V: Vector> {
+    pub pos: &'a [V],
+    pub vel: &'a [V],
+    pub omega: &'a [V::Angular],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub material: &'a [u16],
+    pub list: &'a PairList<V>,
+    pub hist: &'a HistArrays<V>,
+    pub wall_hist: &'a HistArrays<V>,
+    pub laws: &'a [Compiled],
+    pub materials: usize,
+    pub walls: &'a [Plane<V>],
+    pub shifts: [V; 27],
+}
+
+/// Every touching contact of `st`, analytic walls first (by particle, in
+/// candidate order), then the listed pairs in list order.
+pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<V>> {
+    let law = |a: u16, b: u16| &st.laws[a as usize * st.materials + b as usize];
+    let (pos, vel, omega, radius) = (st.pos, st.vel, st.omega, st.radius);
+    let mut out = Vec::new();
+    let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
+    for i in st.list.wall_particles() {
         let i = *i as usize;
         let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
         for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
             let w = w as usize;
-            let plane = &walls[w];
+            let plane = &st.walls[w];
             let s = plane.distance(pos[i]);
             if s >= radius[i] {
                 continue;
             }
-            let mut h = if wall_hist.t.len() > q {
-                wall_hist.get(q)
+            let mut h = if st.wall_hist.t.len() > q {
+                st.wall_hist.get(q)
             } else {
                 History::default()
             };
+            let normal = -plane.normal;
             let o = contact::<V, SHAPE_ANY>(
-                law(material[i], plane.material),
-                -plane.normal,
+                law(st.material[i], plane.material),
+                normal,
                 radius[i] - s,
-                mass[i],
+                st.mass[i],
                 radius[i],
                 (radius[i], 0.0),
                 (vel[i], V::ZERO),
@@ -1284,79 +1323,127 @@ pub(super) fn wall_loads<V: Vector>(
                 &mut h,
                 0.0,
             );
-            // the contact point, on the wall below the particle
-            let xc = pos[i] - plane.normal * s;
-            let l = &mut planes[w];
-            l.force -= o.force;
-            l.torque += (xc - plane.point).cross(-o.force);
-            l.contacts += 1;
+            let foot = pos[i] - plane.normal * s;
+            out.push(ContactForce {
+                a: i,
+                b: Touching::Wall(w),
+                xa: pos[i],
+                xb: foot,
+                point: foot,
+                normal,
+                overlap: o.overlap,
+                force: o.force,
+                f_n: o.f_n,
+                tangential: o.ft,
+            });
         }
     }
-    // walls of frozen particles: the pairs with a frozen partner
-    let mut groups: Vec<(u32, WallLoad<V>)> = Vec::new();
-    let images = list.images();
-    for (k, &[i, j]) in list.pairs().iter().enumerate() {
+    let images = st.list.images();
+    let inv_mass = st.inv_mass;
+    for (k, &[i, j]) in st.list.pairs().iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
-        let (m, f) = if inv_mass[j] == 0.0 && inv_mass[i] > 0.0 {
-            (i, j)
-        } else if inv_mass[i] == 0.0 && inv_mass[j] > 0.0 {
+        // `a` first, `b` second: list order, or the mobile one first
+        let (a, b) = if inv_mass[i] == 0.0 && inv_mass[j] > 0.0 {
             (j, i)
+        } else if inv_mass[i] == 0.0 {
+            continue;
         } else {
-            continue;
+            (i, j)
         };
-        let g = wall_of[f];
-        if g == crate::particles::NO_WALL {
-            continue;
-        }
-        let mut xf = pos[f];
+        let mut xb = pos[b];
         if let Some(&c) = images.get(k) {
             // the image code is of j seen from i
-            let shift = shifts[c as usize];
-            if f == j {
-                xf += shift;
+            let shift = st.shifts[c as usize];
+            if b == j {
+                xb += shift;
             } else {
-                xf -= shift;
+                xb -= shift;
             }
         }
-        let d = xf - pos[m];
-        let rsum = radius[m] + radius[f];
+        let d = xb - pos[a];
+        let rsum = radius[a] + radius[b];
         let d2 = d.length_squared();
         if d2 >= rsum * rsum {
             continue;
         }
         let dist = d2.sqrt();
         let n = d * (1.0 / dist.max(f64::MIN_POSITIVE));
-        let mut h = if hist.t.len() > k {
-            hist.get(k)
+        let mut h = if st.hist.t.len() > k {
+            st.hist.get(k)
         } else {
             History::default()
         };
-        if m == j {
+        if a == j {
             h = h.flipped();
         }
+        let m_eff = 1.0 / (inv_mass[a] + inv_mass[b]);
         let o = contact::<V, SHAPE_ANY>(
-            law(material[m], material[f]),
+            law(st.material[a], st.material[b]),
             n,
             rsum - dist,
-            mass[m],
-            radius[m] * radius[f] / rsum,
-            (radius[m], radius[f]),
-            (vel[m], V::ZERO),
-            (omega[m], V::Angular::ZERO),
+            m_eff,
+            radius[a] * radius[b] / rsum,
+            (radius[a], radius[b]),
+            (vel[a], vel[b]),
+            (omega[a], omega[b]),
             &mut h,
             0.0,
         );
-        let xc = pos[m] + n * (radius[m] - 0.5 * (rsum - dist));
-        let e = match groups.iter_mut().position(|e| e.0 == g) {
-            Some(p) => &mut groups[p],
-            None => {
-                groups.push((g, zero));
-                groups.last_mut().expect("pushed")
+        out.push(ContactForce {
+            a,
+            b: Touching::Particle(b),
+            xa: pos[a],
+            xb,
+            point: pos[a] + n * (radius[a] - 0.5 * (rsum - dist)),
+            normal: n,
+            overlap: o.overlap,
+            force: o.force,
+            f_n: o.f_n,
+            tangential: o.ft,
+        });
+    }
+    out
+}
+
+/// The loads of the analytic walls (in order) and of the walls of frozen
+/// particles (by their [`crate::particles::Particles::wall`] index) at the
+/// current state, from [`contacts`].
+pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -> WallLoads<V> {
+    let zero = WallLoad {
+        force: V::ZERO,
+        torque: V::Angular::ZERO,
+        contacts: 0,
+    };
+    let mut planes = vec![zero; st.walls.len()];
+    let mut groups: Vec<(u32, WallLoad<V>)> = Vec::new();
+    for c in contacts(st) {
+        match c.b {
+            Touching::Wall(w) => {
+                let l = &mut planes[w];
+                l.force -= c.force;
+                l.torque += (c.point - st.walls[w].point).cross(-c.force);
+                l.contacts += 1;
             }
-        };
-        e.1.force -= o.force;
-        e.1.torque += xc.cross(-o.force);
-        e.1.contacts += 1;
+            Touching::Particle(b) => {
+                if st.inv_mass[b] != 0.0 {
+                    continue;
+                }
+                let g = wall_of[b];
+                if g == crate::particles::NO_WALL {
+                    continue;
+                }
+                let e = match groups.iter_mut().position(|e| e.0 == g) {
+                    Some(p) => &mut groups[p],
+                    None => {
+                        groups.push((g, zero));
+                        groups.last_mut().expect("pushed")
+                    }
+                };
+                e.1.force -= c.force;
+                e.1.torque += c.point.cross(-c.force);
+                e.1.contacts += 1;
+            }
+        }
     }
     // every wall of frozen particles gets its row, touched or not; torques
     // about each group's centroid: T_c = T_0 - c x F
@@ -1372,7 +1459,7 @@ pub(super) fn wall_loads<V: Vector>(
                 centroids.last_mut().expect("pushed")
             }
         };
-        e.1 += pos[f];
+        e.1 += st.pos[f];
         e.2 += 1.0;
     }
     centroids.sort_by_key(|e| e.0);

@@ -31,7 +31,7 @@ pub mod params;
 mod passes;
 pub mod state;
 
-pub use granular::{WallLoad, WallLoads};
+pub use granular::{ContactForce, Touching, WallLoad, WallLoads};
 pub use ledger::{Energies, Sample};
 pub use params::{SearchKind, SimParams};
 pub use state::{Escape, EscapeRoute, SetupError, SimState, StepError, StepReport};
@@ -525,6 +525,22 @@ impl<D: Dim> Simulation<D> {
     /// them); torques are about the plane's point or the frozen wall's
     /// centroid.
     pub fn wall_loads(&self) -> WallLoads<D::Vector> {
+        self.with_contact_state(|st| granular::wall_loads(st, &self.particles.wall))
+    }
+
+    /// Every touching contact at the current state, evaluated as
+    /// [`Self::wall_loads`] evaluates them: the analytic walls' first, then
+    /// the particle pairs in list order. Slots, not ids: see
+    /// [`Particles::id`].
+    pub fn contacts(&self) -> Vec<ContactForce<D::Vector>> {
+        self.with_contact_state(granular::contacts)
+    }
+
+    /// Calls `f` with the state contacts are evaluated from.
+    fn with_contact_state<T>(
+        &self,
+        f: impl FnOnce(&granular::ContactState<'_, D::Vector>) -> T,
+    ) -> T {
         let p = &self.particles;
         let compiled: Vec<granular::Compiled>;
         let laws = if self.compiled.len() == self.params.laws.laws().len() {
@@ -539,23 +555,22 @@ impl<D: Dim> Simulation<D> {
                 .collect();
             &compiled[..]
         };
-        granular::wall_loads(
-            &p.pos,
-            &p.vel,
-            &p.omega,
-            &p.radius,
-            &p.mass,
-            &p.inv_mass,
-            &p.material,
-            &p.wall,
-            &self.list,
-            &self.hist,
-            &self.wall_hist,
+        f(&granular::ContactState {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            material: &p.material,
+            list: &self.list,
+            hist: &self.hist,
+            wall_hist: &self.wall_hist,
             laws,
-            self.params.laws.materials(),
-            &self.params.walls,
-            &self.params.periodicity().shifts(),
-        )
+            materials: self.params.laws.materials(),
+            walls: &self.params.walls,
+            shifts: self.params.periodicity().shifts(),
+        })
     }
 
     /// The diagnostics of the current state without resetting the interval

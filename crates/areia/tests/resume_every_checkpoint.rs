@@ -208,7 +208,7 @@ density = 2500.0
 mass_model = "sphere"
 [output]
 every = {every}
-formats = ["csv", "dump.gz", "vtk"]
+formats = ["csv", "dump.gz", "vtk", "contacts"]
 files_every = {files}
 checkpoint_every = {ckp}
 "#,
@@ -312,7 +312,7 @@ particles = [{ pos = [0.04, 0.03, 0.09], vel = [0.0, 0.0, 3.0] }, { pos = [0.02,
 radius = 0.005
 [output]
 every = 250
-formats = ["csv", "dump.gz", "vtk"]
+formats = ["csv", "dump.gz", "vtk", "contacts"]
 files_every = 500
 checkpoint_every = 1000
 "#

@@ -34,6 +34,7 @@ pub mod checkpoint;
 pub mod contact;
 pub mod integrate;
 pub mod math;
+pub mod measure;
 pub mod neighbor;
 pub mod output;
 pub mod pairlist;

@@ -697,3 +697,111 @@ fn walls_bear_the_weight_of_a_settled_pile() {
     assert!(worst < 1e-12, "particles in equilibrium: {worst}");
     assert!((-on_walls.y / weight - 1.0).abs() < 1e-12);
 }
+
+/// The stress in slabs of a frictional layer at rest on a rough base under
+/// gravity tilted by θ (periodic along the slope). Exactly, at any state:
+/// each slab's contact stress is the mean over its thickness of the force
+/// the contacts across a plane exert on everything above it (the sum of
+/// the contact forces on the particles whose centres are above the plane).
+/// At rest that force is the weight above the plane, so σ_xy/σ_yy is
+/// −tan θ in every slab (pushed down the slope, +x), up to the particles
+/// momentarily off their contacts and the layer's slow ringing (measured
+/// 0.6 %).
+#[test]
+fn slab_stress_carries_the_weight_of_a_tilted_layer() {
+    let text = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.16, 0.2]
+periodic = ["x"]
+[time]
+dt = 1e-5
+steps = 150000
+[contact.particle]
+law = "linear"
+k_r = 2e4
+restitution = 0.1
+friction = 0.5
+rolling = "sds"
+rolling_friction = 0.2
+k_roll = 2e3
+gamma_roll = 0.05
+[body_forces]
+gravity = [2.0394968687894017, -9.5956433089834]
+[[walls]]
+kind = "particles"
+sides = ["y_min"]
+spacing = 0.008
+radius = 0.004
+[[particles]]
+source = "random"
+region_min = [0.0, 0.012]
+region_max = [0.16, 0.19]
+count = 200
+radius_range = [0.0035, 0.0045]
+density = 2500.0
+mass_model = "sphere"
+seed = 3
+"#;
+    let areia::scenario::AnyScenario::D2(setup) =
+        areia::scenario::load_str(text, "layer.toml", std::path::Path::new(".")).unwrap()
+    else {
+        panic!()
+    };
+    let mut sim = setup.simulation().unwrap();
+    sim.run(150_000).unwrap();
+    let tan = 12.0_f64.to_radians().tan();
+    let p = &sim.particles;
+    let ke = sim.energies().kinetic;
+    assert!(ke < 1e-9, "at rest: KE {ke}");
+    // the contact force on each particle
+    let mut net = vec![glam::DVec2::ZERO; p.len()];
+    for c in sim.contacts() {
+        net[c.a] += c.force;
+        if let Touching::Particle(b) = c.b {
+            net[b] -= c.force;
+        }
+    }
+    let (bins, width) = (24, 0.16);
+    let slabs = areia::measure::slab_stress(&sim, 1, bins).unwrap();
+    let top = p.pos.iter().map(|x| x.y).fold(0.0, f64::max);
+    let (mut exact, mut worst): (f64, f64) = (0.0, 0.0);
+    let mut inside = 0;
+    for s in &slabs {
+        if s.lo < 0.008 {
+            continue; // the base's centres lie in the first slab
+        }
+        // ∫ over the slab of the force on what lies above each plane
+        let mut t = glam::DVec2::ZERO;
+        for i in 0..p.len() {
+            t += net[i] * (p.pos[i].y.min(s.hi) - s.lo).max(0.0);
+        }
+        let v = (s.hi - s.lo) * width;
+        let c = s.contact;
+        let scale = t.length() / v;
+        exact = exact
+            .max((c[0][1] - t.x / v).abs() / scale.max(1e-300))
+            .max((c[1][1] - t.y / v).abs() / scale.max(1e-300));
+        println!(
+            "y {:.3}..{:.3}: sxy/syy {:+.6} syy {:.3e} Pa m, solid fraction {:.2}",
+            s.lo,
+            s.hi,
+            c[0][1] / c[1][1],
+            c[1][1],
+            s.solid_fraction
+        );
+        if s.hi <= top - 0.01 {
+            inside += 1;
+            worst = worst.max((c[0][1] / c[1][1] + tan).abs() / tan);
+        }
+    }
+    println!(
+        "slab stress vs the forces across its planes: {exact:.1e}; |sxy/syy + tan| / tan {worst:.1e} over {inside} slabs"
+    );
+    assert!(inside >= 4);
+    // measured 9e-16 (round-off)
+    assert!(exact < 1e-14, "{exact}");
+    // measured 6.0e-3
+    assert!(worst < 1e-2, "{worst}");
+}

@@ -1,0 +1,188 @@
+//! Measurements on the state: the stress tensor and the solid fraction in
+//! slabs across the box.
+//!
+//! The stress is the pressure-like tensor of granular mechanics (positive
+//! in compression, the sign of LAMMPS's pressure tensor and of
+//! MercuryCG's stress):
+//!
+//! `σ_ab = (1/V) [ Σ_c f_a l_b w_c + Σ_i m_i u_a u_b ]`
+//!
+//! with, for each touching contact `c`, `f` the force on particle `a`
+//! and `l = x_a − x_b` the branch vector from the partner's centre (its
+//! periodic image; for an analytic wall, `a`'s foot on the plane) to
+//! `a`'s centre; `w_c` the fraction of the branch segment inside the slab
+//! (Goldhirsch's / Hardy's line fraction, so that a slab's contact stress
+//! is the mean over its thickness of the traction across the planes
+//! through it: in static equilibrium the stress across a plane carries
+//! the weight above it); `u = v − v̄` the velocity of the mobile particles
+//! whose centres lie in the slab relative to the slab's mass-weighted mean
+//! `v̄`. `V` is the slab's volume (its thickness times the box's
+//! cross-section; an area in 2D). References: Babic 1997, Goldhirsch
+//! 2010, Weinhart et al. 2012 (MercuryCG).
+
+use crate::math::{Dim, Vector};
+use crate::sim::Simulation;
+
+/// The stress and solid fraction of one slab (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlabStress {
+    /// Lower and upper bound of the slab along its axis (m).
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+    /// Contact part of the stress (Pa; N/m in 2D), row `a`, column `b`,
+    /// padded with zeros to 3 × 3 in 2D.
+    pub contact: [[f64; 3]; 3],
+    /// Kinetic part (Pa; N/m in 2D).
+    pub kinetic: [[f64; 3]; 3],
+    /// Volume (area in 2D) of the mobile particles whose centres lie in
+    /// the slab, divided by the slab's (m³/m³).
+    pub solid_fraction: f64,
+    /// Mobile particles whose centres lie in the slab.
+    pub particles: usize,
+    /// Their mass-weighted mean velocity (m/s), padded to 3.
+    pub velocity: [f64; 3],
+}
+
+impl SlabStress {
+    /// The total stress `contact + kinetic`.
+    pub fn total(&self) -> [[f64; 3]; 3] {
+        let mut s = self.contact;
+        for (row, k) in s.iter_mut().zip(&self.kinetic) {
+            for (x, y) in row.iter_mut().zip(k) {
+                *x += y;
+            }
+        }
+        s
+    }
+}
+
+/// The box cut into `bins` equal slabs across `axis` (0 = x, 1 = y,
+/// 2 = z), and each slab's stress and solid fraction at the current state.
+/// A branch segment that leaves the box through a periodic face is wrapped
+/// back. `None` when `axis` is not an axis of the space or `bins` is 0.
+pub fn slab_stress<D: Dim>(
+    sim: &Simulation<D>,
+    axis: usize,
+    bins: usize,
+) -> Option<Vec<SlabStress>> {
+    if axis >= D::DIM || bins == 0 {
+        return None;
+    }
+    let prm = sim.params();
+    let (lo, hi) = (prm.box_min.get(axis), prm.box_max.get(axis));
+    let length = hi - lo;
+    let h = length / bins as f64;
+    let mut cross = 1.0;
+    for d in 0..D::DIM {
+        if d != axis {
+            cross *= prm.box_max.get(d) - prm.box_min.get(d);
+        }
+    }
+    let volume = h * cross;
+    let periodic = prm.periodic[axis];
+    let mut out: Vec<SlabStress> = (0..bins)
+        .map(|k| SlabStress {
+            lo: lo + k as f64 * h,
+            hi: if k + 1 == bins {
+                hi
+            } else {
+                lo + (k + 1) as f64 * h
+            },
+            contact: [[0.0; 3]; 3],
+            kinetic: [[0.0; 3]; 3],
+            solid_fraction: 0.0,
+            particles: 0,
+            velocity: [0.0; 3],
+        })
+        .collect();
+    // contacts: f ⊗ l by the fraction of the segment in each slab
+    for c in sim.contacts() {
+        let f = c.force.to_array3();
+        let l = (c.xa - c.xb).to_array3();
+        let (za, zb) = (c.xa.get(axis), c.xb.get(axis));
+        let (z0, z1) = (za.min(zb), za.max(zb));
+        let span = z1 - z0;
+        let shifts: &[f64] = if periodic {
+            &[-length, 0.0, length]
+        } else {
+            &[0.0]
+        };
+        for &s in shifts {
+            let (a, b) = (z0 + s, z1 + s);
+            if b < lo || a > hi {
+                continue;
+            }
+            let first = (((a - lo) / h).floor().max(0.0) as usize).min(bins - 1);
+            let last = (((b - lo) / h).floor().max(0.0) as usize).min(bins - 1);
+            for (k, slab) in out.iter_mut().enumerate().take(last + 1).skip(first) {
+                let w = if span > 0.0 {
+                    (b.min(slab.hi) - a.max(slab.lo)).max(0.0) / span
+                } else if k == first {
+                    // a segment across the axis lies in one slab
+                    1.0
+                } else {
+                    0.0
+                };
+                if w == 0.0 {
+                    continue;
+                }
+                for (row, fa) in slab.contact.iter_mut().zip(f) {
+                    for (x, lb) in row.iter_mut().zip(l) {
+                        *x += fa * lb * w / volume;
+                    }
+                }
+            }
+        }
+    }
+    // particles: solid fraction, mean velocity, velocity fluctuations
+    let p = &sim.particles;
+    let bin_of = |i: usize| -> Option<usize> {
+        let z = p.pos[i].get(axis);
+        if !(lo..=hi).contains(&z) {
+            return None;
+        }
+        Some((((z - lo) / h) as usize).min(bins - 1))
+    };
+    let mut mass = vec![0.0; bins];
+    let mut momentum = vec![[0.0; 3]; bins];
+    let unit_volume = |r: f64| {
+        if D::DIM == 2 {
+            std::f64::consts::PI * r * r
+        } else {
+            4.0 / 3.0 * std::f64::consts::PI * r * r * r
+        }
+    };
+    for i in 0..p.len() {
+        if p.inv_mass[i] == 0.0 {
+            continue;
+        }
+        let Some(k) = bin_of(i) else { continue };
+        mass[k] += p.mass[i];
+        for (m, v) in momentum[k].iter_mut().zip(p.vel[i].to_array3()) {
+            *m += p.mass[i] * v;
+        }
+        out[k].solid_fraction += unit_volume(p.radius[i]) / volume;
+        out[k].particles += 1;
+    }
+    for (k, slab) in out.iter_mut().enumerate() {
+        if mass[k] > 0.0 {
+            slab.velocity = momentum[k].map(|m| m / mass[k]);
+        }
+    }
+    for i in 0..p.len() {
+        if p.inv_mass[i] == 0.0 {
+            continue;
+        }
+        let Some(k) = bin_of(i) else { continue };
+        let v = p.vel[i].to_array3();
+        let u: [f64; 3] = std::array::from_fn(|d| v[d] - out[k].velocity[d]);
+        let m = p.mass[i];
+        for (row, ua) in out[k].kinetic.iter_mut().zip(u) {
+            for (x, ub) in row.iter_mut().zip(u) {
+                *x += m * ua * ub / volume;
+            }
+        }
+    }
+    Some(out)
+}

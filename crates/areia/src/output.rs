@@ -212,6 +212,10 @@ pub struct FileOutputs {
     /// `contacts.pvd` ([`contacts_vtp`]).
     #[serde(default)]
     pub contacts: bool,
+    /// `stress.csv`: the stress in `bins` slabs across `axis` at every
+    /// diagnostics row ([`crate::measure::slab_stress`]).
+    #[serde(default)]
+    pub stress: Option<(usize, usize)>,
     /// Steps between checkpoints (`None`: only on interruption).
     pub checkpoint_every: Option<u64>,
     /// Steps between frames (`None`: no frames and no video).

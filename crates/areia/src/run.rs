@@ -302,6 +302,20 @@ fn run_loop<D: Dim>(
         }
         _ => None,
     };
+    let mut stress_csv = match (out, files.stress) {
+        (Some(dir), Some(_)) => {
+            let path = dir.join("stress.csv");
+            if resumed {
+                keep_rows_up_to(&path, start_step, STRESS_HEADER)?;
+                Some(BufWriter::new(File::options().append(true).open(&path)?))
+            } else {
+                let mut f = BufWriter::new(File::create(&path)?);
+                writeln!(f, "{STRESS_HEADER}")?;
+                Some(f)
+            }
+        }
+        _ => None,
+    };
     let mut pvd: Vec<(f64, String)> = Vec::new();
     let mut contacts_pvd: Vec<(f64, String)> = Vec::new();
     let mut dump = None;
@@ -479,6 +493,9 @@ fn run_loop<D: Dim>(
         if let Some(w) = walls_csv.as_mut() {
             write_wall_rows(w, &sim)?;
         }
+        if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
+            write_stress_rows(w, &sim, axis, bins)?;
+        }
         write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
         tally = Some(RunTally {
             dump_bytes: 0,
@@ -510,6 +527,9 @@ fn run_loop<D: Dim>(
             }
             if let Some(w) = walls_csv.as_mut() {
                 write_wall_rows(w, &sim)?;
+            }
+            if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
+                write_stress_rows(w, &sim, axis, bins)?;
             }
             progress(&s, steps);
             last = s;
@@ -612,6 +632,60 @@ fn keep_rows_up_to(path: &Path, last: u64, header: &str) -> std::io::Result<()> 
     let mut f = File::create(path)?;
     f.write_all(kept.as_bytes())?;
     f.flush()
+}
+
+/// Columns of `stress.csv`: one row per slab per diagnostics row
+/// ([`crate::measure::slab_stress`]); `lo`, `hi` the slab's bounds along
+/// its axis (m), the mobile particles whose centres lie in it, their solid
+/// fraction and mean velocity (m/s), the contact stress `cab` (row `a`
+/// = force component, column `b` = branch component; Pa, N/m in 2D,
+/// positive in compression) and the kinetic stress `kab`; z columns are 0
+/// in 2D.
+pub const STRESS_HEADER: &str = "step,time,slab,lo,hi,particles,solid_fraction,vx,vy,vz,cxx,cxy,cxz,cyx,cyy,cyz,czx,czy,czz,kxx,kyy,kzz,kxy,kxz,kyz";
+
+fn write_stress_rows<D: Dim>(
+    w: &mut impl Write,
+    sim: &Simulation<D>,
+    axis: usize,
+    bins: usize,
+) -> std::io::Result<()> {
+    let Some(slabs) = crate::measure::slab_stress(sim, axis, bins) else {
+        return Ok(());
+    };
+    for (k, s) in slabs.iter().enumerate() {
+        let c = s.contact;
+        let q = s.kinetic;
+        let v = s.velocity;
+        writeln!(
+            w,
+            "{},{:e},{k},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+            sim.step_count(),
+            sim.time(),
+            s.lo,
+            s.hi,
+            s.particles,
+            s.solid_fraction,
+            v[0],
+            v[1],
+            v[2],
+            c[0][0],
+            c[0][1],
+            c[0][2],
+            c[1][0],
+            c[1][1],
+            c[1][2],
+            c[2][0],
+            c[2][1],
+            c[2][2],
+            q[0][0],
+            q[1][1],
+            q[2][2],
+            q[0][1],
+            q[0][2],
+            q[1][2],
+        )?;
+    }
+    w.flush()
 }
 
 /// Columns of `walls.csv`: one row per wall per diagnostics row; `kind` is

@@ -209,6 +209,7 @@ mass_model = "sphere"
 [output]
 every = {every}
 formats = ["csv", "dump.gz", "vtk", "contacts"]
+stress_bins = 5
 files_every = {files}
 checkpoint_every = {ckp}
 "#,
@@ -313,6 +314,8 @@ radius = 0.005
 [output]
 every = 250
 formats = ["csv", "dump.gz", "vtk", "contacts"]
+stress_axis = "z"
+stress_bins = 8
 files_every = 500
 checkpoint_every = 1000
 "#

@@ -426,6 +426,8 @@ const KEYS: &[&str] = &[
     "source",
     "spacing",
     "steps",
+    "stress_axis",
+    "stress_bins",
     "tangential",
     "time",
     "twisting",

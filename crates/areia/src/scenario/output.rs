@@ -160,6 +160,43 @@ pub(super) fn output(
             files.style.view = [d[0], d[1], d[2]];
         }
         files.checkpoint_every = every(&o.checkpoint_interval, &o.checkpoint_every, "checkpoint")?;
+        files.stress = match (&o.stress_axis, &o.stress_bins) {
+            (None, None) => None,
+            (axis, bins) => {
+                let dim = *raw.dimension.get_ref() as usize;
+                let axis = match axis {
+                    None => dim - 1,
+                    Some(a) => match (a.get_ref().as_str(), dim) {
+                        ("x", _) => 0,
+                        ("y", _) => 1,
+                        ("z", 3) => 2,
+                        (other, _) => {
+                            let names = if dim == 3 { "x, y or z" } else { "x or y" };
+                            return Err(cx.err(
+                                a.span(),
+                                "output.stress_axis",
+                                format!("unknown axis \"{other}\", expected {names}"),
+                            ));
+                        }
+                    },
+                };
+                let bins = match bins {
+                    None => 20,
+                    Some(b) => {
+                        let n = *b.get_ref();
+                        if !(1..=10_000).contains(&n) {
+                            return Err(cx.err(
+                                b.span(),
+                                "output.stress_bins",
+                                format!("must be a whole number from 1 to 10000, got {n}"),
+                            ));
+                        }
+                        n as usize
+                    }
+                };
+                Some((axis, bins))
+            }
+        };
         if files.any_format() && files.every.is_none() {
             files.every = Some(output_every);
         }

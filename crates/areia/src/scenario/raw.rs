@@ -187,6 +187,8 @@ pub(super) struct RawOutput {
     pub every: Option<S<i64>>,
     pub overlap_limit: Option<S<f64>>,
     pub formats: Option<S<Vec<String>>>,
+    pub stress_axis: Option<S<String>>,
+    pub stress_bins: Option<S<i64>>,
     pub files_interval: Option<S<f64>>,
     pub files_every: Option<S<i64>>,
     pub checkpoint_interval: Option<S<f64>>,

@@ -13,7 +13,7 @@ use crate::particles::Particles;
 use crate::sim::{Escape, EscapeRoute, Sample};
 
 /// Column names of `diagnostics.csv`, in order (SI units).
-pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed";
+pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed,wall_work";
 
 /// Writes [`Sample`]s as CSV rows. Floats use Rust's shortest round-trip
 /// representation in exponent form (`6.3774e-2`), so the file holds the
@@ -40,7 +40,7 @@ impl<W: Write> DiagnosticsWriter<W> {
         let e = &s.energies;
         writeln!(
             self.w,
-            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             s.step,
             s.time,
             e.kinetic,
@@ -59,6 +59,7 @@ impl<W: Write> DiagnosticsWriter<W> {
             e.friction,
             e.rolling_dissipated,
             e.removed,
+            e.wall_work,
         )?;
         self.w.flush()
     }
@@ -67,7 +68,7 @@ impl<W: Write> DiagnosticsWriter<W> {
 /// The units and meaning of each `diagnostics.csv` column, in header
 /// order, as `diagnostics_units.csv` holds them (`column,unit,meaning`), so
 /// that the agreed header stays a plain CSV header.
-pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 18] = [
+pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 19] = [
     ("step", "1", "step number"),
     ("time", "s", "simulated time"),
     (
@@ -121,6 +122,11 @@ pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 18] = [
         "removed",
         "J",
         "kinetic and potential energy carried out by escaped particles",
+    ),
+    (
+        "wall_work",
+        "J",
+        "work done on the particles by moving walls since the start (total subtracts it)",
     ),
 ];
 
@@ -187,10 +193,29 @@ mod tests {
         let names: Vec<&str> = DIAGNOSTICS_UNITS.iter().map(|c| c.0).collect();
         assert_eq!(names.join(","), DIAGNOSTICS_HEADER);
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(row.len(), 18);
+        assert_eq!(row.len(), 19);
         assert_eq!(row[1].parse::<f64>().unwrap(), 0.1 + 0.2);
         assert_eq!(row[2].parse::<f64>().unwrap(), 1.0 / 3.0);
         assert_eq!(row[6].parse::<f64>().unwrap(), s.energies.total());
+        // and the reader gives the sample back, every column
+        let mut full = s;
+        full.energies = Energies {
+            rotational: 0.25,
+            tangential: 1e-9,
+            rolling: 2e-9,
+            friction: 0.125,
+            rolling_dissipated: 3e-3,
+            removed: 7.0,
+            wall_work: -0.5,
+            ..s.energies
+        };
+        let path = std::env::temp_dir().join(format!("areia-diag-{}.csv", std::process::id()));
+        let mut w = DiagnosticsWriter::new(std::fs::File::create(&path).unwrap()).unwrap();
+        w.write(&full).unwrap();
+        drop(w);
+        let back = read_diagnostics(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(back, vec![full]);
     }
 }
 
@@ -249,7 +274,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
     let mut out = Vec::new();
     for line in text.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();
-        if v.len() != 12 && v.len() != 18 {
+        if v.len() != 12 && v.len() != 18 && v.len() != 19 {
             continue;
         }
         let f = |k: usize| v[k].parse::<f64>().unwrap_or(f64::NAN);
@@ -262,7 +287,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
                 potential: f(3),
                 elastic: f(4),
                 dissipated: f(5),
-                ..if v.len() == 18 {
+                ..if v.len() >= 18 {
                     crate::sim::Energies {
                         rotational: f(12),
                         tangential: f(13),
@@ -270,6 +295,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
                         friction: f(15),
                         rolling_dissipated: f(16),
                         removed: f(17),
+                        wall_work: if v.len() >= 19 { f(18) } else { 0.0 },
                         ..Default::default()
                     }
                 } else {

@@ -1263,8 +1263,12 @@ pub struct RenderInfo {
     pub box_min: Vec<f64>,
     /// Box upper corner (m).
     pub box_max: Vec<f64>,
-    /// Analytic walls: point and normal.
+    /// Analytic walls: point (at t = 0) and normal.
     pub walls: Vec<[Vec<f64>; 2]>,
+    /// Each wall's motion ([`crate::wall::Motion`]): velocity, amplitude
+    /// and `[frequency]`, zeros for a wall at rest; empty in older files.
+    #[serde(default)]
+    pub wall_motion: Vec<[Vec<f64>; 3]>,
     /// The run's frame style.
     pub style: FrameStyle,
     /// Video frame rate.
@@ -1283,7 +1287,15 @@ impl RenderInfo {
             walls: params
                 .walls
                 .iter()
-                .map(|w| [v(w.point), v(w.normal)])
+                .map(|w| [v(w.motion.map_or(w.point, |m| m.origin)), v(w.normal)])
+                .collect(),
+            wall_motion: params
+                .walls
+                .iter()
+                .map(|w| match w.motion {
+                    Some(m) => [v(m.velocity), v(m.amplitude), vec![m.frequency]],
+                    None => [v(D::Vector::ZERO), v(D::Vector::ZERO), vec![0.0]],
+                })
                 .collect(),
             style: style.clone(),
             fps,
@@ -1334,9 +1346,38 @@ fn render_dir_d<D: Dim>(
                 point: vec(p)?,
                 normal: vec(n)?,
                 material: crate::contact::WALL_MATERIAL,
+                velocity: D::Vector::ZERO,
+                motion: None,
             })
         })
         .collect::<Result<_, String>>()?;
+    let motions: Vec<Option<crate::wall::Motion<D::Vector>>> = info
+        .wall_motion
+        .iter()
+        .zip(&walls)
+        .map(|([u, a, f], w)| {
+            Ok(Some(crate::wall::Motion {
+                origin: w.point,
+                velocity: vec(u)?,
+                amplitude: vec(a)?,
+                frequency: f.first().copied().unwrap_or(0.0),
+            }))
+        })
+        .collect::<Result<_, String>>()?;
+    // the walls where their motion has them at time t
+    let walls_at = |t: f64| -> Vec<Plane<D::Vector>> {
+        walls
+            .iter()
+            .enumerate()
+            .map(|(k, w)| match motions.get(k).copied().flatten() {
+                Some(m) => Plane {
+                    point: m.position(t),
+                    ..*w
+                },
+                None => *w,
+            })
+            .collect()
+    };
     let style = style.unwrap_or_else(|| info.style.clone());
     let mut snaps: Vec<(u64, PathBuf)> = std::fs::read_dir(dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
@@ -1371,8 +1412,15 @@ fn render_dir_d<D: Dim>(
         let mut range: Option<[f64; 2]> = None;
         for (step, path) in &snaps {
             let p: Particles<D> = crate::output::read_snapshot(path).map_err(io)?;
-            if let Some([a, b]) =
-                scene(&p, lo, hi, &walls, *step as f64 * info.dt, &style).data_range
+            if let Some([a, b]) = scene(
+                &p,
+                lo,
+                hi,
+                &walls_at(*step as f64 * info.dt),
+                *step as f64 * info.dt,
+                &style,
+            )
+            .data_range
             {
                 range = Some(range.map_or([a, b], |[x, y]| [x.min(a), y.max(b)]));
             }
@@ -1381,7 +1429,8 @@ fn render_dir_d<D: Dim>(
     }
     for (step, path) in &snaps {
         let p: Particles<D> = crate::output::read_snapshot(path).map_err(io)?;
-        let sc = scene(&p, lo, hi, &walls, *step as f64 * info.dt, &style);
+        let t = *step as f64 * info.dt;
+        let sc = scene(&p, lo, hi, &walls_at(t), t, &style);
         if formats.iter().any(|f| f == "png") || video.is_some() {
             let pm = raster(&sc);
             if formats.iter().any(|f| f == "png") {

@@ -324,7 +324,15 @@ fn run_loop<D: Dim>(
             write_atomic(
                 &dir.join("walls.vtp"),
                 &walls_vtp(
-                    &sim.params().walls,
+                    // moving walls where they start
+                    &sim.params()
+                        .walls
+                        .iter()
+                        .map(|w| crate::wall::Plane {
+                            point: w.motion.map_or(w.point, |m| m.origin),
+                            ..*w
+                        })
+                        .collect::<Vec<_>>(),
                     sim.params().box_min,
                     sim.params().box_max,
                 ),

@@ -5,15 +5,16 @@ use crate::contact::{PairGeometry, WALL_MATERIAL};
 use crate::math::{Dim, Vector};
 use crate::particles::ParticleInit;
 
-/// A flat, immobile, one-sided wall: the half-space `(x − point)·normal ≥ 0`
-/// is the inside. A line in 2D, a plane in 3D.
+/// A flat, one-sided wall: the half-space `(x − point)·normal ≥ 0` is the
+/// inside. A line in 2D, a plane in 3D. It may translate with a
+/// prescribed [`Motion`] (its normal stays fixed).
 ///
 /// A particle whose centre has crossed to the outside (`(x − p)·n < 0`) has
 /// tunnelled through the wall; the simulation removes it and counts it as
 /// escaped.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Plane<V> {
-    /// A point on the wall (m).
+    /// A point on the wall (m), at the current time for a moving wall.
     pub point: V,
     /// Unit normal pointing into the simulated region.
     pub normal: V,
@@ -21,10 +22,51 @@ pub struct Plane<V> {
     /// [`WALL_MATERIAL`]).
     #[serde(default = "wall_material")]
     pub material: u16,
+    /// The wall's velocity at the current time (m/s): the contact's
+    /// relative velocity is the particle's at the contact point less this.
+    #[serde(default)]
+    pub velocity: V,
+    /// Prescribed motion (`None`: the wall stays where it is).
+    #[serde(default)]
+    pub motion: Option<Motion<V>>,
 }
 
 fn wall_material() -> u16 {
     WALL_MATERIAL
+}
+
+/// The prescribed translation of a wall:
+/// `x(t) = x₀ + u t + a sin(2π f t)`, velocity `u + 2π f a cos(2π f t)`
+/// (a constant velocity, an oscillation, or both). The simulation sets
+/// the wall's point and velocity from it at every step, so a resumed run
+/// puts the wall exactly where the uninterrupted one does.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Motion<V> {
+    /// Position of the wall's point at t = 0 (m).
+    pub origin: V,
+    /// Constant velocity `u` (m/s).
+    pub velocity: V,
+    /// Oscillation amplitude `a` (m, a vector: the direction of the
+    /// oscillation).
+    pub amplitude: V,
+    /// Oscillation frequency `f` (Hz).
+    pub frequency: f64,
+}
+
+impl<V: Vector> Motion<V> {
+    /// The wall's point at time `t` (s).
+    #[inline]
+    pub fn position(&self, t: f64) -> V {
+        let w = 2.0 * std::f64::consts::PI * self.frequency;
+        self.origin + self.velocity * t + self.amplitude * (w * t).sin()
+    }
+
+    /// The wall's velocity at time `t` (s).
+    #[inline]
+    pub fn velocity_at(&self, t: f64) -> V {
+        let w = 2.0 * std::f64::consts::PI * self.frequency;
+        self.velocity + self.amplitude * (w * (w * t).cos())
+    }
 }
 
 impl<V: Vector> Plane<V> {
@@ -39,7 +81,22 @@ impl<V: Vector> Plane<V> {
             point,
             normal: normal / l,
             material: WALL_MATERIAL,
+            velocity: V::ZERO,
+            motion: None,
         })
+    }
+
+    /// The wall moving with `motion` from its current point at t = 0.
+    pub fn moving(mut self, velocity: V, amplitude: V, frequency: f64) -> Self {
+        let m = Motion {
+            origin: self.point,
+            velocity,
+            amplitude,
+            frequency,
+        };
+        self.velocity = m.velocity_at(0.0);
+        self.motion = Some(m);
+        self
     }
 
     /// Signed distance of `x` from the wall, positive inside (m).
@@ -61,7 +118,7 @@ impl<V: Vector> Plane<V> {
         Some(PairGeometry {
             overlap: r - s,
             normal: -self.normal,
-            normal_velocity: -v.dot(self.normal),
+            normal_velocity: -(v - self.velocity).dot(self.normal),
             m_eff: m,
             r_eff: r,
         })
@@ -111,6 +168,8 @@ impl BoxSide {
             point: if self.upper { max } else { min },
             normal: n,
             material: WALL_MATERIAL,
+            velocity: V::ZERO,
+            motion: None,
         }
     }
 }

@@ -805,3 +805,153 @@ seed = 3
     // measured 6.0e-3
     assert!(worst < 1e-2, "{worst}");
 }
+
+/// A belt: the floor (an analytic wall) moves in its own plane at `u`
+/// under a particle at rest. In the belt's frame the particle slides back
+/// at −u and rolls after t* = κ u / ((1+κ) μ g); in the lab it ends at
+/// v_f = κ u / (1+κ) (2u/7 for a sphere, u/3 for a disc) with its contact
+/// point moving with the belt. Returns the relative errors of v at t*/2
+/// (v = μ g t), of v_f, and of the contact point's velocity (v − ωR) / u
+/// at 2 t*, and the ledger's residual over the belt's work.
+fn belt<D: Dim>(kappa: f64) -> [f64; 4] {
+    let (mu, u, dt) = (0.3, 1.0, 1e-5);
+    let mut g = D::Vector::ZERO;
+    g.set(1, -G);
+    let mut lo = D::Vector::splat(-1.0);
+    lo.set(1, -0.5);
+    let mut prm = SimParams::<D>::new(lo, D::Vector::splat(1.0), dt, law(mu));
+    prm.fields.gravity = g;
+    let (mut up, mut along) = (D::Vector::ZERO, D::Vector::ZERO);
+    up.set(1, 1.0);
+    along.set(0, u);
+    prm.walls = vec![
+        Plane::new(D::Vector::ZERO, up)
+            .unwrap()
+            .moving(along, D::Vector::ZERO, 0.0),
+    ];
+    prm.skin = 0.002;
+    let m = mass();
+    let mut x = D::Vector::ZERO;
+    x.set(1, R - G * m / KN);
+    let mut p = Particles::new();
+    let mut init = ParticleInit::new(x, R, m);
+    init.inertia = kappa * m * R * R;
+    p.push(init);
+    let mut sim = Simulation::new(prm, p).unwrap();
+    let e0 = sim.energies().total();
+    let t_star = kappa * u / ((1.0 + kappa) * mu * G);
+    let half = (0.5 * t_star / dt).round() as u64;
+    sim.run(half).unwrap();
+    let v = sim.particles.vel[0].get(0);
+    let dv_half = v / (mu * G * half as f64 * dt) - 1.0;
+    sim.run(3 * half).unwrap();
+    let v_end = sim.particles.vel[0].get(0);
+    let wr = roll_rate::<D>(sim.particles.omega[0]) * R;
+    let e = sim.energies();
+    assert!(e.wall_work > 0.0, "the belt drives the particle");
+    [
+        dv_half,
+        v_end * (1.0 + kappa) / (kappa * u) - 1.0,
+        (v_end - wr) / u - 1.0,
+        (e.total() - e0) / e.wall_work,
+    ]
+}
+
+#[test]
+fn a_belt_drives_a_particle_to_rolling() {
+    for (name, kappa, dim3) in [
+        ("sphere 3D", SPHERE_INERTIA, true),
+        ("disc 2D", DISC_INERTIA, false),
+    ] {
+        let e = if dim3 {
+            belt::<D3>(kappa)
+        } else {
+            belt::<D2>(kappa)
+        };
+        println!(
+            "{name}: sliding v {:.2e}; v_f {:.2e}; contact point - belt {:.2e}; ledger residual {:.2e} of the belt's work",
+            e[0], e[1], e[2], e[3]
+        );
+        // measured 9e-14, 1.8e-13, 0 and 1.3e-9
+        assert!(e[0].abs() < 1e-12, "{name}: sliding {e:?}");
+        assert!(e[1].abs() < 1e-12, "{name}: v_f {e:?}");
+        assert!(e[2].abs() < 1e-14, "{name}: not rolling on the belt {e:?}");
+        assert!(e[3].abs() < 5e-9, "{name}: ledger {e:?}");
+    }
+}
+
+/// A shaker: a frictional bed on a floor that oscillates vertically (1 mm,
+/// twice the half skin, at 15 Hz: the list is rebuilt as the floor
+/// moves), under a lid coming down at 5 cm/s. The walls' work enters the
+/// ledger, which still closes (measured 1.1e-4 of the energy moved); no
+/// particle falls through the moving floor; the floor carries the bed.
+#[test]
+fn moving_walls_keep_the_ledger_closed() {
+    let text = r#"
+dimension = 2
+[box]
+min = [0.0, -0.01]
+max = [0.1, 0.2]
+[time]
+dt = 5e-6
+steps = 60000
+[search]
+skin = 0.001
+[contact.particle]
+law = "linear"
+k_r = 2e4
+restitution = 0.3
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+sides = ["x_min", "x_max"]
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+amplitude = [0.0, 0.001]
+frequency = 15.0
+[[walls]]
+kind = "plane"
+point = [0.0, 0.12]
+normal = [0.0, -1.0]
+velocity = [0.0, -0.05]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.002]
+region_max = [0.1, 0.11]
+count = 100
+radius_range = [0.0035, 0.0045]
+density = 2500.0
+mass_model = "sphere"
+seed = 8
+"#;
+    let areia::scenario::AnyScenario::D2(setup) =
+        areia::scenario::load_str(text, "piston.toml", std::path::Path::new(".")).unwrap()
+    else {
+        panic!()
+    };
+    let mut sim = setup.simulation().unwrap();
+    let e0 = sim.energies().total();
+    let builds = sim.list_builds();
+    sim.run(60_000).unwrap();
+    let e = sim.energies();
+    let (planes, _) = sim.wall_loads();
+    let floor = -planes[2].force.y;
+    let scale = e.wall_work.abs() + e.all_dissipated();
+    let residual = (e.total() - e0) / scale;
+    println!(
+        "wall work {:.4e} J, dissipated {:.4e} J, residual {residual:.2e}; floor load {floor:.3e} N; {} list builds; escaped {}",
+        e.wall_work,
+        e.all_dissipated(),
+        sim.list_builds() - builds,
+        sim.escapes().len()
+    );
+    assert_eq!(sim.escapes().len(), 0);
+    assert!(e.wall_work > 0.0 && e.all_dissipated() > 0.0);
+    assert!(floor > 0.0, "the floor carries the bed: {floor}");
+    assert!(sim.list_builds() - builds > 10);
+    assert!(residual.abs() < 5e-4, "{residual}");
+}

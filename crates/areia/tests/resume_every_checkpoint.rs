@@ -266,7 +266,8 @@ checkpoint_every = 1000
     .to_string()
 }
 
-/// A frictional variant: periodic along x, walls at y and z_min, friction,
+/// A frictional variant: periodic along x, walls at y and z_min (the floor
+/// a shaking belt: it oscillates along z and slides along x), friction,
 /// rolling and twisting resistance with history, Hertz–Mindlin from
 /// materials, particles escaping through the top.
 fn scenario_3d_frictional() -> String {
@@ -297,7 +298,13 @@ density = 2500.0
 gravity = [1.0, 0.0, -9.81]
 [[walls]]
 kind = "box"
-sides = ["y_min", "y_max", "z_min"]
+sides = ["y_min", "y_max"]
+[[walls]]
+kind = "box"
+sides = ["z_min"]
+amplitude = [0.0, 0.0, 0.001]
+frequency = 40.0
+velocity = [0.05, 0.0, 0.0]
 [[particles]]
 source = "random"
 region_min = [0.0, 0.005, 0.005]

@@ -332,6 +332,7 @@ type R<T> = Result<T, ScenarioError>;
 /// compared with.
 const KEYS: &[&str] = &[
     "alpha",
+    "amplitude",
     "angular_velocity",
     "beta",
     "body_forces",
@@ -357,6 +358,7 @@ const KEYS: &[&str] = &[
     "files_every",
     "files_interval",
     "formats",
+    "frequency",
     "frames",
     "frames_every",
     "frames_interval",

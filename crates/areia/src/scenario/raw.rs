@@ -120,6 +120,9 @@ pub(super) struct RawWall {
     pub spacing: Option<S<f64>>,
     pub radius: Option<S<f64>>,
     pub material: Option<S<String>>,
+    pub velocity: Option<S<Vec<f64>>>,
+    pub amplitude: Option<S<Vec<f64>>>,
+    pub frequency: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

@@ -7,6 +7,9 @@ use crate::math::{Dim, Vector};
 use crate::particles::Particles;
 use crate::wall::{BoxSide, Plane, particle_wall};
 
+/// A wall's prescribed motion as read: velocity, amplitude, frequency.
+type MotionSpec<V> = (V, V, f64);
+
 /// The analytic walls; the particle walls are added to `particles`.
 pub(super) fn walls<D: Dim>(
     cx: &Cx,
@@ -70,11 +73,73 @@ pub(super) fn walls<D: Dim>(
                     }),
             }
         };
-        match cx.choice(
+        // a prescribed motion: x(t) = x0 + u t + a sin(2 pi f t)
+        let motion = |cx: &Cx| -> R<Option<MotionSpec<D::Vector>>> {
+            if ww.velocity.is_none() && ww.amplitude.is_none() && ww.frequency.is_none() {
+                return Ok(None);
+            }
+            let u = match &ww.velocity {
+                Some(v) => cx.vector(v, &format!("{field}.velocity"))?,
+                None => D::Vector::ZERO,
+            };
+            let a = match &ww.amplitude {
+                Some(v) => cx.vector(v, &format!("{field}.amplitude"))?,
+                None => D::Vector::ZERO,
+            };
+            let f = match &ww.frequency {
+                Some(f) => cx.positive(f, &format!("{field}.frequency"))?,
+                None if ww.amplitude.is_some() => {
+                    return Err(cx.err(
+                        w.span(),
+                        &format!("{field}.frequency"),
+                        "an oscillating wall (amplitude) needs a frequency in Hz",
+                    ));
+                }
+                None => 0.0,
+            };
+            if f > 0.0 && ww.amplitude.is_none() {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.amplitude"),
+                    "an oscillating wall (frequency) needs an amplitude [m, ...]",
+                ));
+            }
+            // the oscillation's velocity amplitude must be representable
+            if !(a * (2.0 * std::f64::consts::PI * f)).is_finite() {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.frequency"),
+                    "amplitude times frequency overflows",
+                ));
+            }
+            Ok(Some((u, a, f)))
+        };
+        let kind = cx.choice(
             &ww.kind,
             &format!("{field}.kind"),
             &["box", "plane", "particles"],
-        )? {
+        )?;
+        if kind == "particles" {
+            for (v, name) in [
+                (ww.velocity.is_some(), "velocity"),
+                (ww.amplitude.is_some(), "amplitude"),
+                (ww.frequency.is_some(), "frequency"),
+            ] {
+                if v {
+                    return Err(cx.err(
+                        w.span(),
+                        &format!("{field}.{name}"),
+                        "walls of frozen particles do not move (yet); use a box or plane wall",
+                    ));
+                }
+            }
+        }
+        let motion = motion(cx)?;
+        let moved = |p: Plane<D::Vector>| match motion {
+            Some((u, a, f)) => p.moving(u, a, f),
+            None => p,
+        };
+        match kind {
             "box" => {
                 cx.absent(
                     &ww.point,
@@ -108,7 +173,7 @@ pub(super) fn walls<D: Dim>(
                     on_periodic(&s)?;
                     let mut plane = s.plane(box_min, box_max);
                     plane.material = material;
-                    walls.push(plane);
+                    walls.push(moved(plane));
                 }
             }
             "plane" => {
@@ -149,7 +214,7 @@ pub(super) fn walls<D: Dim>(
                     )
                 })?;
                 plane.material = material;
-                walls.push(plane);
+                walls.push(moved(plane));
             }
             _ => {
                 cx.absent(

@@ -297,6 +297,9 @@ pub(super) struct Granular<'a, V: Vector> {
     /// every pair through [`contact`], even without rolling or twisting
     /// (the reference the lean path is tested against)
     pub general: bool,
+    /// per wall: its displacement over the step that led here and over
+    /// the next one (zero at rest)
+    pub wall_steps: &'a [(V, V)],
 }
 
 /// One touching contact: force on particle 1, torques on both, the
@@ -971,13 +974,25 @@ impl<V: Vector> Granular<'_, V> {
             self.mass[i],
             ri,
             (ri, 0.0),
-            (vi, V::ZERO),
+            (vi, plane.velocity),
             (wi, V::Angular::ZERO),
             &mut h,
             dt,
         );
         if self.update {
             hist.put(q, h);
+        }
+        if plane.motion.is_some() {
+            // the wall's work, and the non-conservative work along the
+            // displacement relative to the wall (the ledger's parts count
+            // the particle's displacement alone)
+            let (prev, next) = self.wall_steps[w];
+            tl.wall_new += o.force.dot(prev);
+            tl.wall_next += o.force.dot(next);
+            tl.work_new -= o.damp.dot(prev);
+            tl.work_next -= o.damp.dot(next);
+            tl.work_t_new -= o.ft.dot(prev);
+            tl.work_t_next -= o.ft.dot(next);
         }
         f[li] += o.force;
         t[li] += o.ti;
@@ -1318,7 +1333,7 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
                 st.mass[i],
                 radius[i],
                 (radius[i], 0.0),
-                (vel[i], V::ZERO),
+                (vel[i], plane.velocity),
                 (omega[i], V::Angular::ZERO),
                 &mut h,
                 0.0,

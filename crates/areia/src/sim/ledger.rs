@@ -32,6 +32,11 @@ pub struct Energies {
     /// Kinetic and potential energy of the particles removed (escaped)
     /// since the start: it left the system.
     pub removed: f64,
+    /// Work done on the particles by the moving walls since the start
+    /// (their contact forces along the walls' displacements): energy put
+    /// in, so [`Energies::total`] subtracts it.
+    #[serde(default)]
+    pub wall_work: f64,
 }
 
 impl Energies {
@@ -47,6 +52,7 @@ impl Energies {
             + self.friction
             + self.rolling_dissipated
             + self.removed
+            - self.wall_work
     }
 
     /// All energy dissipated so far (normal dashpot, friction, rolling).
@@ -115,6 +121,10 @@ pub(crate) struct Tally {
     /// work of the rolling and twisting torques, this step and next
     pub work_r_new: f64,
     pub work_r_next: f64,
+    /// work of the moving walls' contact forces along the walls'
+    /// displacement, this step and next
+    pub wall_new: f64,
+    pub wall_next: f64,
 }
 
 impl Tally {
@@ -130,6 +140,8 @@ impl Tally {
         self.work_t_next += o.work_t_next;
         self.work_r_new += o.work_r_new;
         self.work_r_next += o.work_r_next;
+        self.wall_new += o.wall_new;
+        self.wall_next += o.wall_next;
         self.worst.overlap = self.worst.overlap.max(o.worst.overlap);
         if o.worst.rel > self.worst.rel {
             self.worst.rel = o.worst.rel;

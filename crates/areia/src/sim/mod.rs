@@ -145,6 +145,17 @@ pub struct Simulation<D: Dim> {
     /// energy of the particles removed
     removed: f64,
     contact_count: usize,
+    /// work of the moving walls on the particles since the start (J)
+    wall_work: f64,
+    /// this step's wall work, with the displacement of the step that led
+    /// here and with the next one (trapezoid, as the dashpot work)
+    wall_work_new: f64,
+    wall_work_next: f64,
+    /// the walls' points at the last list build
+    wall_ref: Vec<D::Vector>,
+    /// per wall: its displacement over the step that led here and over
+    /// the next step (zero for a wall at rest)
+    wall_steps: Vec<(D::Vector, D::Vector)>,
     worst_step: Worst,
     interval_overlap: f64,
     interval_rel: f64,
@@ -170,6 +181,7 @@ impl<D: Dim> Simulation<D> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
+        sim.move_walls();
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
         sim.compute_forces();
@@ -208,6 +220,11 @@ impl<D: Dim> Simulation<D> {
             dissipated: [0.0; 3],
             removed: 0.0,
             contact_count: 0,
+            wall_work: 0.0,
+            wall_work_new: 0.0,
+            wall_work_next: 0.0,
+            wall_ref: Vec::new(),
+            wall_steps: Vec::new(),
             worst_step: Worst::default(),
             interval_overlap: 0.0,
             interval_rel: 0.0,
@@ -261,6 +278,9 @@ impl<D: Dim> Simulation<D> {
             springs: self.springs,
             dissipated: self.dissipated,
             removed: self.removed,
+            wall_work: self.wall_work,
+            wall_work_next: self.wall_work_next,
+            wall_ref: self.wall_ref.clone(),
             contact_count: self.contact_count,
             worst_step: self.worst_step,
             interval_overlap: self.interval_overlap,
@@ -320,6 +340,9 @@ impl<D: Dim> Simulation<D> {
         sim.springs = s.springs;
         sim.dissipated = s.dissipated;
         sim.removed = s.removed;
+        sim.wall_work = s.wall_work;
+        sim.wall_work_next = s.wall_work_next;
+        sim.wall_ref = s.wall_ref;
         sim.contact_count = s.contact_count;
         sim.worst_step = s.worst_step;
         sim.interval_overlap = s.interval_overlap;
@@ -327,6 +350,7 @@ impl<D: Dim> Simulation<D> {
         sim.escapes = s.escapes;
         sim.suggested_dt = s.suggested_dt;
         sim.active = active_len(&sim.particles);
+        sim.move_walls();
         sim.kernel = sim.choose_kernel();
         sim.compile_laws();
         sim.unstash(&s.contacts);
@@ -644,6 +668,7 @@ impl<D: Dim> Simulation<D> {
             friction: self.dissipated[1],
             rolling_dissipated: self.dissipated[2],
             removed: self.removed,
+            wall_work: self.wall_work,
         }
     }
 
@@ -710,6 +735,8 @@ impl<D: Dim> Simulation<D> {
         }
         self.step += 1;
         self.time = self.step as f64 * dt;
+        self.move_walls();
+        let wall_old = self.wall_work_next;
         let advanced = self.advance(vv);
         // the advance pass flags a non-finite position as an escape
         if advanced.escaped && vv {
@@ -720,7 +747,8 @@ impl<D: Dim> Simulation<D> {
         }
         let generation = self.particles.generation();
         let mut stale = self.list.changed(&self.particles.pos, generation)
-            || moved_too_far(advanced.max_sq, self.params.skin);
+            || moved_too_far(advanced.max_sq, self.params.skin)
+            || self.walls_moved_too_far(advanced.max_sq);
         // the advance pass tests only each particle's candidate walls: a
         // particle can cross another one only by moving farther than the
         // skin allows, which makes the list stale, and then all are tested
@@ -738,6 +766,7 @@ impl<D: Dim> Simulation<D> {
         // velocity Verlet's closing half-kick happens inside the scatter pass
         let work_new = self.scatter(verlet.then_some(0.5 * dt), true);
         if !fresh {
+            self.wall_work += 0.5 * (wall_old + self.wall_work_new);
             self.dissipated[0] -= 0.5 * (work_old[0] + work_new[0]);
             self.dissipated[1] -=
                 0.5 * (work_old[1] + work_new[1]) + (self.springs[0] - springs_old[0]);
@@ -962,7 +991,9 @@ impl<D: Dim> Simulation<D> {
         let legacy_materials = laws.materials() == 2
             && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
             && prm.walls.iter().all(|w| w.material == 1);
-        if laws.is_frictionless() && legacy_materials && !prm.periodic.iter().any(|&x| x) {
+        let moving = prm.walls.iter().any(|w| w.motion.is_some());
+        if laws.is_frictionless() && legacy_materials && !moving && !prm.periodic.iter().any(|&x| x)
+        {
             Kernel::Normal {
                 particle: laws.get(0, 0).normal,
                 wall: laws.get(0, 1).normal,
@@ -1006,6 +1037,47 @@ impl<D: Dim> Simulation<D> {
     /// neighbours in space become neighbours in memory), then rebuilds the
     /// pair list, and hands the contact histories of `store` (by ids) to the
     /// new slots.
+    /// Puts the moving walls where their motion has them at the current
+    /// time, and records each wall's displacement over the step that led
+    /// here and over the next one.
+    fn move_walls(&mut self) {
+        let (t, dt) = (self.time, self.params.dt);
+        self.wall_steps.clear();
+        for w in &mut self.params.walls {
+            match w.motion {
+                Some(m) => {
+                    w.point = m.position(t);
+                    w.velocity = m.velocity_at(t);
+                    let (prev, next) = (m.position(t - dt), m.position(t + dt));
+                    self.wall_steps.push((w.point - prev, next - w.point));
+                }
+                None => self.wall_steps.push((D::Vector::ZERO, D::Vector::ZERO)),
+            }
+        }
+    }
+
+    /// True when a wall and a particle together moved far enough since the
+    /// last list build to bring a contact the list does not hold: the
+    /// largest particle displacement (`max_sq` its square) plus the
+    /// largest wall displacement along its normal beyond half the skin.
+    fn walls_moved_too_far(&self, max_sq: f64) -> bool {
+        let walls = &self.params.walls;
+        if self.wall_ref.len() != walls.len() {
+            return walls.iter().any(|w| w.motion.is_some());
+        }
+        let shift = walls
+            .iter()
+            .zip(&self.wall_ref)
+            .filter(|(w, _)| w.motion.is_some())
+            .map(|(w, r)| (w.point - *r).dot(w.normal).abs())
+            .fold(0.0, f64::max);
+        if shift == 0.0 {
+            return false;
+        }
+        let skin = self.params.skin;
+        max_sq.sqrt() + shift > 0.5 * skin
+    }
+
     fn rebuild_list(&mut self, store: Option<&ContactStore<D::Vector>>) {
         let skin = self.params.skin;
         self.wrap();
@@ -1024,6 +1096,7 @@ impl<D: Dim> Simulation<D> {
             self.params.bounds(),
             skin,
         );
+        self.wall_ref = self.params.walls.iter().map(|w| w.point).collect();
         self.active = active_len(&self.particles);
         self.kernel = self.choose_kernel();
         self.compile_laws();
@@ -1353,6 +1426,8 @@ impl<D: Dim> Simulation<D> {
         self.contact_count = t.contacts;
         self.worst_step = t.worst;
         self.work_next = [t.work_next, t.work_t_next, t.work_r_next];
+        self.wall_work_new = t.wall_new;
+        self.wall_work_next = t.wall_next;
         self.work_generation = self.particles.generation();
         t
     }
@@ -1421,6 +1496,7 @@ impl<D: Dim> Simulation<D> {
                 .iter()
                 .any(|l| l.tangential.keep_open_history),
             general: self.general_pass,
+            wall_steps: &self.wall_steps,
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {

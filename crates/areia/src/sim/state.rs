@@ -145,6 +145,15 @@ pub struct SimState<D: Dim> {
     pub(super) springs: [f64; 2],
     pub(super) dissipated: [f64; 3],
     pub(super) removed: f64,
+    /// work of the moving walls on the particles, and its predicted share
+    /// of the next step
+    #[serde(default)]
+    pub(super) wall_work: f64,
+    #[serde(default)]
+    pub(super) wall_work_next: f64,
+    /// the walls' points at the last list build
+    #[serde(default)]
+    pub(super) wall_ref: Vec<D::Vector>,
     pub(super) contact_count: usize,
     pub(super) worst_step: Worst,
     pub(super) interval_overlap: f64,

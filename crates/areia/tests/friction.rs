@@ -682,10 +682,10 @@ fn walls_bear_the_weight_of_a_settled_pile() {
         }
     }
     let mut worst: f64 = 0.0;
-    for i in 0..p.len() {
+    for (i, f) in net.iter().enumerate() {
         if p.inv_mass[i] > 0.0 {
             let w = p.mass[i] * G;
-            worst = worst.max((net[i] + glam::DVec2::new(0.0, -w)).length() / w);
+            worst = worst.max((*f + glam::DVec2::new(0.0, -w)).length() / w);
         }
     }
     println!(
@@ -774,8 +774,8 @@ seed = 3
         }
         // ∫ over the slab of the force on what lies above each plane
         let mut t = glam::DVec2::ZERO;
-        for i in 0..p.len() {
-            t += net[i] * (p.pos[i].y.min(s.hi) - s.lo).max(0.0);
+        for (f, x) in net.iter().zip(&p.pos) {
+            t += *f * (x.y.min(s.hi) - s.lo).max(0.0);
         }
         let v = (s.hi - s.lo) * width;
         let c = s.contact;

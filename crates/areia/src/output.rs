@@ -375,12 +375,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
         Some(e) => format!("{}.tmp", e.to_string_lossy()),
         None => "tmp".to_string(),
     });
-    {
+    let write = || -> io::Result<()> {
         let mut f = File::create(&tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
+        f.sync_all()
+    };
+    if let Err(e) = write() {
+        // a full disk must not leave a half-written temporary behind
+        let _ = std::fs::remove_file(&tmp);
+        return Err(at(path)(e));
     }
-    std::fs::rename(&tmp, path)
+    std::fs::rename(&tmp, path).map_err(at(path))
+}
+
+/// Adds `path` to an I/O error's message (its kind is kept), so that a
+/// failed write names the file it was writing.
+pub fn at(path: &Path) -> impl FnOnce(io::Error) -> io::Error + '_ {
+    move |e| io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
 
 /// One snapshot of the particles for the writers.

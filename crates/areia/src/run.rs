@@ -11,7 +11,7 @@ use std::time::Instant;
 use crate::checkpoint::Checkpoint;
 use crate::math::Dim;
 use crate::output::{
-    DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, contacts_vtp, particles_vtp,
+    DIAGNOSTICS_HEADER, DiagnosticsWriter, DumpWriter, Frame, at, contacts_vtp, particles_vtp,
     pvd_bytes, read_diagnostics, snapshot_csv, walls_vtp, write_atomic, write_escapes,
 };
 use crate::render::{self, Video};
@@ -172,9 +172,24 @@ pub enum RunError {
     /// The simulation could not be built.
     #[error(transparent)]
     Setup(#[from] crate::sim::SetupError),
-    /// Output could not be written.
-    #[error("output: {0}")]
+    /// Output could not be written (the message names the file; a full
+    /// disk says so, with what to do).
+    #[error("output: {}", io_message(.0))]
     Io(#[from] std::io::Error),
+}
+
+/// An I/O error's message, with advice when the disk is full.
+fn io_message(e: &std::io::Error) -> String {
+    let full = e.kind() == std::io::ErrorKind::StorageFull
+        || e.kind() == std::io::ErrorKind::QuotaExceeded
+        || matches!(e.raw_os_error(), Some(28) | Some(122));
+    if full {
+        format!(
+            "{e}: the disk holding the output folder is full; free space or give another --out (what was written before is complete up to its last row; resume from the last checkpoint)"
+        )
+    } else {
+        e.to_string()
+    }
 }
 
 /// Runs `setup` from its start. See [`run_with`].
@@ -396,7 +411,7 @@ fn run_loop<D: Dim>(
             write_atomic(&dir.join("contacts.pvd"), &pvd_bytes(contacts_pvd))?;
         }
         if let Some(d) = dump.as_mut() {
-            d.write(&frame)?;
+            d.write(&frame).map_err(at(Path::new("dump.lammpstrj")))?;
         }
         if files.csv {
             write_atomic(
@@ -496,13 +511,13 @@ fn run_loop<D: Dim>(
         pictures(&sim, &mut video, &mut notes)?;
         let first = sim.sample();
         if let Some(d) = diag.as_mut() {
-            d.write(&first)?;
+            d.write(&first).map_err(at(Path::new("diagnostics.csv")))?;
         }
         if let Some(w) = walls_csv.as_mut() {
-            write_wall_rows(w, &sim)?;
+            write_wall_rows(w, &sim).map_err(at(Path::new("walls.csv")))?;
         }
         if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
-            write_stress_rows(w, &sim, axis, bins)?;
+            write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
         }
         write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
         tally = Some(RunTally {
@@ -531,13 +546,13 @@ fn run_loop<D: Dim>(
             tally.max_overlap = tally.max_overlap.max(s.max_overlap);
             tally.max_overlap_rel = tally.max_overlap_rel.max(s.max_overlap_rel);
             if let Some(d) = diag.as_mut() {
-                d.write(&s)?;
+                d.write(&s).map_err(at(Path::new("diagnostics.csv")))?;
             }
             if let Some(w) = walls_csv.as_mut() {
-                write_wall_rows(w, &sim)?;
+                write_wall_rows(w, &sim).map_err(at(Path::new("walls.csv")))?;
             }
             if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
-                write_stress_rows(w, &sim, axis, bins)?;
+                write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
             }
             progress(&s, steps);
             last = s;
@@ -729,4 +744,41 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         )?;
     }
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A write to a full disk (`/dev/full` answers every write with
+    /// ENOSPC) is refused with the file's name and what to do.
+    #[test]
+    fn a_full_disk_names_the_file_and_says_what_to_do() {
+        let Ok(f) = File::options().write(true).open("/dev/full") else {
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "SKIPPED (run): no /dev/full here");
+            return;
+        };
+        let e = DiagnosticsWriter::new(BufWriter::new(f))
+            .and_then(|mut w| w.write(&Sample::default()))
+            .map_err(at(Path::new("OUT/diagnostics.csv")))
+            .unwrap_err();
+        let msg = RunError::from(e).to_string();
+        assert!(msg.starts_with("output: OUT/diagnostics.csv: "), "{msg}");
+        assert!(
+            msg.contains("disk holding the output folder is full"),
+            "{msg}"
+        );
+        assert!(msg.contains("--out"), "{msg}");
+        // and an atomic write leaves no temporary behind
+        let dir = std::env::temp_dir().join(format!("areia-full-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ok = write_atomic(&dir.join("x.csv"), b"1\n");
+        assert!(ok.is_ok());
+        let bad = write_atomic(&dir.join("missing/x.csv"), b"1\n").unwrap_err();
+        assert!(bad.to_string().contains("missing/x.csv"), "{bad}");
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+        assert_eq!(left.len(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

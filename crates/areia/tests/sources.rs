@@ -234,3 +234,42 @@ particles = [{ pos = [0.5, 0.5] }]
         s.warnings
     );
 }
+
+/// A list scenario too large for the TOML reader (about 64 bytes of memory
+/// per byte of TOML) is refused before it is read, with the file's name and
+/// the way out (a CSV source); a smaller one is read.
+#[test]
+fn a_huge_list_scenario_is_refused_before_it_is_read() {
+    let dir = std::env::temp_dir().join(format!("areia-biglist-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let head = "dimension = 2\n[box]\nmin = [0.0, 0.0]\nmax = [1000.0, 200.0]\n[time]\ndt = 1e-5\nsteps = 10\n[contact.particle]\nlaw = \"linear\"\nk_r = 1e5\n[[particles]]\nsource = \"list\"\nradius = 0.4\ndensity = 2500.0\nmass_model = \"sphere\"\nparticles = [\n";
+    let list = |n: usize| {
+        let mut t = String::from(head);
+        for k in 0..n {
+            let (i, j) = (k % 1000, k / 1000);
+            t.push_str(&format!(
+                "  {{ pos = [{:.6}, {:.6}] }},\n",
+                0.5 + i as f64,
+                0.5 + j as f64
+            ));
+        }
+        t.push_str("]\n");
+        t
+    };
+    let big = dir.join("big.toml");
+    std::fs::write(&big, list(160_000)).unwrap();
+    assert!(std::fs::metadata(&big).unwrap().len() > areia::scenario::MAX_SCENARIO_BYTES);
+    let t0 = std::time::Instant::now();
+    let e = areia::scenario::load_file(&big).err().expect("refused");
+    let msg = e.to_string();
+    println!("{msg} ({:?})", t0.elapsed());
+    assert!(msg.contains("big.toml") && msg.contains("CSV"), "{msg}");
+    assert!(t0.elapsed().as_secs_f64() < 0.5, "refused before reading");
+    let small = dir.join("small.toml");
+    std::fs::write(&small, list(20_000)).unwrap();
+    let AnyScenario::D2(s) = areia::scenario::load_file(&small).unwrap() else {
+        panic!()
+    };
+    assert_eq!(s.particles.len(), 20_000);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -51,8 +51,16 @@ impl ScenarioError {
 pub const MAX_STEPS: u64 = 1_000_000_000_000;
 
 /// Largest scenario file read (bytes): a larger one (or an endless one
-/// such as `/dev/zero`) is refused before it fills the memory.
-pub const MAX_SCENARIO_BYTES: u64 = 1 << 30;
+/// such as `/dev/zero`) is refused before it fills the memory. Reading
+/// TOML takes about [`TOML_BYTES_PER_BYTE`] times the file's size (every
+/// value is kept with its position for the messages), so 4 MiB, about
+/// 10⁵ particles listed inline, peaks near 260 MB; larger particle sets
+/// belong in a CSV file (`source = "csv"`, read line by line).
+pub const MAX_SCENARIO_BYTES: u64 = 4 << 20;
+
+/// Memory the scenario reader takes per byte of TOML (measured: a 7.2 MB
+/// list of 2·10⁵ particles peaked at 459 MB).
+pub const TOML_BYTES_PER_BYTE: u64 = 64;
 
 /// Reads a text input file of at most `limit` bytes: the system's reason
 /// when it cannot be read, or the line and column of the first byte that
@@ -279,6 +287,42 @@ pub fn load_file_with(
     sets: &[overrides::Override],
 ) -> Result<(AnyScenario, String), ScenarioError> {
     let name = path.display().to_string();
+    let too_big = |len: u64, why: String| ScenarioError {
+        file: name.clone(),
+        line: 0,
+        col: 0,
+        field: "-".into(),
+        message: format!(
+            "{:.1} MB of TOML: {why}; put large particle sets in a CSV file (source = \"csv\", file = \"...\"), which is read line by line",
+            len as f64 / 1e6
+        ),
+    };
+    if let Ok(m) = std::fs::metadata(path)
+        && m.is_file()
+    {
+        let len = m.len();
+        if len > MAX_SCENARIO_BYTES {
+            return Err(too_big(
+                len,
+                format!(
+                    "scenario files are read up to {} MiB (reading TOML takes about {TOML_BYTES_PER_BYTE} times its size)",
+                    MAX_SCENARIO_BYTES >> 20
+                ),
+            ));
+        }
+        if let Some(limit) = memory_limit()
+            && len.saturating_mul(TOML_BYTES_PER_BYTE) > limit
+        {
+            return Err(too_big(
+                len,
+                format!(
+                    "reading it takes about {:.1} GB, more than the {:.1} GB this machine allows",
+                    (len * TOML_BYTES_PER_BYTE) as f64 / 1e9,
+                    limit as f64 / 1e9
+                ),
+            ));
+        }
+    }
     let text = read_text(path, MAX_SCENARIO_BYTES)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     if sets.is_empty() {

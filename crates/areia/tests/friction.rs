@@ -955,3 +955,104 @@ seed = 8
     assert!(sim.list_builds() - builds > 10);
     assert!(residual.abs() < 5e-4, "{residual}");
 }
+
+/// Janssen: in a 2D slot between rough walls of frozen particles (width
+/// W = 5 cm, about 12 grains), a frictional column whose floor is lowered
+/// slowly (2 mm/s, so that the walls' friction is mobilised, as in the
+/// Vanel–Clément experiments) carries its weight near the top as a liquid
+/// would (σ_yy ≈ γ z at a depth of W) and deep down saturates (σ_yy stops growing, far
+/// below γ z): the walls carry the rest. The saturated stress gives the
+/// Janssen coefficient K = γ W / (2 μ_w σ_∞), which lies in the usual
+/// range. (The measured profile bends more sharply than Janssen's
+/// exponential; its form is not asserted.)
+#[test]
+fn a_slot_saturates_as_janssen_says() {
+    let text = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.05, 0.8]
+[time]
+dt = 4e-6
+steps = 150000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.2
+friction = 0.5
+rolling = "sds"
+rolling_friction = 0.1
+k_roll = 1e2
+gamma_roll = 0.0005
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "particles"
+sides = ["x_min", "x_max"]
+spacing = 0.003
+radius = 0.0015
+[[walls]]
+kind = "box"
+sides = ["y_min"]
+velocity = [0.0, -0.002]
+
+[[particles]]
+source = "random"
+region_min = [0.0035, 0.0035]
+region_max = [0.0465, 0.68]
+count = 900
+radius_range = [0.0018, 0.0022]
+density = 2500.0
+mass_model = "sphere"
+seed = 11
+"#;
+    let areia::scenario::AnyScenario::D2(setup) =
+        areia::scenario::load_str(text, "janssen.toml", std::path::Path::new(".")).unwrap()
+    else {
+        panic!()
+    };
+    let mut sim = setup.simulation().unwrap();
+    sim.run(150_000).unwrap();
+    assert_eq!(sim.escapes().len(), 0);
+    let p = &sim.particles;
+    let (w, mu) = (0.05, 0.5);
+    let floor = sim.params().walls[0].point.y;
+    let mobile: Vec<usize> = (0..p.len()).filter(|&i| p.inv_mass[i] > 0.0).collect();
+    let top = mobile
+        .iter()
+        .map(|&i| p.pos[i].y + p.radius[i])
+        .fold(0.0, f64::max);
+    let weight: f64 = mobile.iter().map(|&i| p.mass[i] * G).sum();
+    // weight per unit area (2D: N/m^2), over the column
+    let gamma = weight / (w * (top - floor));
+    let slabs = areia::measure::slab_stress(&sim, 1, 80).unwrap();
+    let at = |depth: f64| -> f64 {
+        // mean sigma_yy of the slabs within 5 mm of this depth
+        let y = top - depth;
+        let near: Vec<f64> = (slabs.iter())
+            .filter(|s| (0.5 * (s.lo + s.hi) - y).abs() <= 0.005)
+            .map(|s| s.contact[1][1])
+            .collect();
+        near.iter().sum::<f64>() / near.len() as f64
+    };
+    let (shallow, mid, deep) = (at(w), at(2.5 * w), at(4.5 * w));
+    let k = gamma * w / (2.0 * mu * deep);
+    println!(
+        "gamma {gamma:.2} N/m^2, column {:.3} m; sigma_yy at W {shallow:.3} (hydrostatic {:.3}), at 2.5 W {mid:.3} ({:.3}), at 4.5 W {deep:.3} ({:.3}); K {k:.3}",
+        top - floor,
+        gamma * w,
+        gamma * 2.5 * w,
+        gamma * 4.5 * w
+    );
+    assert!(top - floor > 5.5 * w, "a tall column");
+    // near the top, a liquid's pressure (measured 8 % below)
+    assert!((shallow / (gamma * w) - 1.0).abs() < 0.2, "{shallow}");
+    // deep down, saturated (measured deep / mid 0.83), well below it
+    // (0.42 of gamma z; Janssen with K = 0.5 gives 0.38)
+    assert!(deep < 1.2 * mid, "saturates: {mid} -> {deep}");
+    assert!(deep < 0.5 * gamma * 4.5 * w, "{deep}");
+    // measured 0.53
+    assert!((0.3..0.8).contains(&k), "Janssen K {k}");
+}

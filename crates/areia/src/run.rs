@@ -62,6 +62,8 @@ pub struct Summary {
     pub total_end: f64,
     /// Peak kinetic energy over the samples (J).
     pub peak_kinetic: f64,
+    /// The work of the moving walls at the end (J): energy put in.
+    pub wall_work: f64,
     /// Largest overlap over every step (m).
     pub max_overlap: f64,
     /// Largest relative overlap over every step.
@@ -98,12 +100,22 @@ impl Summary {
             format!("threads            {}", rayon::current_num_threads()),
             format!("wall time          {:.3} s", self.wall_time),
             format!("particle-steps/s   {:.4e}", self.particle_steps_per_second),
-            format!(
-                "energy drift       {:.4e} J ({:.3e} of the peak kinetic energy {:.4e} J)",
-                self.total_end - self.total_start,
-                self.relative_drift(),
-                self.peak_kinetic
-            ),
+            if self.wall_work != 0.0 {
+                // moving walls put energy in: the drift against what they put in
+                format!(
+                    "energy drift       {:.4e} J ({:.3e} of the {:.4e} J the moving walls put in)",
+                    self.total_end - self.total_start,
+                    (self.total_end - self.total_start) / self.wall_work.abs(),
+                    self.wall_work
+                )
+            } else {
+                format!(
+                    "energy drift       {:.4e} J ({:.3e} of the peak kinetic energy {:.4e} J)",
+                    self.total_end - self.total_start,
+                    self.relative_drift(),
+                    self.peak_kinetic
+                )
+            },
             format!(
                 "max overlap        {:.4e} m ({:.3} % of the smaller radius)",
                 self.max_overlap,
@@ -610,6 +622,7 @@ fn run_loop<D: Dim>(
         total_start: tally.total_start,
         total_end: end.energies.total(),
         peak_kinetic: tally.peak_kinetic,
+        wall_work: end.energies.wall_work,
         max_overlap: tally.max_overlap,
         max_overlap_rel: tally.max_overlap_rel,
         escaped: sim.escapes().len(),

@@ -1287,7 +1287,7 @@ impl RenderInfo {
             walls: params
                 .walls
                 .iter()
-                .map(|w| [v(w.motion.map_or(w.point, |m| m.origin)), v(w.normal)])
+                .map(|w| [v(w.at_start().point), v(w.normal)])
                 .collect(),
             wall_motion: params
                 .walls

@@ -355,10 +355,7 @@ fn run_loop<D: Dim>(
                     &sim.params()
                         .walls
                         .iter()
-                        .map(|w| crate::wall::Plane {
-                            point: w.motion.map_or(w.point, |m| m.origin),
-                            ..*w
-                        })
+                        .map(|w| w.at_start())
                         .collect::<Vec<_>>(),
                     sim.params().box_min,
                     sim.params().box_max,

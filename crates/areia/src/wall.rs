@@ -99,6 +99,14 @@ impl<V: Vector> Plane<V> {
         self
     }
 
+    /// The wall where it starts (its motion's origin; itself when at rest).
+    pub fn at_start(&self) -> Self {
+        Self {
+            point: self.motion.map_or(self.point, |m| m.origin),
+            ..*self
+        }
+    }
+
     /// Signed distance of `x` from the wall, positive inside (m).
     #[inline]
     pub fn distance(&self, x: V) -> f64 {

@@ -927,25 +927,16 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     }
 
     // walls
-    let walls = walls::walls::<D>(cx, raw, box_min, box_max, &laws, periodic, &mut particles)?;
-    // a moving wall's travel over the run must be a finite distance
     let duration = dt * steps as f64;
-    for w in &walls {
-        if let Some(m) = w.motion
-            && !(m.origin + m.velocity * duration).is_finite()
-        {
-            let k = raw
-                .walls
-                .iter()
-                .position(|r| r.get_ref().velocity.is_some())
-                .unwrap_or(0);
-            return Err(cx.err(
-                raw.walls[k].span(),
-                &format!("walls[{k}].velocity"),
-                format!("the wall would travel a non-finite distance in the run's {duration:e} s"),
-            ));
-        }
-    }
+    let walls = walls::walls::<D>(
+        cx,
+        raw,
+        (box_min, box_max),
+        &laws,
+        periodic,
+        duration,
+        &mut particles,
+    )?;
     if particles.len() > sources::MAX_PARTICLES {
         return Err(cx.err(
             raw.walls.first().map_or(0..0, |w| w.span()),

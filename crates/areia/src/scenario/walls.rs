@@ -14,10 +14,10 @@ type MotionSpec<V> = (V, V, f64);
 pub(super) fn walls<D: Dim>(
     cx: &Cx,
     raw: &Raw,
-    box_min: D::Vector,
-    box_max: D::Vector,
+    (box_min, box_max): (D::Vector, D::Vector),
     laws: &super::laws::Laws,
     periodic: [bool; 3],
+    duration: f64,
     particles: &mut Particles<D>,
 ) -> R<Vec<Plane<D::Vector>>> {
     let mut walls = Vec::new();
@@ -135,9 +135,21 @@ pub(super) fn walls<D: Dim>(
             }
         }
         let motion = motion(cx)?;
-        let moved = |p: Plane<D::Vector>| match motion {
-            Some((u, a, f)) => p.moving(u, a, f),
-            None => p,
+        // a moving wall's travel over the run must be a finite distance
+        let moved = |p: Plane<D::Vector>| -> R<Plane<D::Vector>> {
+            let Some((u, a, f)) = motion else {
+                return Ok(p);
+            };
+            if !(p.point + u * duration).is_finite() {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.velocity"),
+                    format!(
+                        "the wall would travel a non-finite distance in the run's {duration:e} s"
+                    ),
+                ));
+            }
+            Ok(p.moving(u, a, f))
         };
         match kind {
             "box" => {
@@ -173,7 +185,7 @@ pub(super) fn walls<D: Dim>(
                     on_periodic(&s)?;
                     let mut plane = s.plane(box_min, box_max);
                     plane.material = material;
-                    walls.push(moved(plane));
+                    walls.push(moved(plane)?);
                 }
             }
             "plane" => {
@@ -214,7 +226,7 @@ pub(super) fn walls<D: Dim>(
                     )
                 })?;
                 plane.material = material;
-                walls.push(moved(plane));
+                walls.push(moved(plane)?);
             }
             _ => {
                 cx.absent(

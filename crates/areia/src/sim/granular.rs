@@ -423,27 +423,19 @@ impl Compiled {
     }
 }
 
-/// The contact of two bodies (1, 2) with normal `n` (from 1 to 2) and
-/// overlap `xi`, under law `c` evaluated in shape `SHAPE`; the history `h`
-/// updated. `ROT`: some law has rolling or twisting resistance.
-#[allow(clippy::too_many_arguments)]
+/// The normal force of law `c` in shape `SHAPE` at overlap `xi` and
+/// approach speed `xi_dot`: `(f_n, f_el, elastic energy, √(R* ξ))`, the
+/// last only for Hertz (0 otherwise). `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)`,
+/// capped by the law; `f_el` its spring part.
 #[inline(always)]
-fn contact<V: Vector, const SHAPE: u8>(
+fn normal_force<const SHAPE: u8>(
     c: &Compiled,
-    n: V,
     xi: f64,
+    xi_dot: f64,
     m_eff: f64,
     r_eff: f64,
-    (ri, rj): (f64, f64),
-    (vi, vj): (V, V),
-    (wi, wj): (V::Angular, V::Angular),
-    h: &mut History<V>,
-    dt: f64,
-) -> Out<V> {
-    let vrel = vi - vj;
-    let xi_dot = vrel.dot(n);
-    // the normal force: f_n = -(k_v xi^alpha xi_dot + k_r xi^beta)
-    let (f_n, f_el, elastic, sr) = match SHAPE {
+) -> (f64, f64, f64, f64) {
+    match SHAPE {
         SHAPE_LINEAR => {
             let k_r = c.k;
             let mut k_v = c.kv0 + c.kvm * m_eff;
@@ -477,7 +469,118 @@ fn contact<V: Vector, const SHAPE: u8>(
             let nf = c.law.normal.eval(xi, xi_dot, m_eff, r_eff);
             (nf.f_n, nf.f_n - nf.f_damp, nf.elastic_energy, 0.0)
         }
+    }
+}
+
+/// The tangential part of a contact (law `c` has one): the force on body
+/// 1, the new spring and its energy, and the levers `a₁`, `a₂` of the
+/// force's torques.
+struct Tangential<V> {
+    force: V,
+    spring: V,
+    energy: f64,
+    levers: (f64, f64),
+}
+
+/// The Coulomb-limited spring–dashpot of law `c` (shape `SHAPE`, `sr` =
+/// √(R* ξ) from [`normal_force`] for Hertz): the relative velocity `vrel`
+/// of body 1 to 2 at the contact point (with spins `w`), the spring
+/// `spring` advanced by it over `dt` and turned into the tangent plane,
+/// the force `−(k_t s + c_t v_t)` capped at `μ|f_n|` by the LAMMPS or the
+/// LIGGGHTS rule.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn tangential<V: Vector, const SHAPE: u8>(
+    c: &Compiled,
+    n: V,
+    (xi, xi_dot, f_n): (f64, f64, f64),
+    (m_eff, r_eff, sr): (f64, f64, f64),
+    (ri, rj): (f64, f64),
+    vrel: V,
+    (wi, wj): (V::Angular, V::Angular),
+    spring: V,
+    dt: f64,
+) -> Tangential<V> {
+    let (ai, aj) = (ri - c.half * xi, rj - c.half * xi);
+    // velocity of 1 relative to 2 at the contact, tangential part
+    let vt = vrel - n * xi_dot + V::ang_cross(wi * ai + wj * aj, n);
+    let k_t = if c.mindlin {
+        let sr = if SHAPE == SHAPE_HERTZ {
+            sr
+        } else {
+            (r_eff * xi).sqrt()
+        };
+        c.kt * sr
+    } else {
+        c.kt
     };
+    let c_t = c.ctm * m_eff
+        + if c.cts > 0.0 {
+            c.cts * (k_t * m_eff).sqrt()
+        } else {
+            0.0
+        };
+    // accumulate, then project onto the current tangent plane
+    let mut sh = spring + vt * dt;
+    sh -= n * sh.dot(n);
+    let limit = c.mu * f_n.abs();
+    let f = if c.liggghts {
+        let s2 = sh.length_squared();
+        let fe2 = k_t * k_t * s2;
+        if fe2 > limit * limit {
+            if s2 > 0.0 {
+                let f = sh * (-limit / s2.sqrt());
+                sh = f * (-1.0 / k_t);
+                f
+            } else {
+                V::ZERO
+            }
+        } else {
+            -(sh * k_t) - vt * c_t
+        }
+    } else {
+        let mut f = -(sh * k_t + vt * c_t);
+        let fs2 = f.length_squared();
+        if fs2 > limit * limit {
+            let ratio = limit / fs2.sqrt();
+            if c_t > 0.0 {
+                let d = vt * (c_t / k_t);
+                sh = (sh + d) * ratio - d;
+            } else {
+                sh *= ratio;
+            }
+            f *= ratio;
+        }
+        f
+    };
+    Tangential {
+        force: f,
+        spring: sh,
+        energy: 0.5 * k_t * sh.length_squared(),
+        levers: (ai, aj),
+    }
+}
+
+/// The contact of two bodies (1, 2) with normal `n` (from 1 to 2) and
+/// overlap `xi`, under law `c` evaluated in shape `SHAPE`; the history `h`
+/// updated. `ROT`: some law has rolling or twisting resistance.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn contact<V: Vector, const SHAPE: u8>(
+    c: &Compiled,
+    n: V,
+    xi: f64,
+    m_eff: f64,
+    r_eff: f64,
+    (ri, rj): (f64, f64),
+    (vi, vj): (V, V),
+    (wi, wj): (V::Angular, V::Angular),
+    h: &mut History<V>,
+    dt: f64,
+) -> Out<V> {
+    let vrel = vi - vj;
+    let xi_dot = vrel.dot(n);
+    let (f_n, f_el, elastic, sr) = normal_force::<SHAPE>(c, xi, xi_dot, m_eff, r_eff);
     let fn_abs = f_n.abs();
     let mut out = Out {
         force: n * f_n,
@@ -494,65 +597,24 @@ fn contact<V: Vector, const SHAPE: u8>(
         overlap: xi,
     };
     if c.tan {
-        let (ai, aj) = (ri - c.half * xi, rj - c.half * xi);
-        // velocity of 1 relative to 2 at the contact, tangential part
-        let vt = vrel - n * xi_dot + V::ang_cross(wi * ai + wj * aj, n);
-        let k_t = if c.mindlin {
-            let sr = if SHAPE == SHAPE_HERTZ {
-                sr
-            } else {
-                (r_eff * xi).sqrt()
-            };
-            c.kt * sr
-        } else {
-            c.kt
-        };
-        let c_t = c.ctm * m_eff
-            + if c.cts > 0.0 {
-                c.cts * (k_t * m_eff).sqrt()
-            } else {
-                0.0
-            };
-        // accumulate, then project onto the current tangent plane
-        let mut sh = h.t + vt * dt;
-        sh -= n * sh.dot(n);
-        let limit = c.mu * fn_abs;
-        let f = if c.liggghts {
-            let s2 = sh.length_squared();
-            let fe2 = k_t * k_t * s2;
-            if fe2 > limit * limit {
-                if s2 > 0.0 {
-                    let f = sh * (-limit / s2.sqrt());
-                    sh = f * (-1.0 / k_t);
-                    f
-                } else {
-                    V::ZERO
-                }
-            } else {
-                -(sh * k_t) - vt * c_t
-            }
-        } else {
-            let mut f = -(sh * k_t + vt * c_t);
-            let fs2 = f.length_squared();
-            if fs2 > limit * limit {
-                let ratio = limit / fs2.sqrt();
-                if c_t > 0.0 {
-                    let d = vt * (c_t / k_t);
-                    sh = (sh + d) * ratio - d;
-                } else {
-                    sh *= ratio;
-                }
-                f *= ratio;
-            }
-            f
-        };
-        h.t = sh;
-        out.force += f;
-        out.ft = f;
-        let nxf = n.cross(f);
-        out.tti = nxf * ai;
-        out.ttj = nxf * aj;
-        out.ut = 0.5 * k_t * sh.length_squared();
+        let t = tangential::<V, SHAPE>(
+            c,
+            n,
+            (xi, xi_dot, f_n),
+            (m_eff, r_eff, sr),
+            (ri, rj),
+            vrel,
+            (wi, wj),
+            h.t,
+            dt,
+        );
+        h.t = t.spring;
+        out.force += t.force;
+        out.ft = t.force;
+        let nxf = n.cross(t.force);
+        out.tti = nxf * t.levers.0;
+        out.ttj = nxf * t.levers.1;
+        out.ut = t.energy;
     }
     out.ti = out.tti;
     out.tj = out.ttj;
@@ -1062,95 +1124,25 @@ impl<V: Vector> Granular<'_, V> {
         let m_eff = 1.0 / inv_sum;
         let vrel = mot.v(i) - mot.v(j);
         let xi_dot = vrel.dot(n);
-        let (f_n, f_el, elastic, sr) = match SHAPE {
-            SHAPE_LINEAR => {
-                let k_r = c.k;
-                let mut k_v = c.kv0 + c.kvm * m_eff;
-                if c.kvs != 0.0 {
-                    k_v += c.kvs * (k_r * m_eff).sqrt();
-                }
-                let f_el = -k_r * xi;
-                let mut f_n = f_el - k_v * xi_dot;
-                if f_n > c.cap {
-                    f_n = c.cap;
-                }
-                (f_n, f_el, 0.5 * k_r * xi * xi, 0.0)
-            }
-            SHAPE_HERTZ => {
-                let r_eff = ri * rj / rsum;
-                let sr = (r_eff * xi).sqrt();
-                let f_el = -c.k * xi * sr;
-                let k_r = c.k * r_eff.sqrt();
-                let mut k_v = c.kv0 + c.kvm * m_eff;
-                if c.kvs != 0.0 {
-                    k_v += c.kvs * (k_r * m_eff).sqrt();
-                }
-                let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
-                let mut f_n = f_el - k_v * xa * xi_dot;
-                if f_n > c.cap {
-                    f_n = c.cap;
-                }
-                (f_n, f_el, -0.4 * f_el * xi, sr)
-            }
-            _ => {
-                let nf = c.law.normal.eval(xi, xi_dot, m_eff, ri * rj / rsum);
-                (nf.f_n, nf.f_n - nf.f_damp, nf.elastic_energy, 0.0)
-            }
-        };
+        let r_eff = ri * rj / rsum;
+        let (f_n, f_el, elastic, sr) = normal_force::<SHAPE>(c, xi, xi_dot, m_eff, r_eff);
         let mut force = n * f_n;
         let damp = n * (f_n - f_el);
         let (qi, qj) = (i.wrapping_sub(lo), j.wrapping_sub(lo));
         let mut ut = 0.0;
         if c.tan {
-            let (ai, aj) = (ri - c.half * xi, rj - c.half * xi);
-            let vt = vrel - n * xi_dot + V::ang_cross(mot.w(i) * ai + mot.w(j) * aj, n);
-            let k_t = if c.mindlin {
-                let sr = if SHAPE == SHAPE_HERTZ {
-                    sr
-                } else {
-                    (ri * rj / rsum * xi).sqrt()
-                };
-                c.kt * sr
-            } else {
-                c.kt
-            };
-            let c_t = c.ctm * m_eff
-                + if c.cts > 0.0 {
-                    c.cts * (k_t * m_eff).sqrt()
-                } else {
-                    0.0
-                };
-            let mut sh = hist.get_t(k) + vt * self.step_dt();
-            sh -= n * sh.dot(n);
-            let limit = c.mu * f_n.abs();
-            let fs = if c.liggghts {
-                let s2 = sh.length_squared();
-                if k_t * k_t * s2 > limit * limit {
-                    if s2 > 0.0 {
-                        let fs = sh * (-limit / s2.sqrt());
-                        sh = fs * (-1.0 / k_t);
-                        fs
-                    } else {
-                        V::ZERO
-                    }
-                } else {
-                    -(sh * k_t) - vt * c_t
-                }
-            } else {
-                let mut fs = -(sh * k_t + vt * c_t);
-                let fs2 = fs.length_squared();
-                if fs2 > limit * limit {
-                    let ratio = limit / fs2.sqrt();
-                    if c_t > 0.0 {
-                        let dd = vt * (c_t / k_t);
-                        sh = (sh + dd) * ratio - dd;
-                    } else {
-                        sh *= ratio;
-                    }
-                    fs *= ratio;
-                }
-                fs
-            };
+            let tan = tangential::<V, SHAPE>(
+                c,
+                n,
+                (xi, xi_dot, f_n),
+                (m_eff, r_eff, sr),
+                (ri, rj),
+                vrel,
+                (mot.w(i), mot.w(j)),
+                hist.get_t(k),
+                self.step_dt(),
+            );
+            let (fs, sh, (ai, aj)) = (tan.force, tan.spring, tan.levers);
             if write {
                 hist.put_t(k, sh);
             }
@@ -1164,7 +1156,7 @@ impl<V: Vector> Granular<'_, V> {
                 t[qj] += nxf * aj;
                 ft[qj] -= fs;
             }
-            ut = 0.5 * k_t * sh.length_squared();
+            ut = tan.energy;
         } else if write {
             hist.put_t(k, V::ZERO);
         }

@@ -62,6 +62,6 @@ pub mod prelude {
     pub use crate::math::{D2, D3, Dim, Vector};
     pub use crate::particles::{ParticleInit, Particles};
     pub use crate::sim::{Sample, SearchKind, SimParams, Simulation, StepError};
-    pub use crate::wall::{BoxSide, Plane};
+    pub use crate::wall::{BoxSide, Wall};
     pub use glam::{DVec2, DVec3};
 }

@@ -159,6 +159,9 @@ pub trait Vector:
     /// `s n` as an angular quantity (a twisting torque about the normal
     /// `n`); 0 in 2D.
     fn ang_along(n: Self, s: f64) -> Self::Angular;
+    /// An angular velocity of `s` (rad/s) about the axis `n` (unit): `s n`
+    /// in 3D; in 2D, where every rotation is about z, `s` (`n` unused).
+    fn spin_about(n: Self, s: f64) -> Self::Angular;
 }
 
 impl Vector for glam::DVec2 {
@@ -222,6 +225,10 @@ impl Vector for glam::DVec2 {
     fn ang_along(_n: Self, _s: f64) -> f64 {
         0.0
     }
+    #[inline]
+    fn spin_about(_n: Self, s: f64) -> f64 {
+        s
+    }
 }
 
 impl Vector for glam::DVec3 {
@@ -283,6 +290,10 @@ impl Vector for glam::DVec3 {
     }
     #[inline]
     fn ang_along(n: Self, s: f64) -> glam::DVec3 {
+        n * s
+    }
+    #[inline]
+    fn spin_about(n: Self, s: f64) -> glam::DVec3 {
         n * s
     }
 }

@@ -1,5 +1,5 @@
 //! Measurements on the state: the stress tensor and the solid fraction in
-//! slabs across the box.
+//! slabs across the box, and the tilt of a bed in a rotating drum.
 //!
 //! The stress is the pressure-like tensor of granular mechanics (positive
 //! in compression, the sign of LAMMPS's pressure tensor and of
@@ -185,4 +185,56 @@ pub fn slab_stress<D: Dim>(
         }
     }
     Some(out)
+}
+
+/// The tilt of the bed in a rotating drum (rad): the angle, about the
+/// drum's axis `axis` (unit; ignored in 2D, where it is z) and
+/// right-handed, from the direction of `gravity` to the direction from
+/// the axis (through `centre`) to the mobile particles' centre of mass,
+/// both taken across the axis. Positive when the bed is carried the way
+/// a positive spin turns the drum.
+///
+/// A bed with a flat free surface in a circular drum is a circular
+/// segment, whose centre of mass lies on the radius perpendicular to its
+/// chord: this angle is then the surface's angle to the horizontal, the
+/// dynamic angle of repose, for any fill (the centre-of-mass method of
+/// drum experiments; an S-shaped surface at high Froude numbers gives
+/// its mean tilt). `None` without mobile particles or when the centre
+/// of mass lies on the axis.
+pub fn bed_angle<D: Dim>(
+    p: &crate::particles::Particles<D>,
+    centre: D::Vector,
+    axis: D::Vector,
+    gravity: D::Vector,
+) -> Option<f64> {
+    let (mut m, mut mx) = (0.0, D::Vector::ZERO);
+    for i in 0..p.len() {
+        if p.inv_mass[i] > 0.0 {
+            m += p.mass[i];
+            mx += p.pos[i] * p.mass[i];
+        }
+    }
+    if m <= 0.0 {
+        return None;
+    }
+    let across = |v: D::Vector| {
+        if D::DIM == 2 {
+            v
+        } else {
+            v - axis * v.dot(axis)
+        }
+    };
+    let d = across(mx / m - centre);
+    let g = across(gravity);
+    if d.length() == 0.0 || g.length() == 0.0 {
+        return None;
+    }
+    let z = crate::math::Angular::to_array3(g.cross(d));
+    let a = if D::DIM == 2 {
+        [0.0, 0.0, 1.0]
+    } else {
+        axis.to_array3()
+    };
+    let sin = z[0] * a[0] + z[1] * a[1] + z[2] * a[2];
+    Some(sin.atan2(g.dot(d)))
 }

@@ -668,7 +668,7 @@ pub fn contacts_vtp<D: Dim>(
 /// The analytic walls as VTK PolyData: each wall is drawn as a patch (3D,
 /// a square) or a segment (2D) centred on the point of the wall nearest the
 /// box centre, as wide as the box diagonal. Point data `wall` numbers them.
-pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Plane<V>], box_min: V, box_max: V) -> Vec<u8> {
+pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Wall<V>], box_min: V, box_max: V) -> Vec<u8> {
     let centre = (box_min + box_max) * 0.5;
     let half = (box_max - box_min).length() * 0.5;
     let mut pts = Vec::new();
@@ -677,7 +677,13 @@ pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Plane<V>], box_min: V, box_max
     let mut tag = Vec::new();
     for (k, w) in walls.iter().enumerate() {
         let n = w.normal.to_array3();
-        let c = (centre - w.normal * w.distance(centre)).to_array3();
+        let c = match w.shape {
+            crate::wall::Shape::Flat => (centre - w.normal * w.distance(centre)).to_array3(),
+            // the axis' point nearest the box centre
+            crate::wall::Shape::Cylinder { .. } => {
+                (w.point + w.normal * (centre - w.point).dot(w.normal)).to_array3()
+            }
+        };
         // a unit vector not parallel to n, then two tangents
         let a = if n[0].abs() < 0.9 {
             [1.0, 0.0, 0.0]
@@ -703,6 +709,42 @@ pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Plane<V>], box_min: V, box_max
             ]
         };
         let base = pts.len() as i64;
+        if let crate::wall::Shape::Cylinder { radius, .. } = w.shape {
+            // a circle of 128 chords (2D), a tube of 128 quads as long as
+            // the box diagonal (3D)
+            const K: i64 = 128;
+            let (t1, t2) = if V::DIM == 2 {
+                ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+            } else {
+                let t1 = norm(cross(n, a));
+                (t1, cross(n, t1))
+            };
+            let ring = |h: f64| {
+                (0..K).map(move |k| {
+                    let phi = std::f64::consts::TAU * k as f64 / K as f64;
+                    let (s, t) = (radius * phi.cos(), radius * phi.sin());
+                    [
+                        c[0] + s * t1[0] + t * t2[0] + h * n[0],
+                        c[1] + s * t1[1] + t * t2[1] + h * n[1],
+                        c[2] + s * t1[2] + t * t2[2] + h * n[2],
+                    ]
+                })
+            };
+            if V::DIM == 2 {
+                pts.extend(ring(0.0));
+                lines.extend((0..K).map(|k| [base + k, base + (k + 1) % K]));
+                tag.extend([k as i32; K as usize]);
+            } else {
+                pts.extend(ring(-half));
+                pts.extend(ring(half));
+                polys.extend((0..K).map(|k| {
+                    let k1 = (k + 1) % K;
+                    vec![base + k, base + k1, base + K + k1, base + K + k]
+                }));
+                tag.extend([k as i32; 2 * K as usize]);
+            }
+            continue;
+        }
         if V::DIM == 2 {
             let t1 = [-n[1], n[0], 0.0];
             pts.push(at(-half, 0.0, t1, t1));

@@ -13,7 +13,7 @@ use std::ops::Range;
 use crate::math::{Dim, Vector};
 use crate::neighbor::{NO_IMAGE, Pair, Periodicity, Search};
 use crate::particles::Particles;
-use crate::wall::Plane;
+use crate::wall::Wall;
 
 /// What bounds the particles: the analytic walls, the box
 /// `[box_min, box_max]` (the list keeps the mobile particles that may
@@ -22,7 +22,7 @@ use crate::wall::Plane;
 #[derive(Clone, Copy, Debug)]
 pub struct Bounds<'a, V> {
     /// The analytic walls.
-    pub walls: &'a [Plane<V>],
+    pub walls: &'a [Wall<V>],
     /// Lower corner of the box (m).
     pub box_min: V,
     /// Upper corner of the box (m).
@@ -33,7 +33,7 @@ pub struct Bounds<'a, V> {
 
 impl<'a, V: Vector> Bounds<'a, V> {
     /// Walls and no box (an infinite one).
-    pub fn walls(walls: &'a [Plane<V>]) -> Self {
+    pub fn walls(walls: &'a [Wall<V>]) -> Self {
         let mut box_min = V::ZERO;
         let mut box_max = V::ZERO;
         for k in 0..V::DIM {
@@ -438,8 +438,8 @@ mod tests {
             p.push(init);
         }
         let walls = [
-            Plane::new(DVec2::ZERO, DVec2::X).unwrap(),
-            Plane::new(DVec2::ZERO, DVec2::Y).unwrap(),
+            Wall::new(DVec2::ZERO, DVec2::X).unwrap(),
+            Wall::new(DVec2::ZERO, DVec2::Y).unwrap(),
         ];
         let mut l = PairList::new();
         l.rebuild(&p, &mut Search::BruteForce, Bounds::walls(&walls), 0.001);

@@ -16,7 +16,7 @@ use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
 use crate::math::{Dim, Vector};
 use crate::particles::Particles;
-use crate::wall::Plane;
+use crate::wall::Wall;
 
 /// The field that colours the particles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -266,7 +266,7 @@ pub fn scene<D: Dim>(
     p: &Particles<D>,
     box_min: D::Vector,
     box_max: D::Vector,
-    walls: &[Plane<D::Vector>],
+    walls: &[Wall<D::Vector>],
     time: f64,
     style: &FrameStyle,
 ) -> Scene {
@@ -385,6 +385,20 @@ pub fn scene<D: Dim>(
         let half = (box_max - box_min).length();
         let centre = (box_min + box_max) * 0.5;
         for w in walls {
+            if let crate::wall::Shape::Cylinder { radius, .. } = w.shape {
+                // a circle of 256 chords
+                let c = w.point.to_array3();
+                let at = |k: usize| {
+                    let a = std::f64::consts::TAU * k as f64 / 256.0;
+                    to_px(c[0] + radius * a.cos(), c[1] + radius * a.sin())
+                };
+                for k in 0..256 {
+                    if let Some(s) = clip(at(k), at(k + 1), plo, phi) {
+                        lines.push(s);
+                    }
+                }
+                continue;
+            }
             let c = (centre - w.normal * w.distance(centre)).to_array3();
             let n = w.normal.to_array3();
             let t = [-n[1], n[0]];
@@ -500,7 +514,7 @@ fn max_overlaps<D: Dim>(
     p: &Particles<D>,
     box_min: D::Vector,
     box_max: D::Vector,
-    walls: &[Plane<D::Vector>],
+    walls: &[Wall<D::Vector>],
 ) -> Vec<f64> {
     let mut out = vec![0.0f64; p.len()];
     let cell = (2.0 * p.max_radius()).max(f64::MIN_POSITIVE);
@@ -1269,6 +1283,9 @@ pub struct RenderInfo {
     /// and `[frequency]`, zeros for a wall at rest; empty in older files.
     #[serde(default)]
     pub wall_motion: Vec<[Vec<f64>; 3]>,
+    /// Each wall's shape; empty in older files (all flat).
+    #[serde(default)]
+    pub wall_shape: Vec<crate::wall::Shape>,
     /// The run's frame style.
     pub style: FrameStyle,
     /// Video frame rate.
@@ -1297,6 +1314,7 @@ impl RenderInfo {
                     None => [v(D::Vector::ZERO), v(D::Vector::ZERO), vec![0.0]],
                 })
                 .collect(),
+            wall_shape: params.walls.iter().map(|w| w.shape).collect(),
             style: style.clone(),
             fps,
         }
@@ -1338,16 +1356,19 @@ fn render_dir_d<D: Dim>(
         D::Vector::from_slice(v).ok_or("render.toml: vector of the wrong length".to_string())
     };
     let (lo, hi) = (vec(&info.box_min)?, vec(&info.box_max)?);
-    let walls: Vec<Plane<D::Vector>> = info
+    let walls: Vec<Wall<D::Vector>> = info
         .walls
         .iter()
-        .map(|[p, n]| {
-            Ok(Plane {
+        .enumerate()
+        .map(|(k, [p, n])| {
+            Ok(Wall {
                 point: vec(p)?,
                 normal: vec(n)?,
                 material: crate::contact::WALL_MATERIAL,
                 velocity: D::Vector::ZERO,
                 motion: None,
+                shape: info.wall_shape.get(k).copied().unwrap_or_default(),
+                spin: 0.0,
             })
         })
         .collect::<Result<_, String>>()?;
@@ -1365,12 +1386,12 @@ fn render_dir_d<D: Dim>(
         })
         .collect::<Result<_, String>>()?;
     // the walls where their motion has them at time t
-    let walls_at = |t: f64| -> Vec<Plane<D::Vector>> {
+    let walls_at = |t: f64| -> Vec<Wall<D::Vector>> {
         walls
             .iter()
             .enumerate()
             .map(|(k, w)| match motions.get(k).copied().flatten() {
-                Some(m) => Plane {
+                Some(m) => Wall {
                     point: m.position(t),
                     ..*w
                 },

@@ -722,10 +722,12 @@ fn write_stress_rows<D: Dim>(
 }
 
 /// Columns of `walls.csv`: one row per wall per diagnostics row; `kind` is
-/// `plane` (analytic wall `wall`, in scenario order) or `particles` (the
-/// wall of frozen particles of `[[walls]]` entry `wall`). Force on the wall
-/// (N); torque (N m) about the plane's point or the frozen wall's
-/// centroid, z only in 2D; contacts touching it.
+/// `plane` or `cylinder` (analytic wall `wall`, in scenario order) or
+/// `particles` (the wall of frozen particles of `[[walls]]` entry
+/// `wall`). Force on the wall (N); torque (N m) about the wall's point (a
+/// cylinder's: on its axis, so that a drum's torque about its axis is
+/// the motor's) or the frozen wall's centroid, z only in 2D; contacts
+/// touching it.
 pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts";
 
 fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
@@ -734,7 +736,13 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
     let rows = planes
         .iter()
         .enumerate()
-        .map(|(k, l)| (k as u32, "plane", l))
+        .map(|(k, l)| {
+            let kind = match sim.params().walls[k].shape {
+                crate::wall::Shape::Flat => "plane",
+                crate::wall::Shape::Cylinder { .. } => "cylinder",
+            };
+            (k as u32, kind, l)
+        })
         .chain(groups.iter().map(|(g, l)| (*g, "particles", l)));
     for (k, kind, l) in rows {
         let f = l.force.to_array3();

@@ -5,30 +5,67 @@ use crate::contact::{PairGeometry, WALL_MATERIAL};
 use crate::math::{Dim, Vector};
 use crate::particles::ParticleInit;
 
-/// A flat, one-sided wall: the half-space `(x − point)·normal ≥ 0` is the
-/// inside. A line in 2D, a plane in 3D. It may translate with a
-/// prescribed [`Motion`] (its normal stays fixed).
+/// An analytic wall: a flat one (a line in 2D, a plane in 3D) or a
+/// cylinder (a circle in 2D), one-sided, with a material, a prescribed
+/// translation ([`Motion`]) and a spin about an axis its shape keeps
+/// (a drum turning about its own axis, a plate about its normal).
 ///
-/// A particle whose centre has crossed to the outside (`(x − p)·n < 0`) has
-/// tunnelled through the wall; the simulation removes it and counts it as
-/// escaped.
+/// The inside is where [`Wall::distance`] is positive: the half-space
+/// `(x − point)·normal ≥ 0` of a flat wall, the inside or the outside of
+/// a cylinder ([`Shape::Cylinder`]). A particle whose centre has crossed
+/// to the outside has tunnelled through the wall; the simulation removes
+/// it and counts it as escaped.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Plane<V> {
-    /// A point on the wall (m), at the current time for a moving wall.
+pub struct Wall<V> {
+    /// A point on a flat wall, or on a cylinder's axis (m), at the
+    /// current time for a moving wall.
     pub point: V,
-    /// Unit normal pointing into the simulated region.
+    /// Unit normal of a flat wall, pointing into the simulated region; a
+    /// cylinder's unit axis in 3D (zero in 2D, where the axis is z).
     pub normal: V,
     /// Material index into the simulation's law table (default
     /// [`WALL_MATERIAL`]).
     #[serde(default = "wall_material")]
     pub material: u16,
-    /// The wall's velocity at the current time (m/s): the contact's
-    /// relative velocity is the particle's at the contact point less this.
+    /// The wall's translational velocity at the current time (m/s): the
+    /// contact's relative velocity is the particle's at the contact
+    /// point less the wall's there ([`Wall::surface_velocity`]).
     #[serde(default)]
     pub velocity: V,
     /// Prescribed motion (`None`: the wall stays where it is).
     #[serde(default)]
     pub motion: Option<Motion<V>>,
+    /// The wall's shape (default flat).
+    #[serde(default)]
+    pub shape: Shape,
+    /// Angular velocity (rad/s, counter-clockwise seen from the tip of
+    /// the axis, right-handed) about the wall's own axis through
+    /// `point`: a flat wall's normal (3D only: a line cannot spin in its
+    /// plane and stay itself), a cylinder's axis (z in 2D). The shape
+    /// stays where it is; its surface moves at `ω × (c − point)`.
+    #[serde(default)]
+    pub spin: f64,
+}
+
+/// The shape of a [`Wall`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Shape {
+    /// A line (2D) or plane (3D) through the wall's point, normal `normal`.
+    #[default]
+    Flat,
+    /// A circle (2D) or infinite cylinder (3D) of radius `radius` (m)
+    /// about the axis through the wall's point (along `normal` in 3D, z
+    /// in 2D). `inside`: the particles are inside it (a drum), else
+    /// outside (an obstacle, a pin). Its contacts use the particle's
+    /// radius as effective radius, as against a flat wall (LAMMPS's
+    /// `fix wall/gran` and LIGGGHTS's meshes do the same): the wall's
+    /// curvature enters the geometry, not the law.
+    Cylinder {
+        /// Radius (m).
+        radius: f64,
+        /// The particles are inside the cylinder.
+        inside: bool,
+    },
 }
 
 fn wall_material() -> u16 {
@@ -69,7 +106,7 @@ impl<V: Vector> Motion<V> {
     }
 }
 
-impl<V: Vector> Plane<V> {
+impl<V: Vector> Wall<V> {
     /// A wall through `point` with inward normal `normal` (normalised here).
     /// `None` if the normal is zero or not finite.
     pub fn new(point: V, normal: V) -> Option<Self> {
@@ -83,7 +120,45 @@ impl<V: Vector> Plane<V> {
             material: WALL_MATERIAL,
             velocity: V::ZERO,
             motion: None,
+            shape: Shape::Flat,
+            spin: 0.0,
         })
+    }
+
+    /// A cylinder of radius `radius` about the axis through `point` along
+    /// `axis` (normalised here; ignored in 2D, where it is a circle about
+    /// `point`), holding the particles `inside` it or outside. `None` for
+    /// a zero or non-finite axis (3D) or a radius that is not positive
+    /// and finite.
+    pub fn cylinder(point: V, axis: V, radius: f64, inside: bool) -> Option<Self> {
+        if !(radius > 0.0 && radius.is_finite()) {
+            return None;
+        }
+        let normal = if V::DIM == 2 {
+            V::ZERO
+        } else {
+            let l = axis.length();
+            if !(l > 0.0 && l.is_finite()) {
+                return None;
+            }
+            axis / l
+        };
+        Some(Self {
+            point,
+            normal,
+            material: WALL_MATERIAL,
+            velocity: V::ZERO,
+            motion: None,
+            shape: Shape::Cylinder { radius, inside },
+            spin: 0.0,
+        })
+    }
+
+    /// True for a wall with a prescribed translation or a spin: its
+    /// surface moves and it can do work on the particles.
+    #[inline]
+    pub fn is_moving(&self) -> bool {
+        self.motion.is_some() || self.spin != 0.0
     }
 
     /// The wall moving with `motion` from its current point at t = 0.
@@ -110,23 +185,98 @@ impl<V: Vector> Plane<V> {
     /// Signed distance of `x` from the wall, positive inside (m).
     #[inline]
     pub fn distance(&self, x: V) -> f64 {
-        (x - self.point).dot(self.normal)
+        match self.shape {
+            Shape::Flat => (x - self.point).dot(self.normal),
+            Shape::Cylinder { radius, inside } => {
+                let rho = self.radial(x).length();
+                if inside { radius - rho } else { rho - radius }
+            }
+        }
+    }
+
+    /// The part of `x − point` across a cylinder's axis (all of it in 2D,
+    /// where `normal` is zero).
+    #[inline]
+    fn radial(&self, x: V) -> V {
+        let d = x - self.point;
+        d - self.normal * d.dot(self.normal)
+    }
+
+    /// Signed distance of `x` from the wall (m, positive inside) and the
+    /// wall's unit normal at the point of the wall nearest `x`, pointing
+    /// into the simulated region. On a cylinder's axis, where every
+    /// direction is nearest, the normal is an arbitrary unit vector across
+    /// the axis.
+    #[inline]
+    pub fn surface(&self, x: V) -> (f64, V) {
+        match self.shape {
+            Shape::Flat => ((x - self.point).dot(self.normal), self.normal),
+            Shape::Cylinder { radius, inside } => {
+                let d = self.radial(x);
+                let rho = d.length();
+                let out = if rho > 0.0 {
+                    d / rho
+                } else {
+                    // any unit vector across the axis
+                    let mut e = V::ZERO;
+                    e.set(usize::from(self.normal.get(0).abs() > 0.9), 1.0);
+                    let e = e - self.normal * e.dot(self.normal);
+                    e / e.length()
+                };
+                if inside {
+                    (radius - rho, -out)
+                } else {
+                    (rho - radius, out)
+                }
+            }
+        }
+    }
+
+    /// The velocity of the wall's surface at the point `c` on it (m/s):
+    /// its translation plus its spin, `u + ω × (c − point)`.
+    #[inline]
+    pub fn surface_velocity(&self, c: V) -> V {
+        if self.spin == 0.0 {
+            return self.velocity;
+        }
+        self.velocity + V::ang_cross(V::spin_about(self.spin_axis(), self.spin), c - self.point)
+    }
+
+    /// The spin's axis: `normal` in 3D (a flat wall's normal, a
+    /// cylinder's axis); in 2D the spin is about z and this is unused.
+    #[inline]
+    fn spin_axis(&self) -> V {
+        self.normal
+    }
+
+    /// How far the wall has moved since it was at `reference` (its point
+    /// then), in the direction that changes distances (m): along the
+    /// normal for a flat wall, the whole displacement for a cylinder.
+    #[inline]
+    pub fn shift_since(&self, reference: V) -> f64 {
+        let d = self.point - reference;
+        match self.shape {
+            Shape::Flat => d.dot(self.normal).abs(),
+            Shape::Cylinder { .. } => d.length(),
+        }
     }
 
     /// Contact geometry of a particle (centre `x`, radius `r`, velocity `v`,
     /// mass `m`) with the wall, or `None` if it does not touch. The normal
-    /// points from the particle into the wall (`−normal`), `m_eff = m`,
-    /// `r_eff = r`.
+    /// points from the particle into the wall (minus the inward normal of
+    /// [`Self::surface`]), the normal velocity is relative to the wall's
+    /// surface velocity at the contact point, `m_eff = m`, `r_eff = r`.
     #[inline]
     pub fn geometry(&self, x: V, r: f64, v: V, m: f64) -> Option<PairGeometry<V>> {
-        let s = self.distance(x);
+        let (s, n) = self.surface(x);
         if s >= r {
             return None;
         }
+        let u = self.surface_velocity(x - n * s);
         Some(PairGeometry {
             overlap: r - s,
-            normal: -self.normal,
-            normal_velocity: -(v - self.velocity).dot(self.normal),
+            normal: -n,
+            normal_velocity: -(v - u).dot(n),
             m_eff: m,
             r_eff: r,
         })
@@ -169,15 +319,17 @@ impl BoxSide {
     }
 
     /// The analytic wall on this face of the box `[min, max]`, normal inwards.
-    pub fn plane<V: Vector>(&self, min: V, max: V) -> Plane<V> {
+    pub fn plane<V: Vector>(&self, min: V, max: V) -> Wall<V> {
         let mut n = V::ZERO;
         n.set(self.axis, if self.upper { -1.0 } else { 1.0 });
-        Plane {
+        Wall {
             point: if self.upper { max } else { min },
             normal: n,
             material: WALL_MATERIAL,
             velocity: V::ZERO,
             motion: None,
+            shape: Shape::Flat,
+            spin: 0.0,
         }
     }
 }
@@ -239,7 +391,7 @@ mod tests {
 
     #[test]
     fn plane_contact_geometry() {
-        let w = Plane::new(DVec2::ZERO, DVec2::new(0.0, 2.0)).unwrap();
+        let w = Wall::new(DVec2::ZERO, DVec2::new(0.0, 2.0)).unwrap();
         let g = w
             .geometry(DVec2::new(3.0, 0.4), 0.5, DVec2::new(1.0, -2.0), 3.0)
             .unwrap();
@@ -251,7 +403,77 @@ mod tests {
             w.geometry(DVec2::new(0.0, 0.6), 0.5, DVec2::ZERO, 1.0)
                 .is_none()
         );
-        assert!(Plane::new(DVec2::ZERO, DVec2::ZERO).is_none());
+        assert!(Wall::new(DVec2::ZERO, DVec2::ZERO).is_none());
+    }
+
+    #[test]
+    fn cylinder_contact_geometry() {
+        // a drum of radius 1 about (1, 2): a disc of radius 0.25 at
+        // distance 0.8 from the axis, 45 degrees up, overlaps by 0.05
+        let drum = Wall::cylinder(DVec2::new(1.0, 2.0), DVec2::ZERO, 1.0, true).unwrap();
+        let d = DVec2::new(1.0, 1.0).normalize();
+        let x = DVec2::new(1.0, 2.0) + d * 0.8;
+        let (s, n) = drum.surface(x);
+        assert!((s - 0.2).abs() < 1e-15 && (n + d).length() < 1e-15);
+        let g = drum.geometry(x, 0.25, d * 3.0, 2.0).unwrap();
+        assert!((g.overlap - 0.05).abs() < 1e-15);
+        assert!((g.normal - d).length() < 1e-15);
+        assert!((g.normal_velocity - 3.0).abs() < 1e-15);
+        assert!(drum.geometry(x, 0.15, DVec2::ZERO, 1.0).is_none());
+        // the outside of the same circle (a pin): the particle at 1.2
+        // from the axis, normal outwards
+        let pin = Wall::cylinder(DVec2::new(1.0, 2.0), DVec2::ZERO, 1.0, false).unwrap();
+        let (s, n) = pin.surface(DVec2::new(1.0, 2.0) + d * 1.2);
+        assert!((s - 0.2).abs() < 1e-15 && (n - d).length() < 1e-15);
+        assert!(pin.distance(DVec2::new(1.0, 2.0)) < 0.0);
+        // spinning at 2 rad/s: the surface moves at 2 m/s,
+        // counter-clockwise, at the rim's point (2, 2)
+        let spun = Wall { spin: 2.0, ..drum };
+        assert!(spun.is_moving() && !drum.is_moving());
+        let u = spun.surface_velocity(DVec2::new(2.0, 2.0));
+        assert!((u - DVec2::new(0.0, 2.0)).length() < 1e-15);
+        // the spin is tangential: the normal velocity is unchanged
+        let g2 = spun.geometry(x, 0.25, d * 3.0, 2.0).unwrap();
+        assert!((g2.normal_velocity - 3.0).abs() < 1e-15);
+        // on the axis the normal is still a unit vector
+        let (s, n) = drum.surface(DVec2::new(1.0, 2.0));
+        assert!((s - 1.0).abs() < 1e-15 && (n.length() - 1.0).abs() < 1e-15);
+        assert!(Wall::cylinder(DVec2::ZERO, DVec2::ZERO, 0.0, true).is_none());
+        assert!(Wall::<DVec2>::cylinder(DVec2::ZERO, DVec2::ZERO, f64::NAN, true).is_none());
+    }
+
+    #[test]
+    fn cylinder_in_3d_measures_across_its_axis() {
+        // axis along (1, 1, 0) through the origin, radius 2
+        let c = Wall::cylinder(DVec3::ZERO, DVec3::new(3.0, 3.0, 0.0), 2.0, true).unwrap();
+        assert!((c.normal.length() - 1.0).abs() < 1e-15);
+        // a point 5 along the axis and 1.5 across it (along z)
+        let x = c.normal * 5.0 + DVec3::new(0.0, 0.0, 1.5);
+        let (s, n) = c.surface(x);
+        assert!((s - 0.5).abs() < 1e-14, "{s}");
+        assert!((n - DVec3::new(0.0, 0.0, -1.0)).length() < 1e-14);
+        // spin about the axis: the rim point (0, 0, 2) moves at
+        // w (axis x e_z) * 2
+        let spun = Wall { spin: 1.5, ..c };
+        let u = spun.surface_velocity(DVec3::new(0.0, 0.0, 2.0));
+        assert!((u - c.normal.cross(DVec3::Z) * 3.0).length() < 1e-14);
+        // a turntable: a plane spinning about its normal
+        let t = Wall {
+            spin: 2.0,
+            ..Wall::new(DVec3::ZERO, DVec3::Z).unwrap()
+        };
+        let u = t.surface_velocity(DVec3::new(0.5, 0.0, 0.0));
+        assert!((u - DVec3::new(0.0, 1.0, 0.0)).length() < 1e-15);
+        // a cylinder's shift counts the whole displacement, a plane's
+        // the normal part
+        let moved = Wall {
+            point: DVec3::new(0.3, 0.4, 0.0),
+            ..c
+        };
+        assert!((moved.shift_since(DVec3::ZERO) - 0.5).abs() < 1e-15);
+        let p = Wall::new(DVec3::new(0.3, 0.4, 0.0), DVec3::Y).unwrap();
+        assert!((p.shift_since(DVec3::ZERO) - 0.4).abs() < 1e-15);
+        assert!(Wall::cylinder(DVec3::ZERO, DVec3::ZERO, 1.0, true).is_none());
     }
 
     #[test]

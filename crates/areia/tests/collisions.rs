@@ -52,7 +52,7 @@ fn wall_linear<D: Dim>(zeta: f64) {
     let law = NormalLaw::linear(k, Damping::Ratio(zeta));
     let (_, tc, e) = linear_closed_form(m, k, law.k_v(k, m)).unwrap();
     let mut prm = params::<D>(1.0, tc / 2000.0, law);
-    let wall = Plane::new(ex::<D>(0.0), ex::<D>(-1.0)).unwrap(); // inside is x < 0
+    let wall = Wall::new(ex::<D>(0.0), ex::<D>(-1.0)).unwrap(); // inside is x < 0
     prm.walls = vec![wall];
     let mut p = Particles::<D>::new();
     p.push(ParticleInit::new(ex::<D>(-r - 1e-4), r, m).with_vel(ex::<D>(v)));
@@ -200,7 +200,7 @@ fn hertz_sphere_wall_3d() {
     let (xi, f, tc) = hertz_closed_form(m, r, e_star, v);
     let law = NormalLaw::hertz(Stiffness::Hertz { e_star }, Damping::None);
     let mut prm = params::<D3>(1.0, tc / 2000.0, law);
-    prm.walls = vec![Plane::new(ex::<D3>(0.0), ex::<D3>(-1.0)).unwrap()];
+    prm.walls = vec![Wall::new(ex::<D3>(0.0), ex::<D3>(-1.0)).unwrap()];
     let mut p = Particles::<D3>::new();
     p.push(ParticleInit::new(ex::<D3>(-r - 1e-6), r, m).with_vel(ex::<D3>(v)));
     let mut sim = Simulation::new(prm, p).unwrap();

@@ -16,7 +16,7 @@ fn tunnel_analytic<D: Dim>() {
     let mut prm = params::<D>(1.0, 1e-3, law);
     let mut up = D::Vector::ZERO;
     up.set(1, 1.0);
-    prm.walls = vec![Plane::new(up * -0.25, up).unwrap()];
+    prm.walls = vec![Wall::new(up * -0.25, up).unwrap()];
     let mut p = Particles::<D>::new();
     p.push(ParticleInit::new(D::Vector::ZERO, 0.01, 1e-3).with_vel(up * -100.0)); // 0.1 m per step
     p.push(ParticleInit::new(ex::<D>(0.2), 0.05, 1.0).with_vel(up * -1.0));

@@ -10,7 +10,7 @@ use areia::contact::{
 use areia::math::{Angular, D2, D3, Dim, Vector};
 use areia::particles::{DISC_INERTIA, ParticleInit, Particles, SPHERE_INERTIA};
 use areia::sim::{SimParams, Simulation, Touching};
-use areia::wall::Plane;
+use areia::wall::Wall;
 
 const R: f64 = 0.01;
 const RHO: f64 = 2500.0;
@@ -48,7 +48,7 @@ fn on_floor<D: Dim>(law: ContactLaw, kappa: f64, v0: f64, g: D::Vector, dt: f64)
     prm.fields.gravity = g;
     let mut up = D::Vector::ZERO;
     up.set(1, 1.0);
-    prm.walls = vec![Plane::new(D::Vector::ZERO, up).unwrap()];
+    prm.walls = vec![Wall::new(D::Vector::ZERO, up).unwrap()];
     prm.skin = 0.002;
     let m = mass();
     let fn0 = -g.get(1) * m;
@@ -213,7 +213,7 @@ fn oblique_impact(psi_deg: f64, lever: Lever) -> (f64, f64, f64, f64) {
         2e-8,
         law,
     );
-    prm.walls = vec![Plane::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
+    prm.walls = vec![Wall::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
     prm.skin = 1e-4;
     let mut p = Particles::new();
     let (vt, vn) = (v * psi.sin(), v * psi.cos());
@@ -401,7 +401,7 @@ fn no_energy_gained_in_grazing_wall_impacts() {
                         1e-6,
                         law,
                     );
-                    prm.walls = vec![Plane::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
+                    prm.walls = vec![Wall::new(glam::DVec3::ZERO, glam::DVec3::Y).unwrap()];
                     prm.skin = 0.002;
                     let m = mass();
                     let v = glam::DVec3::new(psi_r.sin(), -psi_r.cos(), 0.0);
@@ -825,7 +825,7 @@ fn belt<D: Dim>(kappa: f64) -> [f64; 4] {
     up.set(1, 1.0);
     along.set(0, u);
     prm.walls = vec![
-        Plane::new(D::Vector::ZERO, up)
+        Wall::new(D::Vector::ZERO, up)
             .unwrap()
             .moving(along, D::Vector::ZERO, 0.0),
     ];

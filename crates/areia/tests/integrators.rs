@@ -20,7 +20,7 @@ fn floor_sim<D: Dim>(scheme: Integrator, zeta: f64, dt: f64) -> Simulation<D> {
     let mut up = D::Vector::ZERO;
     up.set(1, 1.0);
     prm.fields.gravity = up * -G;
-    prm.walls = vec![Plane::new(D::Vector::ZERO, up).unwrap()];
+    prm.walls = vec![Wall::new(D::Vector::ZERO, up).unwrap()];
     let xi_eq = M * G / K;
     let mut p = Particles::<D>::new();
     p.push(ParticleInit::new(up * (R - 1.5 * xi_eq), R, M));

@@ -123,6 +123,9 @@ pub(super) struct RawWall {
     pub velocity: Option<S<Vec<f64>>>,
     pub amplitude: Option<S<Vec<f64>>>,
     pub frequency: Option<S<f64>>,
+    pub axis: Option<S<Vec<f64>>>,
+    pub inside: Option<S<bool>>,
+    pub angular_velocity: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

@@ -1,11 +1,11 @@
-//! Walls (`[[walls]]`): box sides and planes (analytic), and walls of
-//! frozen particles on the box sides.
+//! Walls (`[[walls]]`): box sides, planes and cylinders (analytic), and
+//! walls of frozen particles on the box sides.
 
 use super::raw::*;
 use super::{Cx, R};
 use crate::math::{Dim, Vector};
 use crate::particles::Particles;
-use crate::wall::{BoxSide, Plane, particle_wall};
+use crate::wall::{BoxSide, Wall, particle_wall};
 
 /// A wall's prescribed motion as read: velocity, amplitude, frequency.
 type MotionSpec<V> = (V, V, f64);
@@ -19,7 +19,7 @@ pub(super) fn walls<D: Dim>(
     periodic: [bool; 3],
     duration: f64,
     particles: &mut Particles<D>,
-) -> R<Vec<Plane<D::Vector>>> {
+) -> R<Vec<Wall<D::Vector>>> {
     let mut walls = Vec::new();
     for (k, w) in raw.walls.iter().enumerate() {
         let field = format!("walls[{k}]");
@@ -117,8 +117,42 @@ pub(super) fn walls<D: Dim>(
         let kind = cx.choice(
             &ww.kind,
             &format!("{field}.kind"),
-            &["box", "plane", "particles"],
+            &["box", "plane", "cylinder", "particles"],
         )?;
+        if kind != "cylinder" {
+            cx.absent(
+                &ww.axis,
+                &format!("{field}.axis"),
+                "only cylinder walls have an axis",
+            )?;
+            cx.absent(
+                &ww.inside,
+                &format!("{field}.inside"),
+                "only cylinder walls have an inside",
+            )?;
+        }
+        if kind == "box" || kind == "particles" || (kind == "plane" && D::DIM == 2) {
+            cx.absent(
+                &ww.angular_velocity,
+                &format!("{field}.angular_velocity"),
+                "only cylinders (and planes in 3D, about their normal) spin in place",
+            )?;
+        }
+        // a spin about the wall's own axis (rad/s)
+        let spin = match &ww.angular_velocity {
+            Some(v) => {
+                let x = *v.get_ref();
+                if !x.is_finite() {
+                    return Err(cx.err(
+                        v.span(),
+                        &format!("{field}.angular_velocity"),
+                        format!("must be finite (rad/s), got {x}"),
+                    ));
+                }
+                x
+            }
+            None => 0.0,
+        };
         if kind == "particles" {
             for (v, name) in [
                 (ww.velocity.is_some(), "velocity"),
@@ -136,7 +170,7 @@ pub(super) fn walls<D: Dim>(
         }
         let motion = motion(cx)?;
         // a moving wall's travel over the run must be a finite distance
-        let moved = |p: Plane<D::Vector>| -> R<Plane<D::Vector>> {
+        let moved = |p: Wall<D::Vector>| -> R<Wall<D::Vector>> {
             let Some((u, a, f)) = motion else {
                 return Ok(p);
             };
@@ -150,6 +184,10 @@ pub(super) fn walls<D: Dim>(
                 ));
             }
             Ok(p.moving(u, a, f))
+        };
+        let spinning = |mut p: Wall<D::Vector>| -> Wall<D::Vector> {
+            p.spin = spin;
+            p
         };
         match kind {
             "box" => {
@@ -218,7 +256,7 @@ pub(super) fn walls<D: Dim>(
                 };
                 let point = cx.vector(p, &format!("{field}.point"))?;
                 let normal = cx.vector(n, &format!("{field}.normal"))?;
-                let mut plane = Plane::new(point, normal).ok_or_else(|| {
+                let mut plane = Wall::new(point, normal).ok_or_else(|| {
                     cx.err(
                         n.span(),
                         &format!("{field}.normal"),
@@ -226,7 +264,76 @@ pub(super) fn walls<D: Dim>(
                     )
                 })?;
                 plane.material = material;
-                walls.push(moved(plane)?);
+                walls.push(spinning(moved(plane)?));
+            }
+            "cylinder" => {
+                for (v, name, why) in [
+                    (
+                        ww.sides.is_some(),
+                        "sides",
+                        "a cylinder is given by point, axis and radius",
+                    ),
+                    (
+                        ww.normal.is_some(),
+                        "normal",
+                        "a cylinder is given by point, axis and radius",
+                    ),
+                    (
+                        ww.count.is_some(),
+                        "count",
+                        "only particle walls have a count",
+                    ),
+                    (
+                        ww.spacing.is_some(),
+                        "spacing",
+                        "only particle walls have a spacing",
+                    ),
+                ] {
+                    if v {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.{name}"),
+                            format!("not allowed here: {why}"),
+                        ));
+                    }
+                }
+                let (Some(p), Some(r)) = (&ww.point, &ww.radius) else {
+                    return Err(cx.err(
+                        w.span(),
+                        &field,
+                        "a cylinder wall needs `point` (on its axis) and `radius`",
+                    ));
+                };
+                let point = cx.vector(p, &format!("{field}.point"))?;
+                let radius = cx.positive(r, &format!("{field}.radius"))?;
+                let axis = match (&ww.axis, D::DIM) {
+                    (Some(a), 3) => cx.vector(a, &format!("{field}.axis"))?,
+                    (None, 3) => {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.axis"),
+                            "a cylinder in 3D needs its `axis` [x, y, z]",
+                        ));
+                    }
+                    (Some(a), _) => {
+                        return Err(cx.err(
+                            a.span(),
+                            &format!("{field}.axis"),
+                            "not allowed here: in 2D a cylinder is a circle about `point`",
+                        ));
+                    }
+                    (None, _) => D::Vector::ZERO,
+                };
+                let inside = ww.inside.as_ref().is_none_or(|b| *b.get_ref());
+                let mut wall = Wall::cylinder(point, axis, radius, inside).ok_or_else(|| {
+                    cx.err(
+                        ww.axis.as_ref().map_or(w.span(), |a| a.span()),
+                        &format!("{field}.axis"),
+                        "must be a non-zero vector",
+                    )
+                })?;
+                wall.material = material;
+                walls.push(spinning(moved(wall)?));
             }
             _ => {
                 cx.absent(

@@ -28,7 +28,7 @@ use crate::contact::ContactLaw;
 use crate::contact::store::History;
 use crate::math::{Angular, Vector};
 use crate::pairlist::PairList;
-use crate::wall::Plane;
+use crate::wall::Wall;
 
 /// Read and write access to velocities and angular velocities.
 pub(super) trait MotionAccess<V: Vector> {
@@ -274,7 +274,7 @@ pub(super) struct Granular<'a, V: Vector> {
     pub materials: usize,
     /// one law for every pair: no per-pair look-up
     pub uniform: bool,
-    pub walls: &'a [Plane<V>],
+    pub walls: &'a [Wall<V>],
     /// image shift vectors by code (periodic runs; unused otherwise)
     pub shifts: [V; 27],
     /// `Some(h)`: velocity Verlet's closing half-kick.
@@ -1017,26 +1017,27 @@ impl<V: Vector> Granular<'_, V> {
         li: usize,
         tl: &mut Tally,
     ) {
-        let plane = &self.walls[w];
+        let wall = &self.walls[w];
         let (xi, ri) = (self.pos[i], self.radius[i]);
-        let s = plane.distance(xi);
+        let (s, inward) = wall.surface(xi);
         if s >= ri {
             if self.update {
                 hist.put(q, History::default());
             }
             return;
         }
-        let law = &self.laws[self.material[i] as usize * self.materials + plane.material as usize];
+        let law = &self.laws[self.material[i] as usize * self.materials + wall.material as usize];
         let mut h = hist.get(q);
         let dt = if self.update { self.dt } else { 0.0 };
+        let foot = xi - inward * s;
         let o = contact::<V, SHAPE>(
             law,
-            -plane.normal,
+            -inward,
             ri - s,
             self.mass[i],
             ri,
             (ri, 0.0),
-            (vi, plane.velocity),
+            (vi, wall.surface_velocity(foot)),
             (wi, V::Angular::ZERO),
             &mut h,
             dt,
@@ -1044,11 +1045,18 @@ impl<V: Vector> Granular<'_, V> {
         if self.update {
             hist.put(q, h);
         }
-        if plane.motion.is_some() {
+        if wall.is_moving() {
             // the wall's work, and the non-conservative work along the
             // displacement relative to the wall (the ledger's parts count
-            // the particle's displacement alone)
-            let (prev, next) = self.wall_steps[w];
+            // the particle's displacement alone): its translation over
+            // the half steps, plus its spin's surface velocity at the
+            // contact point times the step
+            let (mut prev, mut next) = self.wall_steps[w];
+            if wall.spin != 0.0 {
+                let turn = (wall.surface_velocity(foot) - wall.velocity) * self.dt;
+                prev += turn;
+                next += turn;
+            }
             tl.wall_new += o.force.dot(prev);
             tl.wall_next += o.force.dot(next);
             tl.work_new -= o.damp.dot(prev);
@@ -1291,7 +1299,7 @@ pub(super) struct ContactState<'a, V: Vector> {
     pub wall_hist: &'a HistArrays<V>,
     pub laws: &'a [Compiled],
     pub materials: usize,
-    pub walls: &'a [Plane<V>],
+    pub walls: &'a [Wall<V>],
     pub shifts: [V; 27],
 }
 
@@ -1307,8 +1315,8 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
         let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
         for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
             let w = w as usize;
-            let plane = &st.walls[w];
-            let s = plane.distance(pos[i]);
+            let wall = &st.walls[w];
+            let (s, inward) = wall.surface(pos[i]);
             if s >= radius[i] {
                 continue;
             }
@@ -1317,20 +1325,20 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
             } else {
                 History::default()
             };
-            let normal = -plane.normal;
+            let normal = -inward;
+            let foot = pos[i] - inward * s;
             let o = contact::<V, SHAPE_ANY>(
-                law(st.material[i], plane.material),
+                law(st.material[i], wall.material),
                 normal,
                 radius[i] - s,
                 st.mass[i],
                 radius[i],
                 (radius[i], 0.0),
-                (vel[i], plane.velocity),
+                (vel[i], wall.surface_velocity(foot)),
                 (omega[i], V::Angular::ZERO),
                 &mut h,
                 0.0,
             );
-            let foot = pos[i] - plane.normal * s;
             out.push(ContactForce {
                 a: i,
                 b: Touching::Wall(w),

@@ -991,7 +991,7 @@ impl<D: Dim> Simulation<D> {
         let legacy_materials = laws.materials() == 2
             && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
             && prm.walls.iter().all(|w| w.material == 1);
-        let moving = prm.walls.iter().any(|w| w.motion.is_some());
+        let moving = prm.walls.iter().any(|w| w.is_moving());
         if laws.is_frictionless() && legacy_materials && !moving && !prm.periodic.iter().any(|&x| x)
         {
             Kernel::Normal {
@@ -1069,7 +1069,7 @@ impl<D: Dim> Simulation<D> {
             .iter()
             .zip(&self.wall_ref)
             .filter(|(w, _)| w.motion.is_some())
-            .map(|(w, r)| (w.point - *r).dot(w.normal).abs())
+            .map(|(w, r)| w.shift_since(*r))
             .fold(0.0, f64::max);
         if shift == 0.0 {
             return false;
@@ -1707,10 +1707,10 @@ mod tests {
     use crate::contact::Damping;
     use crate::math::D2;
     use crate::particles::ParticleInit;
-    use crate::wall::Plane;
+    use crate::wall::Wall;
     use glam::DVec2;
 
-    fn params(walls: Vec<Plane<DVec2>>) -> SimParams<D2> {
+    fn params(walls: Vec<Wall<DVec2>>) -> SimParams<D2> {
         let law = NormalLaw::linear(1e3, Damping::None);
         let mut p = SimParams::new(DVec2::ZERO, DVec2::splat(1.0), 1e-4, law.into());
         p.fields = Fields {

@@ -6,7 +6,7 @@ use crate::integrate::Integrator;
 use crate::math::{Dim, Vector};
 use crate::neighbor::Periodicity;
 use crate::pairlist::Bounds;
-use crate::wall::Plane;
+use crate::wall::Wall;
 
 /// Which contact search to use.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -55,7 +55,7 @@ pub struct SimParams<D: Dim> {
     /// Uniform body-force fields.
     pub fields: Fields<D::Vector>,
     /// Analytic walls.
-    pub walls: Vec<Plane<D::Vector>>,
+    pub walls: Vec<Wall<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,
     /// Verlet skin (m): the pair list holds pairs closer than

@@ -44,7 +44,7 @@ use crate::body::{BodyForce, BodyInput, Fields};
 use crate::contact::{LawKernel, pair_geometry};
 use crate::math::{Dim, Vector};
 use crate::pairlist::PairList;
-use crate::wall::Plane;
+use crate::wall::Wall;
 
 /// Particles per tally block. Every floating-point sum over particles is
 /// taken per block and the blocks are added in order, so the block, not
@@ -141,7 +141,7 @@ pub(super) struct Scatter<'a, V, L> {
     pub list: &'a PairList<V>,
     pub particle_law: L,
     pub wall_law: L,
-    pub walls: &'a [Plane<V>],
+    pub walls: &'a [Wall<V>],
     /// `Some(h)`: velocity Verlet's closing half-kick `v += F/m h`.
     pub kick: Option<f64>,
     /// The step's displacement is `v Δt` (velocity Verlet) rather than `disp`.
@@ -489,7 +489,7 @@ pub(super) struct Advance<'a, D: Dim> {
     /// The list's reference positions and wall candidates, `None` when the
     /// list no longer matches the particles (then every wall is tested).
     pub list: Option<&'a PairList<D::Vector>>,
-    pub walls: &'a [Plane<D::Vector>],
+    pub walls: &'a [Wall<D::Vector>],
     pub box_min: D::Vector,
     pub box_max: D::Vector,
     pub dt: f64,
@@ -687,7 +687,7 @@ mod tests {
             let q = ParticleInit::new(x, r, 1e-3 * (1.0 + r)).with_vel(v);
             p.push(if k % 10 == 3 { q.frozen() } else { q });
         }
-        let walls: Vec<Plane<DVec2>> = crate::wall::BoxSide::all::<D2>()
+        let walls: Vec<Wall<DVec2>> = crate::wall::BoxSide::all::<D2>()
             .iter()
             .map(|s| s.plane(DVec2::ZERO, DVec2::ONE))
             .collect();

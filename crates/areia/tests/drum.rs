@@ -1,0 +1,231 @@
+//! Spinning walls: a ball rolling on a turntable (closed form: its centre
+//! circles at 2/7 of the turntable's angular velocity), and a rotating
+//! drum whose bed tilts to a dynamic angle of repose that rises with the
+//! friction and the speed, with the energy ledger closing against the
+//! drum's work.
+
+use areia::math::{D2, D3};
+use areia::measure::bed_angle;
+use areia::scenario::{AnyScenario, load_str};
+use areia::sim::Simulation;
+use glam::{DVec2, DVec3};
+
+fn sim2(text: &str) -> Simulation<D2> {
+    let AnyScenario::D2(s) = load_str(text, "drum.toml", std::path::Path::new(".")).unwrap() else {
+        panic!("2D expected")
+    };
+    s.simulation().unwrap()
+}
+
+fn sim3(text: &str) -> Simulation<D3> {
+    let AnyScenario::D3(s) = load_str(text, "drum.toml", std::path::Path::new(".")).unwrap() else {
+        panic!("3D expected")
+    };
+    s.simulation().unwrap()
+}
+
+/// A solid sphere rolling without slipping on a turntable (a plane wall
+/// spinning about its normal) at Ω
+/// moves, in the lab frame, on a circle at angular velocity 2Ω/7
+/// (I/(I + m a²) Ω with I = 2/5 m a²), whatever its start. Here it starts
+/// at rest 0.1 m from the axis, slips for about 12 ms, then rolls: the
+/// heading of its velocity turns at 2Ω/7 and its speed stays constant.
+#[test]
+fn a_ball_on_a_turntable_circles_at_two_sevenths_of_its_spin() {
+    let omega = 2.0;
+    let text = format!(
+        r#"
+dimension = 3
+[box]
+min = [-0.5, -0.5, -0.05]
+max = [0.5, 0.5, 0.2]
+[time]
+dt = 2e-5
+duration = 4.0
+[search]
+skin = 0.2
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.5
+friction = 0.5
+gamma_t = 2000.0
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+angular_velocity = {omega}
+[[particles]]
+source = "list"
+particles = [{{ pos = [0.1, 0.0, 0.01] }}]
+radius = 0.01
+density = 2500.0
+mass_model = "sphere"
+"#
+    );
+    let mut sim = sim3(&text);
+    let dt = sim.params().dt;
+    let heading = |v: DVec3| v.y.atan2(v.x);
+    // rolling by 0.5 s; then the heading over 3 s
+    sim.run((0.5 / dt) as u64).unwrap();
+    let (v0, t0) = (sim.particles.vel[0], sim.time());
+    let mut turned = 0.0;
+    let mut last = heading(v0);
+    let mut speeds = vec![v0.truncate().length()];
+    for _ in 0..30 {
+        sim.run((0.1 / dt).round() as u64).unwrap();
+        let h = heading(sim.particles.vel[0]);
+        let mut d = h - last;
+        d -= std::f64::consts::TAU * (d / std::f64::consts::TAU).round();
+        turned += d;
+        last = h;
+        speeds.push(sim.particles.vel[0].truncate().length());
+    }
+    let rate = turned / (sim.time() - t0);
+    let err = rate / (2.0 / 7.0 * omega) - 1.0;
+    let (smin, smax) = speeds
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));
+    eprintln!("turntable: rate {rate} err {err:e}, speed {smin}..{smax}");
+    // measured: 3.4e-8
+    assert!(
+        err.abs() < 3e-7,
+        "orbit rate {rate} rad/s, 2Ω/7 = {}",
+        2.0 / 7.0 * omega
+    );
+    // its speed is 2/7 of the turntable's under it at the start (the
+    // slip to roll of a sphere on a belt), 1.1e-5 below at worst
+    let v = 2.0 / 7.0 * omega * 0.1;
+    assert!(
+        (smin / v - 1.0).abs() < 5e-5 && (smax / v - 1.0).abs() < 5e-5,
+        "speed {smin}..{smax} m/s, 2 Ω ρ0 / 7 = {v}"
+    );
+}
+
+/// The shipped 2D drum with friction `mu`, spin `omega`, the random
+/// source's `seed` and the text `edits`: the bed's
+/// mean tilt over 1.5..3 s (degrees), the ledger's drift over the
+/// drum's work, and the relative difference between the drum's work over
+/// 1.5..3 s in the ledger and the motor's, ∫ −τ ω dt from the drum's
+/// torque about its axis (`walls.csv`) sampled every 0.25 ms.
+fn drum_angle(mu: f64, omega: f64, seed: u64, edits: &[(&str, &str)]) -> (f64, f64, f64) {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/drum_2d.toml"
+    ))
+    .unwrap()
+    .replace("friction = 0.5", &format!("friction = {mu}"))
+    .replace(
+        "angular_velocity = 3.0",
+        &format!("angular_velocity = {omega}"),
+    )
+    .replace("seed = 3", &format!("seed = {seed}"))
+    .replace("duration = 4.0", "duration = 3.0");
+    let text = edits.iter().fold(text, |t, (a, b)| t.replace(a, b));
+    let mut sim = sim2(&text);
+    let dt = sim.params().dt;
+    let e0 = sim.energies().total();
+    sim.run((1.5 / dt) as u64).unwrap();
+    let mut sum = 0.0;
+    let n = 30;
+    let w0 = sim.energies().wall_work;
+    let mut power = 0.0;
+    let chunk = (0.05 / dt).round() as u64;
+    for _ in 0..n {
+        for _ in 0..200 {
+            sim.run(chunk / 200).unwrap();
+            // the motor's power: minus the particles' torque on the drum
+            // about its axis times its spin
+            power -= sim.wall_loads().0[0].torque * omega / 200.0;
+        }
+        let a = bed_angle(
+            &sim.particles,
+            DVec2::ZERO,
+            DVec2::ZERO,
+            DVec2::new(0.0, -9.81),
+        )
+        .unwrap();
+        sum += a.to_degrees();
+    }
+    let e = sim.energies();
+    let by_torque = power * (chunk as f64 * dt);
+    assert_eq!(sim.escapes().len(), 0);
+    (
+        sum / n as f64,
+        (e.total() - e0) / e.wall_work,
+        by_torque / (e.wall_work - w0) - 1.0,
+    )
+}
+
+/// The shipped 2D drum (200 discs, μ = 0.5, μ_roll = 0.1, 3 rad/s,
+/// Froude number 0.046: rolling) tilts its bed to a dynamic angle of
+/// repose that rises with the friction, the rolling friction and the
+/// speed, and does not depend on the packing's seed; the ledger closes
+/// against the drum's work in every run. Measured (degrees): μ 0.2 /
+/// 0.5 / 0.8: 22.4 / 27.6 / 30.2; another seed 27.2; μ_roll 0.3: 31.0;
+/// 6 rad/s: 30.2; ledger residuals at most 1.4e-3 of the drum's work
+/// (3.0e-4 at half the step: second order); the drum's torque accounts
+/// for its work.
+#[test]
+fn a_drum_bed_tilts_more_with_friction_and_speed() {
+    let runs = [
+        drum_angle(0.2, 3.0, 3, &[]),
+        drum_angle(0.5, 3.0, 3, &[]),
+        drum_angle(0.8, 3.0, 3, &[]),
+        drum_angle(0.5, 3.0, 4, &[]),
+        drum_angle(
+            0.5,
+            3.0,
+            3,
+            &[("rolling_friction = 0.1", "rolling_friction = 0.3")],
+        ),
+        drum_angle(0.5, 6.0, 3, &[]),
+    ];
+    eprintln!("drum angles (deg) and ledger residuals: {runs:?}");
+    let a: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    // a rolling bed of frictional discs: between 24 and 31 degrees
+    assert!(
+        (24.0..31.0).contains(&a[1]),
+        "angle {:.2} deg at mu = 0.5",
+        a[1]
+    );
+    assert!(
+        a[0] + 3.0 < a[1],
+        "mu 0.2 -> 0.5: {:.2} -> {:.2}",
+        a[0],
+        a[1]
+    );
+    assert!(
+        a[1] + 1.5 < a[2],
+        "mu 0.5 -> 0.8: {:.2} -> {:.2}",
+        a[1],
+        a[2]
+    );
+    assert!(
+        (a[3] - a[1]).abs() < 1.5,
+        "seeds: {:.2} and {:.2}",
+        a[1],
+        a[3]
+    );
+    assert!(
+        a[1] + 1.5 < a[4],
+        "mu_roll 0.1 -> 0.3: {:.2} -> {:.2}",
+        a[1],
+        a[4]
+    );
+    assert!(
+        a[1] + 1.5 < a[5],
+        "3 -> 6 rad/s: {:.2} -> {:.2}",
+        a[1],
+        a[5]
+    );
+    for (k, r) in runs.iter().enumerate() {
+        assert!(
+            r.1.abs() < 3e-3,
+            "run {k}: ledger residual {:e} of the drum's work",
+            r.1
+        );
+    }
+}

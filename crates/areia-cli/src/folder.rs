@@ -14,6 +14,7 @@ pub fn is_areia_file(name: &str) -> bool {
         "diagnostics_units.csv",
         "escapes.csv",
         "walls.csv",
+        "outlets.csv",
         "stress.csv",
         "walls.vtp",
         "summary.txt",

@@ -142,7 +142,7 @@ pub fn diagnostics_units() -> String {
 /// Column names of `escapes.csv`.
 pub const ESCAPES_HEADER: &str = "id,step,time,x,y,z,vx,vy,vz,through";
 
-/// Writes the escape log (`through` is `box` or `wall N`).
+/// Writes the escape log (`through` is `box`, `wall N` or `outlet N`).
 pub fn write_escapes<W: Write, V: Vector>(mut w: W, escapes: &[Escape<V>]) -> io::Result<()> {
     writeln!(w, "{ESCAPES_HEADER}")?;
     for e in escapes {
@@ -151,6 +151,7 @@ pub fn write_escapes<W: Write, V: Vector>(mut w: W, escapes: &[Escape<V>]) -> io
         let through = match e.through {
             EscapeRoute::Box => "box".to_string(),
             EscapeRoute::Wall(k) => format!("wall {k}"),
+            EscapeRoute::Outlet(k) => format!("outlet {k}"),
         };
         writeln!(
             w,

@@ -68,8 +68,11 @@ pub struct Summary {
     pub max_overlap: f64,
     /// Largest relative overlap over every step.
     pub max_overlap_rel: f64,
-    /// Particles removed.
+    /// Particles removed (escaped or discharged).
     pub escaped: usize,
+    /// Of those, the particles discharged through the outlets: count and
+    /// mass (kg); `None` without outlets.
+    pub discharged: Option<(u64, f64)>,
     /// Verlet-list builds.
     pub list_builds: u64,
     /// The error that stopped the run early, if any.
@@ -121,7 +124,13 @@ impl Summary {
                 self.max_overlap,
                 100.0 * self.max_overlap_rel
             ),
-            format!("escaped            {}", self.escaped),
+            match self.discharged {
+                Some((n, m)) => format!(
+                    "escaped            {} ({n} of them, {m:.4e} kg, discharged through the outlets)",
+                    self.escaped
+                ),
+                None => format!("escaped            {}", self.escaped),
+            },
             format!("pair-list builds   {}", self.list_builds),
         ];
         if self.max_overlap_rel > OVERLAP_GUARD {
@@ -315,6 +324,21 @@ fn run_loop<D: Dim>(
             .wall
             .iter()
             .any(|&w| w != crate::particles::NO_WALL);
+    // the discharge of every outlet at each diagnostics row
+    let mut outlets_csv = match out {
+        Some(dir) if !sim.params().outlets.is_empty() => {
+            let path = dir.join("outlets.csv");
+            if resumed {
+                keep_rows_up_to(&path, start_step, OUTLETS_HEADER)?;
+                Some(BufWriter::new(File::options().append(true).open(&path)?))
+            } else {
+                let mut f = BufWriter::new(File::create(&path)?);
+                writeln!(f, "{OUTLETS_HEADER}")?;
+                Some(f)
+            }
+        }
+        _ => None,
+    };
     let mut walls_csv = match out {
         Some(dir) if has_walls => {
             let path = dir.join("walls.csv");
@@ -525,6 +549,9 @@ fn run_loop<D: Dim>(
         if let Some(w) = walls_csv.as_mut() {
             write_wall_rows(w, &sim).map_err(at(Path::new("walls.csv")))?;
         }
+        if let Some(w) = outlets_csv.as_mut() {
+            write_outlet_rows(w, &sim).map_err(at(Path::new("outlets.csv")))?;
+        }
         if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
             write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
         }
@@ -559,6 +586,9 @@ fn run_loop<D: Dim>(
             }
             if let Some(w) = walls_csv.as_mut() {
                 write_wall_rows(w, &sim).map_err(at(Path::new("walls.csv")))?;
+            }
+            if let Some(w) = outlets_csv.as_mut() {
+                write_outlet_rows(w, &sim).map_err(at(Path::new("outlets.csv")))?;
             }
             if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
                 write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
@@ -623,6 +653,11 @@ fn run_loop<D: Dim>(
         max_overlap: tally.max_overlap,
         max_overlap_rel: tally.max_overlap_rel,
         escaped: sim.escapes().len(),
+        discharged: (!sim.params().outlets.is_empty()).then(|| {
+            sim.discharged()
+                .iter()
+                .fold((0, 0.0), |(n, m), &(a, b)| (n + a, m + b))
+        }),
         list_builds: sim.list_builds(),
         error,
         interrupted,
@@ -729,6 +764,19 @@ fn write_stress_rows<D: Dim>(
 /// the motor's) or the frozen wall's centroid, z only in 2D; contacts
 /// touching it.
 pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts";
+
+/// Columns of `outlets.csv`, one row per outlet at every diagnostics row:
+/// the particles discharged through outlet `outlet` (in scenario order)
+/// since the start, their number and mass (kg). The mass flow rate is the
+/// slope of `mass` against `time`.
+pub const OUTLETS_HEADER: &str = "step,time,outlet,count,mass";
+
+fn write_outlet_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
+    for (k, (n, m)) in sim.discharged().into_iter().enumerate() {
+        writeln!(w, "{},{:e},{k},{n},{m:e}", sim.step_count(), sim.time())?;
+    }
+    Ok(())
+}
 
 fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
     use crate::math::{Angular, Vector};

@@ -187,10 +187,7 @@ impl<V: Vector> Wall<V> {
     pub fn distance(&self, x: V) -> f64 {
         match self.shape {
             Shape::Flat => (x - self.point).dot(self.normal),
-            Shape::Cylinder { radius, inside } => {
-                let rho = self.radial(x).length();
-                if inside { radius - rho } else { rho - radius }
-            }
+            Shape::Cylinder { .. } => self.surface_curved(x).0,
         }
     }
 
@@ -209,6 +206,16 @@ impl<V: Vector> Wall<V> {
     /// the axis.
     #[inline]
     pub fn surface(&self, x: V) -> (f64, V) {
+        match self.shape {
+            Shape::Flat => ((x - self.point).dot(self.normal), self.normal),
+            Shape::Cylinder { .. } => self.surface_curved(x),
+        }
+    }
+
+    /// [`Self::surface`] of a curved wall, out of line: the flat walls'
+    /// inlined path stays as short as it was.
+    #[inline(never)]
+    fn surface_curved(&self, x: V) -> (f64, V) {
         match self.shape {
             Shape::Flat => ((x - self.point).dot(self.normal), self.normal),
             Shape::Cylinder { radius, inside } => {
@@ -239,6 +246,12 @@ impl<V: Vector> Wall<V> {
         if self.spin == 0.0 {
             return self.velocity;
         }
+        self.spun(c)
+    }
+
+    /// [`Self::surface_velocity`] of a spinning wall, out of line.
+    #[inline(never)]
+    fn spun(&self, c: V) -> V {
         self.velocity + V::ang_cross(V::spin_about(self.spin_axis(), self.spin), c - self.point)
     }
 
@@ -280,6 +293,29 @@ impl<V: Vector> Wall<V> {
             m_eff: m,
             r_eff: r,
         })
+    }
+}
+
+/// An outlet: an axis-aligned box region `[min, max]` that removes every
+/// mobile particle whose centre enters it (MercuryDPM's deletion
+/// boundary, LAMMPS's `fix evaporate` at every step): the opening under
+/// a hopper or a silo. Each removal is logged with the particle's mass
+/// ([`crate::sim::Escape`], through `outlet k`), its energy goes to the
+/// ledger's `removed` term, and the discharged count and mass give the
+/// mass flow rate (`outlets.csv`).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Outlet<V> {
+    /// Lower corner (m).
+    pub min: V,
+    /// Upper corner (m).
+    pub max: V,
+}
+
+impl<V: Vector> Outlet<V> {
+    /// True when `x` lies in the region (bounds included).
+    #[inline]
+    pub fn contains(&self, x: V) -> bool {
+        x.within(self.min, self.max)
     }
 }
 

@@ -440,6 +440,7 @@ const KEYS: &[&str] = &[
     "name",
     "normal",
     "origin",
+    "outlets",
     "output",
     "overlap_limit",
     "overlap_tolerance",
@@ -1076,6 +1077,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     params.integrator = integrator;
     params.fields = fields;
     params.walls = walls;
+    params.outlets = walls::outlets::<D>(cx, raw, (box_min, box_max))?;
     params.search = search;
     params.skin = skin;
     params.overlap_limit = overlap_limit;

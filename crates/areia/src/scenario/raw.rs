@@ -19,10 +19,19 @@ pub(super) struct Raw {
     #[serde(default)]
     pub walls: Vec<S<RawWall>>,
     #[serde(default)]
+    pub outlets: Vec<S<RawOutlet>>,
+    #[serde(default)]
     pub particles: Vec<S<RawSource>>,
     #[serde(default)]
     pub materials: Vec<S<RawMaterial>>,
     pub output: Option<RawOutput>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawOutlet {
+    pub region_min: S<Vec<f64>>,
+    pub region_max: S<Vec<f64>>,
 }
 
 #[derive(Deserialize)]

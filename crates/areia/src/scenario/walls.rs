@@ -411,3 +411,43 @@ pub(super) fn walls<D: Dim>(
 
     Ok(walls)
 }
+
+/// The outlets (`[[outlets]]`): box regions inside the box, min below max
+/// on every axis.
+pub(super) fn outlets<D: Dim>(
+    cx: &Cx,
+    raw: &Raw,
+    (box_min, box_max): (D::Vector, D::Vector),
+) -> R<Vec<crate::wall::Outlet<D::Vector>>> {
+    let mut out = Vec::new();
+    for (k, o) in raw.outlets.iter().enumerate() {
+        let field = format!("outlets[{k}]");
+        let oo = o.get_ref();
+        let min: D::Vector = cx.vector(&oo.region_min, &format!("{field}.region_min"))?;
+        let max: D::Vector = cx.vector(&oo.region_max, &format!("{field}.region_max"))?;
+        for a in 0..D::DIM {
+            if min.get(a) >= max.get(a) {
+                return Err(cx.err(
+                    oo.region_max.span(),
+                    &format!("{field}.region_max"),
+                    format!(
+                        "must exceed region_min on every axis ({} is {} <= {})",
+                        ["x", "y", "z"][a],
+                        max.get(a),
+                        min.get(a)
+                    ),
+                ));
+            }
+        }
+        // an outlet wholly outside the box would never see a particle
+        if (0..D::DIM).any(|a| max.get(a) < box_min.get(a) || min.get(a) > box_max.get(a)) {
+            return Err(cx.err(
+                o.span(),
+                &field,
+                "the region lies outside the box: no particle can reach it",
+            ));
+        }
+        out.push(crate::wall::Outlet { min, max });
+    }
+    Ok(out)
+}

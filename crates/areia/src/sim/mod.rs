@@ -754,7 +754,9 @@ impl<D: Dim> Simulation<D> {
         // skin allows, which makes the list stale, and then all are tested
         let mut escaped = 0;
         let mut store = None;
-        if advanced.escaped || stale {
+        // outlets: one pass over the particles when there are any
+        let discharging = !self.params.outlets.is_empty() && self.any_in_outlet();
+        if advanced.escaped || stale || discharging {
             // the histories by id, before slots move
             store = Some(self.stash());
             escaped = self.remove_escaped();
@@ -894,11 +896,38 @@ impl<D: Dim> Simulation<D> {
         }) {
             return Some(EscapeRoute::Box);
         }
+        if let Some(k) = self.params.walls.iter().position(|w| w.distance(x) < 0.0) {
+            return Some(EscapeRoute::Wall(k));
+        }
         self.params
-            .walls
+            .outlets
             .iter()
-            .position(|w| w.distance(x) < 0.0)
-            .map(EscapeRoute::Wall)
+            .position(|o| o.contains(x))
+            .map(EscapeRoute::Outlet)
+    }
+
+    /// True when a mobile particle's centre lies in an outlet (one pass
+    /// over the particles, made only when there are outlets).
+    fn any_in_outlet(&self) -> bool {
+        let p = &self.particles;
+        let outlets = &self.params.outlets;
+        !outlets.is_empty()
+            && (0..p.len()).any(|i| !p.frozen[i] && outlets.iter().any(|o| o.contains(p.pos[i])))
+    }
+
+    /// The particles discharged through each outlet so far: count and
+    /// mass (kg), in the order of [`SimParams::outlets`].
+    pub fn discharged(&self) -> Vec<(u64, f64)> {
+        let mut out = vec![(0u64, 0.0f64); self.params.outlets.len()];
+        for e in &self.escapes {
+            if let EscapeRoute::Outlet(k) = e.through
+                && let Some(o) = out.get_mut(k)
+            {
+                o.0 += 1;
+                o.1 += e.mass;
+            }
+        }
+        out
     }
 
     /// Removes mobile particles outside the box or behind an analytic wall;
@@ -934,6 +963,7 @@ impl<D: Dim> Simulation<D> {
                     pos: p.pos[i],
                     vel: p.vel[i],
                     through,
+                    mass: p.mass[i],
                 });
             }
             self.keep.push(route.is_none());
@@ -1948,6 +1978,46 @@ seed = 4
         assert_eq!(sim.escapes()[0].id, 0);
         assert_eq!(sim.escapes()[0].step, 5);
         assert_eq!(sim.escapes()[0].through, EscapeRoute::Box);
+    }
+
+    #[test]
+    fn an_outlet_discharges_the_particles_entering_it() {
+        // particles falling under gravity onto an outlet strip [0, 1] x
+        // [0.1, 0.2]: one 0.05 m above it, one 0.1 m above it, and one
+        // far above that stays
+        let mut prm = params(vec![]);
+        prm.skin = 0.01;
+        prm.fields.gravity = DVec2::new(0.0, -10.0);
+        prm.outlets = vec![crate::wall::Outlet {
+            min: DVec2::new(0.0, 0.1),
+            max: DVec2::new(1.0, 0.2),
+        }];
+        let mut p = Particles::new();
+        p.push(ParticleInit::new(DVec2::new(0.3, 0.25), 0.01, 2.0));
+        p.push(ParticleInit::new(DVec2::new(0.6, 0.3), 0.01, 3.0));
+        p.push(ParticleInit::new(DVec2::new(0.8, 0.9), 0.01, 1.0));
+        let mut sim = Simulation::new(prm, p).unwrap();
+        let e0 = sim.energies().total();
+        // free fall of 0.05 m: t = 0.1 s = 1000 steps; 0.1 m: 1414 steps
+        sim.run(1000).unwrap();
+        assert!(sim.escapes().is_empty(), "0.05 m takes 0.1 s");
+        sim.run(10).unwrap();
+        assert_eq!(sim.discharged(), vec![(1, 2.0)]);
+        sim.run(420).unwrap();
+        assert_eq!(sim.discharged(), vec![(2, 5.0)]);
+        let e = &sim.escapes()[1];
+        assert_eq!((e.id, e.through, e.mass), (1, EscapeRoute::Outlet(0), 3.0));
+        assert!((e.step as i64 - 1415).abs() <= 1, "step {}", e.step);
+        assert_eq!(sim.particles.len(), 1);
+        // their energy went to `removed`: the ledger still closes
+        let en = sim.energies();
+        assert!(en.removed > 0.0);
+        // measured: 2.0e-14 of the total
+        assert!(
+            (en.total() - e0).abs() < 2e-13 * e0.abs(),
+            "{} vs {e0}",
+            en.total()
+        );
     }
 
     #[test]

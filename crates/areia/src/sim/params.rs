@@ -56,6 +56,8 @@ pub struct SimParams<D: Dim> {
     pub fields: Fields<D::Vector>,
     /// Analytic walls.
     pub walls: Vec<Wall<D::Vector>>,
+    /// Outlets: regions that remove the particles entering them.
+    pub outlets: Vec<crate::wall::Outlet<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,
     /// Verlet skin (m): the pair list holds pairs closer than
@@ -85,6 +87,7 @@ impl<D: Dim> SimParams<D> {
                 electric: D::Vector::ZERO,
             },
             walls: Vec::new(),
+            outlets: Vec::new(),
             search: SearchKind::CellGrid { cell_size: None },
             skin: 0.0,
             overlap_limit: 0.5,

@@ -20,8 +20,12 @@ pub struct Escape<V> {
     pub pos: V,
     /// Its velocity when removed (m/s).
     pub vel: V,
-    /// Why: `"box"` (left the box) or `"wall N"` (crossed analytic wall N).
+    /// Why: `"box"` (left the box), `"wall N"` (crossed analytic wall N)
+    /// or `"outlet N"` (entered outlet N).
     pub through: EscapeRoute,
+    /// Its mass (kg); 0 in checkpoints written before it was recorded.
+    #[serde(default)]
+    pub mass: f64,
 }
 
 /// How a particle escaped.
@@ -31,6 +35,8 @@ pub enum EscapeRoute {
     Box,
     /// Its centre crossed analytic wall number `n` (0-based).
     Wall(usize),
+    /// Its centre entered outlet number `n` (0-based): discharged.
+    Outlet(usize),
 }
 
 /// Why a simulation could not be set up.

@@ -154,6 +154,38 @@ impl<V: Vector> Wall<V> {
         })
     }
 
+    /// Why the wall cannot be simulated, or `Ok`: every number finite, a
+    /// flat wall's normal and a 3D cylinder's axis of unit length, a
+    /// cylinder's radius positive (what a crafted checkpoint must be
+    /// checked for; the scenario reader builds only valid walls).
+    pub fn check(&self) -> Result<(), String> {
+        let unit = (self.normal.length() - 1.0).abs() < 1e-9;
+        let finite = self.point.is_finite()
+            && self.normal.is_finite()
+            && self.velocity.is_finite()
+            && self.spin.is_finite()
+            && self.motion.is_none_or(|m| {
+                m.origin.is_finite()
+                    && m.velocity.is_finite()
+                    && m.amplitude.is_finite()
+                    && m.frequency.is_finite()
+                    && m.frequency >= 0.0
+            });
+        if !finite {
+            return Err("a wall with a non-finite point, normal, velocity, spin or motion".into());
+        }
+        match self.shape {
+            Shape::Flat if !unit => Err("a flat wall whose normal is not a unit vector".into()),
+            Shape::Cylinder { radius, .. } if !(radius > 0.0 && radius.is_finite()) => {
+                Err(format!("a cylinder of radius {radius}"))
+            }
+            Shape::Cylinder { .. } if V::DIM == 3 && !unit => {
+                Err("a cylinder whose axis is not a unit vector".into())
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// True for a wall with a prescribed translation or a spin: its
     /// surface moves and it can do work on the particles.
     #[inline]

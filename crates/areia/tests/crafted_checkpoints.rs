@@ -1,6 +1,7 @@
 //! A checkpoint is input: one crafted with a valid checksum but content
 //! that cannot be continued (a missing position, a pair index out of
-//! range, no particles, a zero interval, a step beyond the end, a NaN) is
+//! range, no particles, a zero interval, a step beyond the end, a NaN, a
+//! wall that is no wall) is
 //! refused by `from_bytes` with the file's name and what is wrong, never
 //! accepted and never a panic.
 
@@ -173,5 +174,17 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
     refused(
         &edit(&|v| v["files"]["fps"] = json!(0)),
         "frames per second",
+    );
+    // a wall whose normal is not a unit vector, a cylinder of negative
+    // radius
+    refused(
+        &edit(&|v| v["params"]["walls"][0]["normal"] = json!([0.0, 3.0])),
+        "wall 0: a flat wall whose normal is not a unit vector",
+    );
+    refused(
+        &edit(&|v| {
+            v["params"]["walls"][1]["shape"] = json!({"Cylinder": {"radius": -1.0, "inside": true}})
+        }),
+        "wall 1: a cylinder of radius -1",
     );
 }

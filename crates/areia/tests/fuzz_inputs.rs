@@ -56,6 +56,43 @@ seed = 4
 every = 10
 "#;
 
+/// A spinning drum (a cylinder wall) with an outlet at its bottom: the
+/// fields of cylinders, spins and outlets.
+const DRUM: &str = r#"dimension = 2
+[box]
+min = [-0.06, -0.06]
+max = [0.06, 0.06]
+[time]
+dt = 1e-5
+steps = 50
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.5
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "cylinder"
+point = [0.0, 0.0]
+radius = 0.05
+inside = true
+angular_velocity = 3.0
+velocity = [0.0, 0.0]
+[[outlets]]
+region_min = [-0.01, -0.06]
+region_max = [0.01, -0.045]
+[[particles]]
+source = "random"
+region_min = [-0.03, -0.03]
+region_max = [0.03, 0.03]
+count = 30
+radius_range = [0.002, 0.003]
+density = 2500.0
+mass_model = "sphere"
+seed = 2
+"#;
+
 /// Values no scenario should hold, or only at an edge.
 const HOSTILE: &[&str] = &[
     "0",
@@ -139,6 +176,19 @@ fn hostile_values_in_every_field() {
     for &(a, b) in &spans {
         for v in HOSTILE {
             let text = format!("{}{v}{}", &SCENARIO[..a], &SCENARIO[b..]);
+            scenario_never_panics(&text).unwrap();
+        }
+    }
+}
+
+#[test]
+fn hostile_values_in_every_field_of_a_drum() {
+    assert!(load_str(DRUM, "fuzz.toml", Path::new(".")).is_ok());
+    let spans = value_spans(DRUM);
+    assert!(spans.len() > 20);
+    for &(a, b) in &spans {
+        for v in HOSTILE {
+            let text = format!("{}{v}{}", &DRUM[..a], &DRUM[b..]);
             scenario_never_panics(&text).unwrap();
         }
     }

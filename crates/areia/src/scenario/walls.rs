@@ -149,6 +149,15 @@ pub(super) fn walls<D: Dim>(
                         format!("must be finite (rad/s), got {x}"),
                     ));
                 }
+                // the surface speed across the box must be a number
+                let reach = (box_max - box_min).length();
+                if !(x * reach * reach).is_finite() {
+                    return Err(cx.err(
+                        v.span(),
+                        &format!("{field}.angular_velocity"),
+                        format!("{x:e} rad/s moves the surface at a non-finite speed"),
+                    ));
+                }
                 x
             }
             None => 0.0,

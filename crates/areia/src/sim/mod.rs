@@ -297,6 +297,7 @@ impl<D: Dim> Simulation<D> {
     /// [`Simulation::from_state`] checks, without building anything.
     pub fn check_resumable(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
         Self::check_state(params, s)?;
+        Self::check_walls(params)?;
         Self::check_materials(params, &s.particles)?;
         if !(params.dt > 0.0 && params.dt.is_finite()) {
             return Err(SetupError::BadTimeStep(params.dt));
@@ -311,11 +312,29 @@ impl<D: Dim> Simulation<D> {
         Ok(())
     }
 
+    /// The walls and outlets of `params` are simulable (a checkpoint's
+    /// are input).
+    fn check_walls(params: &SimParams<D>) -> Result<(), SetupError> {
+        for (k, w) in params.walls.iter().enumerate() {
+            w.check()
+                .map_err(|why| SetupError::BadState(format!("wall {k}: {why}")))?;
+        }
+        for (k, o) in params.outlets.iter().enumerate() {
+            if !(o.min.is_finite() && o.max.is_finite()) {
+                return Err(SetupError::BadState(format!(
+                    "outlet {k} has a non-finite corner"
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Continues from a saved state with the same parameters; the forces
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
     pub fn from_state(params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
         Self::check_state(&params, &s)?;
+        Self::check_walls(&params)?;
         Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
         let mut list = PairList::new();

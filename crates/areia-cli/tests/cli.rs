@@ -74,7 +74,7 @@ fn run_writes_diagnostics_escapes_and_summary() {
         .collect();
     assert_eq!(rows.len(), 21, "rows at steps 0, 100, ..., 2000");
     for r in &rows {
-        assert_eq!(r.len(), 19);
+        assert_eq!(r.len(), 20);
         let total = r[2] + r[3] + r[4] + r[5];
         assert!(
             (r[6] - total).abs() <= 1e-12 * r[6].abs(),

@@ -32,6 +32,7 @@
 pub mod body;
 pub mod checkpoint;
 pub mod contact;
+pub mod insert;
 pub mod integrate;
 pub mod math;
 pub mod measure;

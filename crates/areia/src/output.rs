@@ -13,7 +13,7 @@ use crate::particles::Particles;
 use crate::sim::{Escape, EscapeRoute, Sample};
 
 /// Column names of `diagnostics.csv`, in order (SI units).
-pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed,wall_work";
+pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed,wall_work,inserted";
 
 /// Writes [`Sample`]s as CSV rows. Floats use Rust's shortest round-trip
 /// representation in exponent form (`6.3774e-2`), so the file holds the
@@ -40,7 +40,7 @@ impl<W: Write> DiagnosticsWriter<W> {
         let e = &s.energies;
         writeln!(
             self.w,
-            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             s.step,
             s.time,
             e.kinetic,
@@ -60,6 +60,7 @@ impl<W: Write> DiagnosticsWriter<W> {
             e.rolling_dissipated,
             e.removed,
             e.wall_work,
+            e.inserted,
         )?;
         self.w.flush()
     }
@@ -68,7 +69,7 @@ impl<W: Write> DiagnosticsWriter<W> {
 /// The units and meaning of each `diagnostics.csv` column, in header
 /// order, as `diagnostics_units.csv` holds them (`column,unit,meaning`), so
 /// that the agreed header stays a plain CSV header.
-pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 19] = [
+pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 20] = [
     ("step", "1", "step number"),
     ("time", "s", "simulated time"),
     (
@@ -127,6 +128,11 @@ pub const DIAGNOSTICS_UNITS: [(&str, &str, &str); 19] = [
         "wall_work",
         "J",
         "work done on the particles by moving walls since the start (total subtracts it)",
+    ),
+    (
+        "inserted",
+        "J",
+        "kinetic and potential energy brought in by inserted particles since the start (total subtracts it)",
     ),
 ];
 
@@ -194,7 +200,7 @@ mod tests {
         let names: Vec<&str> = DIAGNOSTICS_UNITS.iter().map(|c| c.0).collect();
         assert_eq!(names.join(","), DIAGNOSTICS_HEADER);
         let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-        assert_eq!(row.len(), 19);
+        assert_eq!(row.len(), 20);
         assert_eq!(row[1].parse::<f64>().unwrap(), 0.1 + 0.2);
         assert_eq!(row[2].parse::<f64>().unwrap(), 1.0 / 3.0);
         assert_eq!(row[6].parse::<f64>().unwrap(), s.energies.total());
@@ -208,6 +214,7 @@ mod tests {
             rolling_dissipated: 3e-3,
             removed: 7.0,
             wall_work: -0.5,
+            inserted: 0.25,
             ..s.energies
         };
         let path = std::env::temp_dir().join(format!("areia-diag-{}.csv", std::process::id()));
@@ -275,7 +282,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
     let mut out = Vec::new();
     for line in text.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();
-        if v.len() != 12 && v.len() != 18 && v.len() != 19 {
+        if ![12, 18, 19, 20].contains(&v.len()) {
             continue;
         }
         let f = |k: usize| v[k].parse::<f64>().unwrap_or(f64::NAN);
@@ -297,6 +304,7 @@ pub fn read_diagnostics(path: &Path) -> io::Result<Vec<Sample>> {
                         rolling_dissipated: f(16),
                         removed: f(17),
                         wall_work: if v.len() >= 19 { f(18) } else { 0.0 },
+                        inserted: if v.len() >= 20 { f(19) } else { 0.0 },
                         ..Default::default()
                     }
                 } else {

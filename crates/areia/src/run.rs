@@ -73,6 +73,10 @@ pub struct Summary {
     /// Of those, the particles discharged through the outlets: count and
     /// mass (kg); `None` without outlets.
     pub discharged: Option<(u64, f64)>,
+    /// Particles inserted during the run (`None` without inserters).
+    pub inserted: Option<u64>,
+    /// Mobile particles at the end.
+    pub mobile_end: usize,
     /// Verlet-list builds.
     pub list_builds: u64,
     /// The error that stopped the run early, if any.
@@ -133,6 +137,15 @@ impl Summary {
             },
             format!("pair-list builds   {}", self.list_builds),
         ];
+        if let Some(n) = self.inserted {
+            v.insert(
+                v.len() - 2,
+                format!(
+                    "inserted           {n} ({} mobile particles at the end)",
+                    self.mobile_end
+                ),
+            );
+        }
         if self.max_overlap_rel > OVERLAP_GUARD {
             v.push(format!(
                 "warning            the largest overlap, {:.2} % of the smaller radius, exceeds the usual DEM guard of {:.0} %: contact forces and packing are those of softer grains; raise the stiffness (k_r, or the Young's modulus) or lower the impact speed",
@@ -653,6 +666,8 @@ fn run_loop<D: Dim>(
         max_overlap: tally.max_overlap,
         max_overlap_rel: tally.max_overlap_rel,
         escaped: sim.escapes().len(),
+        inserted: (!sim.params().inserters.is_empty()).then(|| sim.inserted().iter().sum()),
+        mobile_end: sim.particles.mobile_count(),
         discharged: (!sim.params().outlets.is_empty()).then(|| {
             sim.discharged()
                 .iter()

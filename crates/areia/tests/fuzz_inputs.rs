@@ -56,8 +56,9 @@ seed = 4
 every = 10
 "#;
 
-/// A spinning drum (a cylinder wall) with an outlet at its bottom: the
-/// fields of cylinders, spins and outlets.
+/// A spinning drum (a cylinder wall) with an outlet at its bottom and an
+/// inserter inside: the fields of cylinders, spins, outlets and
+/// inserters (the insertion is due at the first step).
 const DRUM: &str = r#"dimension = 2
 [box]
 min = [-0.06, -0.06]
@@ -82,6 +83,18 @@ velocity = [0.0, 0.0]
 [[outlets]]
 region_min = [-0.01, -0.06]
 region_max = [0.01, -0.045]
+[[insert]]
+region_min = [-0.02, 0.0]
+region_max = [0.02, 0.02]
+rate = 1e6
+count = 5
+radius_range = [0.002, 0.003]
+density = 2500.0
+mass_model = "sphere"
+velocity = [0.0, -0.5]
+seed = 3
+interval = 1e-5
+type = 1
 [[particles]]
 source = "random"
 region_min = [-0.03, -0.03]

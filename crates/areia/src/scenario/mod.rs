@@ -105,6 +105,7 @@ pub(crate) fn read_text(path: &Path, limit: u64) -> Result<String, ScenarioError
     })
 }
 
+mod insert;
 mod laws;
 mod output;
 pub mod overrides;
@@ -417,6 +418,7 @@ const KEYS: &[&str] = &[
     "history",
     "image_width",
     "inertia",
+    "insert",
     "inside",
     "integrator",
     "interval",
@@ -440,6 +442,7 @@ const KEYS: &[&str] = &[
     "name",
     "normal",
     "origin",
+    "rate",
     "outlets",
     "output",
     "overlap_limit",
@@ -1071,6 +1074,32 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     }
 
+    let inserters =
+        insert::inserters::<D>(cx, raw, (box_min, box_max), &laws, particles.len(), dt)?;
+    // the inserted particles need memory too: each with its share of a
+    // dense packing's pairs (about ten within the cutoff)
+    let poured: u64 = inserters.iter().map(|i| i.count).sum();
+    if let Some(limit) = memory_limit()
+        && poured > 0
+    {
+        let more = poured as f64 * (BYTES_PER_PARTICLE + 10.0 * BYTES_PER_PAIR);
+        if memory_estimate.total() + more > limit as f64 {
+            let k = inserters
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, i)| i.count)
+                .map_or(0, |(k, _)| k);
+            return Err(cx.err(
+                raw.insert[k].get_ref().count.span(),
+                &format!("insert[{k}].count"),
+                format!(
+                    "pouring {poured} particles would need about {:.1} GiB, more than the {:.1} GiB of this machine; lower count",
+                    (memory_estimate.total() + more) / GIB,
+                    limit as f64 / GIB
+                ),
+            ));
+        }
+    }
     let mut params = SimParams::new(box_min, box_max, dt, laws.table.laws()[0]);
     params.laws = laws.table;
     params.periodic = periodic;
@@ -1078,6 +1107,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     params.fields = fields;
     params.walls = walls;
     params.outlets = walls::outlets::<D>(cx, raw, (box_min, box_max))?;
+    params.inserters = inserters;
     params.search = search;
     params.skin = skin;
     params.overlap_limit = overlap_limit;

@@ -21,10 +21,32 @@ pub(super) struct Raw {
     #[serde(default)]
     pub outlets: Vec<S<RawOutlet>>,
     #[serde(default)]
+    pub insert: Vec<S<RawInsert>>,
+    #[serde(default)]
     pub particles: Vec<S<RawSource>>,
     #[serde(default)]
     pub materials: Vec<S<RawMaterial>>,
     pub output: Option<RawOutput>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawInsert {
+    pub region_min: S<Vec<f64>>,
+    pub region_max: S<Vec<f64>>,
+    pub rate: S<f64>,
+    pub count: S<i64>,
+    pub radius: Option<S<f64>>,
+    pub radius_range: Option<S<Vec<f64>>>,
+    pub density: S<f64>,
+    pub mass_model: Option<S<String>>,
+    pub inertia: Option<S<String>>,
+    pub velocity: Option<S<Vec<f64>>>,
+    pub material: Option<S<String>>,
+    #[serde(rename = "type")]
+    pub kind: Option<S<i64>>,
+    pub seed: Option<u64>,
+    pub interval: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

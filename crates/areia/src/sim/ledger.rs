@@ -37,6 +37,10 @@ pub struct Energies {
     /// in, so [`Energies::total`] subtracts it.
     #[serde(default)]
     pub wall_work: f64,
+    /// Kinetic and potential energy of the particles inserted since the
+    /// start: energy put in, so [`Energies::total`] subtracts it.
+    #[serde(default)]
+    pub inserted: f64,
 }
 
 impl Energies {
@@ -53,6 +57,7 @@ impl Energies {
             + self.rolling_dissipated
             + self.removed
             - self.wall_work
+            - self.inserted
     }
 
     /// All energy dissipated so far (normal dashpot, friction, rolling).

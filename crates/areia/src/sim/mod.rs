@@ -144,6 +144,9 @@ pub struct Simulation<D: Dim> {
     dissipated: [f64; 3],
     /// energy of the particles removed
     removed: f64,
+    /// particles placed by each inserter so far, and their energy (J)
+    inserted: Vec<u64>,
+    inserted_energy: f64,
     contact_count: usize,
     /// work of the moving walls on the particles since the start (J)
     wall_work: f64,
@@ -219,6 +222,8 @@ impl<D: Dim> Simulation<D> {
             springs: [0.0; 2],
             dissipated: [0.0; 3],
             removed: 0.0,
+            inserted: Vec::new(),
+            inserted_energy: 0.0,
             contact_count: 0,
             wall_work: 0.0,
             wall_work_new: 0.0,
@@ -278,6 +283,8 @@ impl<D: Dim> Simulation<D> {
             springs: self.springs,
             dissipated: self.dissipated,
             removed: self.removed,
+            inserted: self.inserted.clone(),
+            inserted_energy: self.inserted_energy,
             wall_work: self.wall_work,
             wall_work_next: self.wall_work_next,
             wall_ref: self.wall_ref.clone(),
@@ -359,6 +366,8 @@ impl<D: Dim> Simulation<D> {
         sim.springs = s.springs;
         sim.dissipated = s.dissipated;
         sim.removed = s.removed;
+        sim.inserted = s.inserted;
+        sim.inserted_energy = s.inserted_energy;
         sim.wall_work = s.wall_work;
         sim.wall_work_next = s.wall_work_next;
         sim.wall_ref = s.wall_ref;
@@ -458,7 +467,13 @@ impl<D: Dim> Simulation<D> {
         if !(params.skin >= 0.0 && params.skin.is_finite()) {
             return Err(SetupError::BadSkin(params.skin));
         }
-        let two_r = 2.0 * particles.max_radius() + params.skin;
+        // particles inserted later must fit the grid too
+        let r_max = params
+            .inserters
+            .iter()
+            .map(|i| i.max_radius())
+            .fold(particles.max_radius(), f64::max);
+        let two_r = 2.0 * r_max + params.skin;
         let search = match params.search {
             SearchKind::BruteForce => (Search::BruteForce, None),
             SearchKind::CellGrid { cell_size } => {
@@ -688,6 +703,7 @@ impl<D: Dim> Simulation<D> {
             rolling_dissipated: self.dissipated[2],
             removed: self.removed,
             wall_work: self.wall_work,
+            inserted: self.inserted_energy,
         }
     }
 
@@ -814,7 +830,98 @@ impl<D: Dim> Simulation<D> {
                 suggested_dt: self.advice_dt(),
             });
         }
+        if !self.params.inserters.is_empty() {
+            self.insert_due();
+        }
         Ok(StepReport { escaped })
+    }
+
+    /// The particles inserted so far by each inserter, in the order of
+    /// [`SimParams::inserters`].
+    pub fn inserted(&self) -> Vec<u64> {
+        (0..self.params.inserters.len())
+            .map(|k| self.inserted.get(k).copied().unwrap_or(0))
+            .collect()
+    }
+
+    /// Runs the insertion events due at this step: each inserter places
+    /// what brings it to its target, clear of every particle, wall and
+    /// other new particle; the forces of the new state are then evaluated
+    /// (the list is rebuilt for the new particles), so the next step is an
+    /// ordinary one and the ledger's predicted work holds.
+    fn insert_due(&mut self) {
+        let step = self.step;
+        let t = self.time;
+        self.inserted.resize(self.params.inserters.len(), 0);
+        let mut added = 0;
+        for k in 0..self.params.inserters.len() {
+            let ins = self.params.inserters[k];
+            if step % ins.every != 0 {
+                continue;
+            }
+            let need = ins.target(t).saturating_sub(self.inserted[k]);
+            if need == 0 {
+                continue;
+            }
+            // the particles that may reach into the region
+            let p = &self.particles;
+            let reach = ins.max_radius() + p.max_radius();
+            let (mut lo, mut hi) = (ins.min, ins.max);
+            for a in 0..D::DIM {
+                lo.set(a, lo.get(a) - reach);
+                hi.set(a, hi.get(a) + reach);
+            }
+            let near: Vec<(D::Vector, f64)> = (0..p.len())
+                .filter(|&i| p.pos[i].within(lo, hi))
+                .map(|i| (p.pos[i], p.radius[i]))
+                .collect();
+            let walls = &self.params.walls;
+            let clear = |x: D::Vector, r: f64| walls.iter().all(|w| w.distance(x) >= r);
+            let new = ins.place(k, step, need, &near, &clear);
+            for init in new {
+                self.particles.push(init);
+                let i = self.particles.len() - 1;
+                let (kin, rot, pot) = self.particle_energy(i, self.particles.vel[i]);
+                self.inserted_energy += kin + rot + pot;
+                self.inserted[k] += 1;
+                added += 1;
+            }
+        }
+        if added > 0 {
+            self.grow_aux();
+            self.compute_forces();
+        }
+    }
+
+    /// Extends the integrator's per-particle arrays that are in use to
+    /// particles appended since they were sized: zero for the work and
+    /// displacement arrays; the central difference's previous step as a
+    /// uniform motion (`x − v Δt`, `v`, `ω`).
+    fn grow_aux(&mut self) {
+        let p = &self.particles;
+        let n = p.len();
+        let dt = self.params.dt;
+        let a = &mut self.aux;
+        let grow = |v: &mut Vec<D::Vector>, f: &dyn Fn(usize) -> D::Vector| {
+            if !v.is_empty() {
+                let k = v.len();
+                v.extend((k..n).map(f));
+            }
+        };
+        grow(&mut a.x_prev, &|i| p.pos[i] - p.vel[i] * dt);
+        grow(&mut a.v_prev, &|i| p.vel[i]);
+        grow(&mut a.disp, &|_| D::Vector::ZERO);
+        grow(&mut a.f_damp, &|_| D::Vector::ZERO);
+        grow(&mut a.f_tan, &|_| D::Vector::ZERO);
+        let grow_w = |v: &mut Vec<D::Angular>, f: &dyn Fn(usize) -> D::Angular| {
+            if !v.is_empty() {
+                let k = v.len();
+                v.extend((k..n).map(f));
+            }
+        };
+        grow_w(&mut a.w_prev, &|i| p.omega[i]);
+        grow_w(&mut a.dtheta, &|_| D::Angular::ZERO);
+        grow_w(&mut a.t_tan, &|_| D::Angular::ZERO);
     }
 
     /// The time step to advise after a failure: t_c / 50 when it is below

@@ -58,6 +58,8 @@ pub struct SimParams<D: Dim> {
     pub walls: Vec<Wall<D::Vector>>,
     /// Outlets: regions that remove the particles entering them.
     pub outlets: Vec<crate::wall::Outlet<D::Vector>>,
+    /// Inserters: regions that add particles at a rate.
+    pub inserters: Vec<crate::insert::Inserter<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,
     /// Verlet skin (m): the pair list holds pairs closer than
@@ -88,6 +90,7 @@ impl<D: Dim> SimParams<D> {
             },
             walls: Vec::new(),
             outlets: Vec::new(),
+            inserters: Vec::new(),
             search: SearchKind::CellGrid { cell_size: None },
             skin: 0.0,
             overlap_limit: 0.5,

@@ -151,6 +151,11 @@ pub struct SimState<D: Dim> {
     pub(super) springs: [f64; 2],
     pub(super) dissipated: [f64; 3],
     pub(super) removed: f64,
+    /// particles placed by each inserter, and their energy
+    #[serde(default)]
+    pub(super) inserted: Vec<u64>,
+    #[serde(default)]
+    pub(super) inserted_energy: f64,
     /// work of the moving walls on the particles, and its predicted share
     /// of the next step
     #[serde(default)]

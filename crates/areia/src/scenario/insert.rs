@@ -1,0 +1,175 @@
+//! Inserters (`[[insert]]`): regions that add particles at a rate
+//! ([`crate::insert::Inserter`]).
+
+use super::raw::*;
+use super::{Cx, R};
+use crate::insert::Inserter;
+use crate::math::{Dim, Vector};
+
+/// The inserters of the scenario; `initial` particles exist at t = 0 and
+/// `dt` is the time step.
+pub(super) fn inserters<D: Dim>(
+    cx: &Cx,
+    raw: &Raw,
+    (box_min, box_max): (D::Vector, D::Vector),
+    laws: &super::laws::Laws,
+    initial: usize,
+    dt: f64,
+) -> R<Vec<Inserter<D::Vector>>> {
+    let mut out = Vec::new();
+    let mut total = initial as u64;
+    for (k, s) in raw.insert.iter().enumerate() {
+        let field = format!("insert[{k}]");
+        let f = |name: &str| format!("{field}.{name}");
+        let r = s.get_ref();
+        let min: D::Vector = cx.vector(&r.region_min, &f("region_min"))?;
+        let max: D::Vector = cx.vector(&r.region_max, &f("region_max"))?;
+        let radius = match (&r.radius, &r.radius_range) {
+            (Some(a), None) => {
+                let a = cx.positive(a, &f("radius"))?;
+                [a, a]
+            }
+            (None, Some(v)) => {
+                let x = v.get_ref();
+                if x.len() != 2 || !(x[0] > 0.0 && x[0] <= x[1] && x[1].is_finite()) {
+                    return Err(cx.err(
+                        v.span(),
+                        &f("radius_range"),
+                        "must be [min, max] with 0 < min <= max, finite (m)",
+                    ));
+                }
+                [x[0], x[1]]
+            }
+            (Some(_), Some(v)) => {
+                return Err(cx.err(
+                    v.span(),
+                    &f("radius_range"),
+                    "give radius or radius_range, not both",
+                ));
+            }
+            (None, None) => {
+                return Err(cx.err(
+                    s.span(),
+                    &f("radius"),
+                    "missing: radius (m) or radius_range = [min, max]",
+                ));
+            }
+        };
+        for a in 0..D::DIM {
+            let axis = ["x", "y", "z"][a];
+            if min.get(a) < box_min.get(a) || max.get(a) > box_max.get(a) {
+                return Err(cx.err(
+                    s.span(),
+                    &field,
+                    format!("the region must lie inside the box (along {axis})"),
+                ));
+            }
+            if max.get(a) - min.get(a) < 2.0 * radius[1] {
+                return Err(cx.err(
+                    r.region_max.span(),
+                    &f("region_max"),
+                    format!("the region is thinner than a particle along {axis}"),
+                ));
+            }
+        }
+        let rate = cx.positive(&r.rate, &f("rate"))?;
+        let count = cx.count(&r.count, &f("count"))? as u64;
+        total = total.saturating_add(count);
+        if total > super::sources::MAX_PARTICLES as u64 {
+            return Err(cx.err(
+                r.count.span(),
+                &f("count"),
+                format!(
+                    "{total} particles in all is more than this build allows ({:.0e})",
+                    super::sources::MAX_PARTICLES as f64
+                ),
+            ));
+        }
+        let rho = cx.positive(&r.density, &f("density"))?;
+        let model = match &r.mass_model {
+            Some(m) => cx.choice(m, &f("mass_model"), &["sphere", "disc"])?,
+            None if D::DIM == 3 => "sphere",
+            None => {
+                return Err(cx.err(
+                    r.density.span(),
+                    &f("mass_model"),
+                    "in 2D say whether density is per volume (mass_model = \"sphere\", kg/m^3) or per area (\"disc\", kg/m^2)",
+                ));
+            }
+        };
+        if model == "disc" && D::DIM == 3 {
+            return Err(cx.err(
+                r.mass_model.as_ref().map_or(s.span(), |m| m.span()),
+                &f("mass_model"),
+                "\"disc\" is for 2D scenarios",
+            ));
+        }
+        let (mass_coefficient, mass_power) = if model == "disc" {
+            (rho * std::f64::consts::PI, 2)
+        } else {
+            (rho * 4.0 / 3.0 * std::f64::consts::PI, 3)
+        };
+        let m_max = mass_coefficient * radius[1].powi(mass_power);
+        if !(m_max.is_finite() && mass_coefficient * radius[0].powi(mass_power) > 0.0) {
+            return Err(cx.err(
+                r.density.span(),
+                &f("density"),
+                "the particles' mass comes out zero or not finite",
+            ));
+        }
+        let inertia_factor = match &r.inertia {
+            None => crate::particles::SPHERE_INERTIA,
+            Some(i) => match cx.choice(i, &f("inertia"), &["sphere", "disc", "none"])? {
+                "sphere" => crate::particles::SPHERE_INERTIA,
+                "disc" if D::DIM == 2 => crate::particles::DISC_INERTIA,
+                "disc" => {
+                    return Err(cx.err(
+                        i.span(),
+                        &f("inertia"),
+                        "\"disc\" (I = m R^2 / 2) is for 2D discs",
+                    ));
+                }
+                _ => 0.0,
+            },
+        };
+        let velocity = match &r.velocity {
+            Some(v) => cx.vector(v, &f("velocity"))?,
+            None => D::Vector::ZERO,
+        };
+        if !(velocity.length_squared() * m_max).is_finite() {
+            return Err(cx.err(
+                r.velocity.as_ref().map_or(s.span(), |v| v.span()),
+                &f("velocity"),
+                "the particles' kinetic energy is not finite",
+            ));
+        }
+        let kind = match &r.kind {
+            Some(t) if (0..=u32::MAX as i64).contains(t.get_ref()) => *t.get_ref() as u32,
+            Some(t) => {
+                return Err(cx.err(t.span(), &f("type"), format!("must be 0..={}", u32::MAX)));
+            }
+            None => 0,
+        };
+        let interval = match &r.interval {
+            Some(i) => cx.positive(i, &f("interval"))?,
+            None => 0.01,
+        };
+        let every = (interval / dt).round().clamp(1.0, 1e12) as u64;
+        out.push(Inserter {
+            min,
+            max,
+            rate,
+            count,
+            every,
+            radius,
+            mass_coefficient,
+            mass_power,
+            inertia_factor,
+            velocity,
+            material: laws.material(cx, &r.material, &f("material"), false)?,
+            kind,
+            seed: r.seed.unwrap_or(0),
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,170 @@
+//! Insertion during a run (pouring): the count follows the rate and stops
+//! at the total, new particles overlap nothing, the ledger counts their
+//! energy, and a run resumed from any state inserts exactly the particles
+//! an uninterrupted run does.
+
+use areia::math::D2;
+use areia::scenario::{AnyScenario, load_str};
+use areia::sim::Simulation;
+
+/// A 2D hopper filled from above: two plane walls at 60° to the
+/// horizontal leave a 30 mm slot at the bottom, an outlet under it; an
+/// inserter pours 400 discs/s (1000 in all) into the top of the box.
+const POUR: &str = r#"
+dimension = 2
+[box]
+min = [0.0, -0.02]
+max = [0.2, 0.3]
+[time]
+dt = 1e-5
+duration = 1.0
+[search]
+skin = 0.0008
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.5
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+sides = ["x_min", "x_max"]
+[[walls]]
+kind = "plane"
+point = [0.085, 0.0]
+normal = [0.8660254037844386, 0.5]
+[[walls]]
+kind = "plane"
+point = [0.115, 0.0]
+normal = [-0.8660254037844386, 0.5]
+[[outlets]]
+region_min = [0.0, -0.02]
+region_max = [0.2, -0.005]
+[[insert]]
+region_min = [0.01, 0.22]
+region_max = [0.19, 0.29]
+rate = 400.0
+count = 1000
+radius_range = [0.0018, 0.0022]
+density = 2500.0
+mass_model = "sphere"
+velocity = [0.0, -0.5]
+seed = 7
+interval = 0.01
+[[particles]]
+source = "list"
+particles = [{ pos = [0.1, 0.2] }]
+radius = 0.002
+density = 2500.0
+mass_model = "sphere"
+"#;
+
+fn sim(text: &str) -> Simulation<D2> {
+    let AnyScenario::D2(s) = load_str(text, "pour.toml", std::path::Path::new(".")).unwrap() else {
+        panic!("2D expected")
+    };
+    s.simulation().unwrap()
+}
+
+/// The smallest gap between two particles' surfaces (m, negative for an
+/// overlap) among those of `ids`, and against the others.
+fn worst_gap(s: &Simulation<D2>, ids: &[u64]) -> f64 {
+    let p = &s.particles;
+    let mut worst = f64::INFINITY;
+    for i in 0..p.len() {
+        if !ids.contains(&p.id[i]) {
+            continue;
+        }
+        for j in 0..p.len() {
+            if j != i {
+                let d = (p.pos[i] - p.pos[j]).length() - p.radius[i] - p.radius[j];
+                worst = worst.min(d);
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn an_inserter_pours_at_its_rate_clear_of_everything() {
+    let mut s = sim(POUR);
+    let dt = s.params().dt;
+    let e0 = s.energies().total();
+    let mut seen: Vec<u64> = s.particles.id.clone();
+    for k in 1..=30u64 {
+        // one insertion event (every 0.01 s): 4 new discs each
+        s.run((0.01 / dt).round() as u64).unwrap();
+        let t = s.time();
+        let expect = ((400.0 * t + 1e-9).floor() as u64).min(1000);
+        assert_eq!(s.inserted(), vec![expect], "at t = {t}");
+        let new: Vec<u64> = s
+            .particles
+            .id
+            .iter()
+            .copied()
+            .filter(|i| !seen.contains(i))
+            .collect();
+        assert_eq!(new.len() as u64, 4, "event {k}");
+        // placed clear of every particle (and of each other)
+        let gap = worst_gap(&s, &new);
+        assert!(gap >= 0.0, "event {k}: a new disc overlaps by {:e} m", -gap);
+        seen.extend(new);
+        if k == 4 {
+            // 0.04 s: nothing has touched yet; in free fall the ledger
+            // closes to round-off with 16 insertions counted (3.9e-15)
+            let e = s.energies();
+            let r = (e.total() - e0) / e.inserted;
+            assert!(r.abs() < 1e-13, "free fall: ledger residual {r:e}");
+        }
+    }
+    // 0.3 s: 120 poured, the first ones have landed in the hopper
+    assert_eq!(s.inserted(), vec![120]);
+    assert_eq!(s.particles.mobile_count(), 121 - s.escapes().len());
+    let e = s.energies();
+    assert!(e.inserted > 0.0);
+    let residual = (e.total() - e0) / e.inserted;
+    // the impacts' discretisation (t_c / dt = 20): 8.8e-4 measured
+    assert!(residual.abs() < 2e-3, "ledger residual {residual:e}");
+}
+
+#[test]
+fn an_inserter_stops_at_its_count() {
+    let text = POUR.replace("count = 1000", "count = 10");
+    let mut s = sim(&text);
+    for (steps, n) in [(1000, 4), (1000, 8), (1000, 10), (20_000, 10)] {
+        s.run(steps).unwrap();
+        assert_eq!(s.inserted(), vec![n], "at t = {}", s.time());
+    }
+    assert_eq!(s.particles.len() + s.escapes().len(), 11);
+}
+
+/// Stopped at any step and continued from its state, the pour inserts the
+/// same particles at the same places: positions, velocities and ids
+/// bitwise equal to the uninterrupted run's.
+#[test]
+fn a_resumed_pour_inserts_the_same_particles() {
+    let n = 25_000u64;
+    let mut whole = sim(POUR);
+    whole.run(n).unwrap();
+    for cut in [9_999u64, 10_000, 17_321] {
+        let mut a = sim(POUR);
+        a.run(cut).unwrap();
+        let state = a.state();
+        let bytes = serde_json::to_vec(&state).unwrap();
+        let state = serde_json::from_slice(&bytes).unwrap();
+        let mut b = Simulation::from_state(a.params().clone(), state).unwrap();
+        b.run(n - cut).unwrap();
+        assert_eq!(b.inserted(), whole.inserted(), "cut at {cut}");
+        assert_eq!(b.particles.id, whole.particles.id, "cut at {cut}");
+        let bits = |s: &Simulation<D2>| -> Vec<u64> {
+            s.particles
+                .pos
+                .iter()
+                .chain(&s.particles.vel)
+                .flat_map(|v| [v.x.to_bits(), v.y.to_bits()])
+                .collect()
+        };
+        assert_eq!(bits(&b), bits(&whole), "cut at {cut}");
+    }
+}

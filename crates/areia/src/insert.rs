@@ -68,6 +68,36 @@ impl<V: Vector> Inserter<V> {
         }
     }
 
+    /// Why the inserter cannot run, or `Ok` (a checkpoint's inserters are
+    /// input; the scenario reader builds only valid ones).
+    pub fn check(&self) -> Result<(), String> {
+        let [r0, r1] = self.radius;
+        let m = self.mass_coefficient * r0.powi(self.mass_power);
+        let ok = self.min.is_finite()
+            && self.max.is_finite()
+            && (0..V::DIM).all(|k| self.max.get(k) - self.min.get(k) >= 2.0 * r1)
+            && self.rate > 0.0
+            && self.rate.is_finite()
+            && self.every >= 1
+            && r0 > 0.0
+            && r0 <= r1
+            && r1.is_finite()
+            && matches!(self.mass_power, 2 | 3)
+            && m > 0.0
+            && (self.mass_coefficient * r1.powi(self.mass_power)).is_finite()
+            && self.inertia_factor >= 0.0
+            && self.inertia_factor.is_finite()
+            && self.velocity.is_finite();
+        if ok {
+            Ok(())
+        } else {
+            Err(
+                "an inserter with an invalid region, rate, interval, radius, mass or velocity"
+                    .into(),
+            )
+        }
+    }
+
     /// The largest radius it inserts (m).
     pub fn max_radius(&self) -> f64 {
         self.radius[1]

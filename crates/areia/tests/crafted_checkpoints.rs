@@ -187,4 +187,16 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
         }),
         "wall 1: a cylinder of radius -1",
     );
+    // an inserter whose events come every 0 steps
+    refused(
+        &edit(&|v| {
+            v["params"]["inserters"] = json!([{
+                "min": [0.0, 0.1], "max": [0.2, 0.2], "rate": 100.0, "count": 5,
+                "every": 0, "radius": [0.005, 0.005], "mass_coefficient": 1000.0,
+                "mass_power": 3, "inertia_factor": 0.4, "velocity": [0.0, 0.0],
+                "material": 0, "kind": 0, "seed": 1
+            }])
+        }),
+        "inserter 0: an inserter with an invalid",
+    );
 }

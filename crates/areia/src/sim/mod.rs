@@ -326,6 +326,10 @@ impl<D: Dim> Simulation<D> {
             w.check()
                 .map_err(|why| SetupError::BadState(format!("wall {k}: {why}")))?;
         }
+        for (k, i) in params.inserters.iter().enumerate() {
+            i.check()
+                .map_err(|why| SetupError::BadState(format!("inserter {k}: {why}")))?;
+        }
         for (k, o) in params.outlets.iter().enumerate() {
             if !(o.min.is_finite() && o.max.is_finite()) {
                 return Err(SetupError::BadState(format!(

@@ -57,8 +57,10 @@ pub struct SimParams<D: Dim> {
     /// Analytic walls.
     pub walls: Vec<Wall<D::Vector>>,
     /// Outlets: regions that remove the particles entering them.
+    #[serde(default)]
     pub outlets: Vec<crate::wall::Outlet<D::Vector>>,
     /// Inserters: regions that add particles at a rate.
+    #[serde(default)]
     pub inserters: Vec<crate::insert::Inserter<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,

@@ -8,6 +8,7 @@ Usage:
   python3 bench/compare_peers.py s2 --nx 80 --ny 80 --nz 40 --steps 150 --pairs 3 --threads 2 --np 2
   python3 bench/compare_peers.py s3 --N 10000 --steps 1000 --pairs 3 --threads 1 --np 1
   python3 bench/compare_peers.py s2 --trace     # KE and rotational KE side by side, 1000 steps
+  python3 bench/compare_peers.py drum --length 0.06 --warm 20000 --steps 500 --pairs 3 --threads 1 --np 1
 
 S2: LAMMPS runs shared/peers/lammps/s2_chute3d.in with no warm-up and
 writes its initial state (lattice, ids, the deck's sin(id) velocities);
@@ -18,6 +19,15 @@ N spheres with shared/peers/liggghts/s3_hertz_bed.in (settle = 1), writes
 the settled bed, and both codes time `steps` steps of that bed (areia
 reads it without its contact history, which builds up again within a few
 steps; the peers' own timing is of the bed read from the restart).
+
+drum: a 3D rotating drum (radius 0.1 m, axis along x, `--length` long,
+3 rad/s) half filled with spheres of d = 2 mm on a simple cubic lattice
+(a = 2.05 mm; --length 0.06 gives about 10^5): LAMMPS builds the fill
+(create_atoms in the lower half of the drum), turns the drum for `--warm`
+steps (the bed collapses and flows) and writes it; both codes time
+`--steps` steps from it (areia without the contact history); Hooke with history (k_n = 2e3, gamma_n = 50, mu = 0.5),
+the drum a rotating cylinder region (`fix wall/gran/region` with `rotate`
+in LAMMPS, a spinning cylinder wall in areia), flat ends at rest.
 
 Each code's own loop timer is used: LAMMPS's and LIGGGHTS's `Loop time of
 T on P procs for S steps`, areia's `wall time` (the step loop only).
@@ -163,6 +173,119 @@ def s3(args, work):
           f"areia {args.threads} thread(s)", f"LIGGGHTS {args.np} process(es)")
 
 
+# ------------------------------------------------------------------ drum
+
+DRUM_FILL = """units           si
+atom_style      sphere
+atom_modify     map array
+boundary        f f f
+newton          off
+comm_modify     vel yes
+region          box block -${hl} ${hl} -0.102 0.102 -0.102 0.102 units box
+create_box      1 box
+region          inner cylinder x 0 0 0.098 -${hf} ${hf} side in units box
+region          low block INF INF INF INF INF -0.001 units box
+region          fill intersect 2 inner low
+lattice         sc 0.00205
+create_atoms    1 region fill
+set             type 1 diameter 0.002
+set             type 1 density 2500
+velocity        all set 0 0 0
+"""
+
+DRUM_PHYSICS = """pair_style      gran/hooke/history 2e3 NULL 50.0 NULL 0.5 1
+pair_coeff      * *
+neighbor        0.0002 bin
+neigh_modify    delay 0 every 1 check yes
+timestep        5e-6
+fix             1 all nve/sphere
+fix             2 all gravity 9.81 vector 0 0 -1
+variable        theta equal 3.0*elapsed*dt
+region          drum cylinder x 0 0 0.1 -${hl} ${hl} side in move NULL NULL NULL rotate v_theta 0 0 0 1 0 0 units box
+fix             3 all wall/gran/region hooke/history 2e3 NULL 50.0 NULL 0.5 1 region drum
+fix             4 all wall/gran hooke/history 2e3 NULL 50.0 NULL 0.5 1 xplane -${hl} ${hl}
+thermo          1000
+thermo_modify   norm no
+"""
+
+
+def drum_vars(args):
+    hl = args.length / 2
+    return ["-log", "none", "-var", "hl", repr(hl), "-var", "hf", repr(hl - 0.0012)]
+
+
+def drum_warm(work, args):
+    """The lattice fill, run `--warm` steps in the turning drum (the bed
+    collapses and starts to flow), written as text and as a restart."""
+    deck = (DRUM_FILL + DRUM_PHYSICS + f"run             {args.warm}\n"
+            f"write_dump      all custom {work}/drum.dump id type x y z vx vy vz radius mass "
+            "modify format float %.17g\n"
+            f"write_restart   {work}/drum.restart\n")
+    path = os.path.join(work, "drum_warm.in")
+    open(path, "w").write(deck)
+    subprocess.run(["lmp", "-in", path] + drum_vars(args), capture_output=True, text=True, check=True)
+
+
+def drum_deck(work, args):
+    """LAMMPS's timed run, from the warmed bed's restart."""
+    deck = (f"read_restart    {work}/drum.restart\n" + DRUM_PHYSICS +
+            f"run             {args.steps}\n")
+    path = os.path.join(work, "drum.in")
+    open(path, "w").write(deck)
+    return ["lmp", "-in", path] + drum_vars(args)
+
+
+def drum(args, work):
+    drum_warm(work, args)
+    lines = open(os.path.join(work, "drum.dump")).read().split("\n")
+    i = next(k for k, l in enumerate(lines) if l.startswith("ITEM: ATOMS"))
+    rows = sorted((l.split() for l in lines[i + 1:] if l.strip()), key=lambda r: int(r[0]))
+    with open(os.path.join(work, "drum.csv"), "w") as f:
+        f.write("x,y,z,vx,vy,vz,radius,mass\n")
+        for r in rows:
+            f.write(",".join(r[2:10]) + "\n")
+    hl = args.length / 2
+    text = f"""dimension = 3
+[box]
+min = [{-hl!r}, -0.102, -0.102]
+max = [{hl!r}, 0.102, 0.102]
+[time]
+dt = 5e-6
+steps = {args.steps}
+[search]
+skin = 0.0002
+[contact.particle]
+law = "linear"
+k_r = 2e3
+gamma_n = 50.0
+friction = 0.5
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "cylinder"
+point = [0.0, 0.0, 0.0]
+axis = [1.0, 0.0, 0.0]
+radius = 0.1
+angular_velocity = 3.0
+[[walls]]
+kind = "box"
+sides = ["x_min", "x_max"]
+[[particles]]
+source = "csv"
+file = "drum.csv"
+overlap_tolerance = 0.1
+[output]
+every = 100
+"""
+    sc = os.path.join(work, "drum.toml")
+    open(sc, "w").write(text)
+    n = len(rows)
+    pairs(lambda: run_areia(sc, args.threads, work)[0],
+          lambda: peer(mpirun(args.np) + drum_deck(work, args), n), args.pairs,
+          f"3D drum, N = {n}, {args.steps} steps after {args.warm} in LAMMPS", f"areia {args.threads} thread(s)",
+          f"LAMMPS {args.np} process(es)")
+
+
 # ------------------------------------------------------------------ common
 
 def peer(cmd, n):
@@ -185,7 +308,9 @@ def pairs(a, b, n, title, na, nb):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("case", choices=["s2", "s3"])
+    ap.add_argument("case", choices=["s2", "s3", "drum"])
+    ap.add_argument("--length", type=float, default=0.06, help="drum: its length along the axis (m)")
+    ap.add_argument("--warm", type=int, default=20000, help="drum: LAMMPS steps before the timed runs")
     ap.add_argument("--nx", type=int, default=40)
     ap.add_argument("--ny", type=int, default=20)
     ap.add_argument("--nz", type=int, default=40)
@@ -199,7 +324,7 @@ def main():
     if not os.path.exists(EXE):
         sys.exit("build areia first: cargo build --release")
     with tempfile.TemporaryDirectory(prefix="areia-peers-") as work:
-        (s2 if args.case == "s2" else s3)(args, work)
+        {"s2": s2, "s3": s3, "drum": drum}[args.case](args, work)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 //! Measurements on the state: the stress tensor and the solid fraction in
-//! slabs across the box, and the tilt of a bed in a rotating drum.
+//! slabs across the box, the coordination number, and the tilt of a bed
+//! in a rotating drum.
 //!
 //! The stress is the pressure-like tensor of granular mechanics (positive
 //! in compression, the sign of LAMMPS's pressure tensor and of
@@ -237,4 +238,110 @@ pub fn bed_angle<D: Dim>(
     };
     let sin = z[0] * a[0] + z[1] * a[1] + z[2] * a[2];
     Some(sin.atan2(g.dot(d)))
+}
+
+/// The coordination of the mobile particles ([`coordination`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coordination {
+    /// Mean number of touching contacts per mobile particle, contacts
+    /// with walls and frozen particles included (a contact between two
+    /// mobile particles counts for both).
+    pub mean: f64,
+    /// Fraction of the mobile particles that are rattlers: fewer than
+    /// `DIM + 1` contacts (3 in 2D, 4 in 3D), too few to be held in place
+    /// (the single-pass criterion of jamming studies, e.g. O'Hern et al.
+    /// 2003; an iterated removal would find at least as many).
+    pub rattlers: f64,
+    /// Mean contacts per mobile particle over the non-rattlers only
+    /// (their contacts with rattlers included).
+    pub mean_without_rattlers: f64,
+}
+
+/// The coordination number of the current state: every touching contact
+/// ([`Simulation::contacts`]) counted for its mobile particles. `None`
+/// without mobile particles.
+pub fn coordination<D: Dim>(sim: &Simulation<D>) -> Option<Coordination> {
+    let p = &sim.particles;
+    let mut z = vec![0u32; p.len()];
+    for c in sim.contacts() {
+        z[c.a] += 1;
+        if let crate::sim::Touching::Particle(b) = c.b
+            && p.inv_mass[b] > 0.0
+        {
+            z[b] += 1;
+        }
+    }
+    let mobile: Vec<u32> = (0..p.len())
+        .filter(|&i| p.inv_mass[i] > 0.0)
+        .map(|i| z[i])
+        .collect();
+    if mobile.is_empty() {
+        return None;
+    }
+    let n = mobile.len() as f64;
+    let held: Vec<u32> = mobile
+        .iter()
+        .copied()
+        .filter(|&k| k as usize > D::DIM)
+        .collect();
+    Some(Coordination {
+        mean: mobile.iter().map(|&k| k as f64).sum::<f64>() / n,
+        rattlers: (mobile.len() - held.len()) as f64 / n,
+        mean_without_rattlers: if held.is_empty() {
+            0.0
+        } else {
+            held.iter().map(|&k| k as f64).sum::<f64>() / held.len() as f64
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{Damping, NormalLaw};
+    use crate::math::D2;
+    use crate::particles::{ParticleInit, Particles};
+    use crate::sim::SimParams;
+    use glam::DVec2;
+
+    /// A disc with six neighbours around it, each touching it and its two
+    /// neighbours (a hexagonal cell, spacing 1e-3 below the diameter):
+    /// the centre has 6 contacts, each outer disc 3; a line of three is
+    /// all rattlers; one wall contact counts.
+    #[test]
+    fn a_hexagonal_cell_has_the_coordination_of_its_lattice() {
+        let law = NormalLaw::linear(1e3, Damping::None);
+        let prm = SimParams::<D2>::new(DVec2::splat(-1.0), DVec2::splat(1.0), 1e-5, law.into());
+        let (r, a) = (0.01, 0.02 * (1.0 - 1e-3));
+        let mut p = Particles::new();
+        p.push(ParticleInit::new(DVec2::ZERO, r, 1.0));
+        for k in 0..6 {
+            let t = std::f64::consts::PI / 3.0 * k as f64;
+            p.push(ParticleInit::new(DVec2::new(t.cos(), t.sin()) * a, r, 1.0));
+        }
+        let sim = Simulation::new(prm.clone(), p).unwrap();
+        let c = coordination(&sim).unwrap();
+        assert!((c.mean - 24.0 / 7.0).abs() < 1e-15, "{c:?}");
+        assert_eq!(c.rattlers, 0.0);
+        assert!((c.mean_without_rattlers - 24.0 / 7.0).abs() < 1e-15);
+        // a line of three: 1, 2, 1 contacts, all below 3
+        let mut p = Particles::new();
+        for k in 0..3 {
+            p.push(ParticleInit::new(DVec2::new(a * k as f64, 0.0), r, 1.0));
+        }
+        let sim = Simulation::new(prm.clone(), p).unwrap();
+        let c = coordination(&sim).unwrap();
+        assert!(
+            (c.mean - 4.0 / 3.0).abs() < 1e-15 && c.rattlers == 1.0,
+            "{c:?}"
+        );
+        assert_eq!(c.mean_without_rattlers, 0.0);
+        // a disc on a floor: one contact
+        let mut prm = prm;
+        prm.walls = vec![crate::wall::Wall::new(DVec2::new(0.0, -0.5), DVec2::Y).unwrap()];
+        let mut p = Particles::new();
+        p.push(ParticleInit::new(DVec2::new(0.0, -0.5 + r * 0.999), r, 1.0));
+        let sim = Simulation::new(prm, p).unwrap();
+        assert_eq!(coordination(&sim).unwrap().mean, 1.0);
+    }
 }

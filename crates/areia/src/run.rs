@@ -77,6 +77,9 @@ pub struct Summary {
     pub inserted: Option<u64>,
     /// Mobile particles at the end.
     pub mobile_end: usize,
+    /// The coordination at the end ([`crate::measure::coordination`]);
+    /// `None` without mobile particles.
+    pub coordination: Option<crate::measure::Coordination>,
     /// Verlet-list builds.
     pub list_builds: u64,
     /// The error that stopped the run early, if any.
@@ -137,6 +140,17 @@ impl Summary {
             },
             format!("pair-list builds   {}", self.list_builds),
         ];
+        if let Some(c) = self.coordination {
+            v.insert(
+                v.len() - 1,
+                format!(
+                    "coordination       {:.3} contacts per mobile particle at the end ({:.1} % rattlers, {:.3} without them)",
+                    c.mean,
+                    100.0 * c.rattlers,
+                    c.mean_without_rattlers
+                ),
+            );
+        }
         if let Some(n) = self.inserted {
             v.insert(
                 v.len() - 2,
@@ -668,6 +682,7 @@ fn run_loop<D: Dim>(
         escaped: sim.escapes().len(),
         inserted: (!sim.params().inserters.is_empty()).then(|| sim.inserted().iter().sum()),
         mobile_end: sim.particles.mobile_count(),
+        coordination: crate::measure::coordination(&sim),
         discharged: (!sim.params().outlets.is_empty()).then(|| {
             sim.discharged()
                 .iter()

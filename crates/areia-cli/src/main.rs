@@ -690,7 +690,45 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         prm.dt * s.steps as f64,
         s.output_every
     );
+    let kinds = |shape: areia::wall::Shape| match shape {
+        areia::wall::Shape::Flat => "flat",
+        areia::wall::Shape::Cylinder { inside: true, .. } => "cylinder (inside)",
+        areia::wall::Shape::Cylinder { inside: false, .. } => "cylinder (outside)",
+    };
     println!("analytic walls   {}", prm.walls.len());
+    for (k, w) in prm.walls.iter().enumerate() {
+        if w.is_moving() || w.shape != areia::wall::Shape::Flat {
+            println!(
+                "    wall {k}: {}{}{}",
+                kinds(w.shape),
+                if w.motion.is_some() {
+                    ", translating"
+                } else {
+                    ""
+                },
+                if w.spin != 0.0 {
+                    format!(", spinning at {:e} rad/s", w.spin)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    if !prm.outlets.is_empty() {
+        println!("outlets          {}", prm.outlets.len());
+    }
+    for (k, i) in prm.inserters.iter().enumerate() {
+        println!(
+            "insert[{k}]        {} grains at {:e} per s, radius {:e} .. {:e} m, mass {:e} .. {:e} kg, every {} steps",
+            i.count,
+            i.rate,
+            i.radius[0],
+            i.radius[1],
+            i.mass_coefficient * i.radius[0].powi(i.mass_power),
+            i.mass_coefficient * i.radius[1].powi(i.mass_power),
+            i.every
+        );
+    }
     let h = (prm.box_max - prm.box_min).length();
     let vmax = mobile
         .iter()

@@ -2,7 +2,7 @@
 //! circles at 2/7 of the turntable's angular velocity), and a rotating
 //! drum whose bed tilts to a dynamic angle of repose that rises with the
 //! friction and the speed, with the energy ledger closing against the
-//! drum's work.
+//! drum's work; a radial bounce on a cylinder is a bounce on a plane.
 
 use areia::math::{D2, D3};
 use areia::measure::bed_angle;
@@ -227,5 +227,91 @@ fn a_drum_bed_tilts_more_with_friction_and_speed() {
             "run {k}: ledger residual {:e} of the drum's work",
             r.1
         );
+    }
+}
+
+/// A head-on (radial) impact on a cylinder meets the same normal all the
+/// way, as on a flat wall: a disc bouncing off a pin (the outside of a
+/// circle) and a sphere off the inside of a drum leave with the
+/// velocity of the same bounce on a plane, bit for bit, with friction
+/// on (the general pass) and off (the frictionless pass).
+#[test]
+fn a_radial_bounce_on_a_cylinder_is_a_bounce_on_a_plane() {
+    fn bounce(dim: u8, wall: &str, friction: f64) -> f64 {
+        let (pos, vel, bx) = if dim == 2 {
+            ("[0.5, 0.0]", "[-1.0, 0.0]", ("[-1.0, -1.0]", "[1.0, 1.0]"))
+        } else {
+            (
+                "[0.0, 0.0, -0.2]",
+                "[0.0, 0.0, -1.0]",
+                ("[-1.0, -1.0, -1.0]", "[1.0, 1.0, 1.0]"),
+            )
+        };
+        let text = format!(
+            r#"
+dimension = {dim}
+[box]
+min = {}
+max = {}
+[time]
+dt = 1e-5
+duration = 0.8
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.6
+friction = {friction}
+[[walls]]
+{wall}
+[[particles]]
+source = "list"
+particles = [{{ pos = {pos}, vel = {vel} }}]
+radius = 0.01
+density = 2500.0
+mass_model = "sphere"
+"#,
+            bx.0, bx.1
+        );
+        let s = load_str(&text, "b.toml", std::path::Path::new(".")).unwrap();
+        match s {
+            AnyScenario::D2(s) => {
+                let mut sim = s.simulation().unwrap();
+                sim.run(80_000).unwrap();
+                assert_eq!(sim.escapes().len(), 0);
+                sim.particles.vel[0].x
+            }
+            AnyScenario::D3(s) => {
+                let mut sim = s.simulation().unwrap();
+                sim.run(80_000).unwrap();
+                assert_eq!(sim.escapes().len(), 0);
+                sim.particles.vel[0].z
+            }
+        }
+    }
+    for mu in [0.0, 0.5] {
+        let pin = bounce(
+            2,
+            "kind = \"cylinder\"\npoint = [0.0, 0.0]\nradius = 0.1\ninside = false",
+            mu,
+        );
+        let flat = bounce(
+            2,
+            "kind = \"plane\"\npoint = [0.1, 0.0]\nnormal = [1.0, 0.0]",
+            mu,
+        );
+        // measured: bit for bit (the radial normal is exactly the plane's)
+        assert_eq!(pin, flat, "mu {mu}: pin and plane");
+        assert!((flat - 0.6).abs() < 0.01, "mu {mu}: e = {flat}");
+        let drum = bounce(
+            3,
+            "kind = \"cylinder\"\npoint = [0.0, 0.0, 0.0]\naxis = [1.0, 0.0, 0.0]\nradius = 0.6",
+            mu,
+        );
+        let floor = bounce(
+            3,
+            "kind = \"plane\"\npoint = [0.0, 0.0, -0.6]\nnormal = [0.0, 0.0, 1.0]",
+            mu,
+        );
+        assert_eq!(drum, floor, "mu {mu}: drum and floor");
     }
 }

@@ -37,6 +37,9 @@ pub struct Checkpoint<D: Dim> {
     pub output_every: u64,
     /// State files and checkpoint interval.
     pub files: FileOutputs,
+    /// The run's settling criterion ([`Setup::settle`]).
+    #[serde(default)]
+    pub settle: Option<(f64, f64)>,
     /// The run's totals so far.
     pub tally: crate::run::RunTally,
     /// The simulation's state.
@@ -91,6 +94,7 @@ impl<D: Dim> Checkpoint<D> {
             steps: setup.steps,
             output_every: setup.output_every,
             files: setup.files.clone(),
+            settle: setup.settle,
             tally: crate::run::RunTally::default(),
             state,
         }
@@ -234,6 +238,7 @@ impl<D: Dim> Checkpoint<D> {
             files: self.files,
             warnings: Vec::new(),
             memory: Default::default(),
+            settle: self.settle,
             body_forces: Vec::new(),
         };
         (setup, self.state, self.tally)

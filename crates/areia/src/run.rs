@@ -33,6 +33,10 @@ pub struct RunTally {
     pub max_overlap: f64,
     /// Largest relative overlap.
     pub max_overlap_rel: f64,
+    /// Time (s) since which the kinetic energy has stayed below the
+    /// settling level at every diagnostics row, if it has.
+    #[serde(default)]
+    pub settled_since: Option<f64>,
 }
 
 /// The largest overlap, relative to the smaller radius, a DEM run should
@@ -77,6 +81,9 @@ pub struct Summary {
     pub inserted: Option<u64>,
     /// Mobile particles at the end.
     pub mobile_end: usize,
+    /// The run stopped early because it settled: the time (s), the
+    /// kinetic-energy level (J) and the time it stayed below it (s).
+    pub settled: Option<(f64, f64, f64)>,
     /// The coordination at the end ([`crate::measure::coordination`]);
     /// `None` without mobile particles.
     pub coordination: Option<crate::measure::Coordination>,
@@ -140,6 +147,14 @@ impl Summary {
             },
             format!("pair-list builds   {}", self.list_builds),
         ];
+        if let Some((t, level, hold)) = self.settled {
+            v.insert(
+                1,
+                format!(
+                    "settled            at t = {t:.6e} s: the kinetic energy stayed below {level:e} J for {hold:e} s; the run stopped there"
+                ),
+            );
+        }
         if let Some(c) = self.coordination {
             v.insert(
                 v.len() - 1,
@@ -300,6 +315,7 @@ fn run_loop<D: Dim>(
     mut progress: impl FnMut(&Sample, u64),
 ) -> Result<Summary, RunError> {
     let (steps, output_every) = (setup.steps, setup.output_every);
+    let setup_settle = setup.settle;
     let files = setup.files.clone();
     let resumed = resume.is_some();
     // what a checkpoint needs besides the state
@@ -311,6 +327,7 @@ fn run_loop<D: Dim>(
         files: files.clone(),
         warnings: Vec::new(),
         memory: Default::default(),
+        settle: setup.settle,
         body_forces: Vec::new(),
     };
     let (mut sim, mut tally) = match resume {
@@ -589,6 +606,7 @@ fn run_loop<D: Dim>(
             peak_kinetic: first.energies.kinetic,
             max_overlap: first.max_overlap,
             max_overlap_rel: first.max_overlap_rel,
+            settled_since: None,
         });
     }
     let mut tally = tally.expect("set above");
@@ -597,6 +615,7 @@ fn run_loop<D: Dim>(
     let mut mobile_steps: u64 = 0;
     let mut error = None;
     let mut interrupted = None;
+    let mut settled = None;
     let t0 = Instant::now();
     let mut last = sim.peek_sample();
     for k in start_step + 1..=steps {
@@ -621,6 +640,18 @@ fn run_loop<D: Dim>(
                 write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
             }
             progress(&s, steps);
+            // settling: the kinetic energy below the level at every row
+            // for the time asked
+            if let (Some((level, hold)), true) = (setup_settle, res.is_ok()) {
+                if s.energies.kinetic + s.energies.rotational < level {
+                    let since = *tally.settled_since.get_or_insert(s.time);
+                    if s.time - since >= hold {
+                        settled = Some((s.time, level, hold));
+                    }
+                } else {
+                    tally.settled_since = None;
+                }
+            }
             last = s;
         }
         if let Err(e) = res {
@@ -642,6 +673,9 @@ fn run_loop<D: Dim>(
         }
         if signalled {
             interrupted = out.map(checkpoint_path);
+            break;
+        }
+        if settled.is_some() {
             break;
         }
     }
@@ -689,6 +723,7 @@ fn run_loop<D: Dim>(
                 .fold((0, 0.0), |(n, m), &(a, b)| (n + a, m + b))
         }),
         list_builds: sim.list_builds(),
+        settled,
         error,
         interrupted,
         last,

@@ -135,6 +135,10 @@ pub struct Setup<D: Dim> {
     pub warnings: Vec<String>,
     /// The memory the run is expected to need.
     pub memory: MemoryEstimate,
+    /// Stop early once the kinetic energy (translation and rotation, J)
+    /// has stayed below the first number at every diagnostics row for the
+    /// second (s): `[time] settle_kinetic`, `settle_time`.
+    pub settle: Option<(f64, f64)>,
     /// User-defined body forces ([`Setup::add_body_force`]), given to every
     /// simulation the setup builds (checkpoints cannot hold them: a resumed
     /// run has only the scenario's fields).
@@ -472,6 +476,8 @@ const KEYS: &[&str] = &[
     "rolling_friction",
     "search",
     "seed",
+    "settle_kinetic",
+    "settle_time",
     "sides",
     "skin",
     "slip",
@@ -1230,6 +1236,26 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
     }
 
+    // settling: stop once the kinetic energy stays below a level
+    let tt = raw.time.get_ref();
+    let settle = match (&tt.settle_kinetic, &tt.settle_time) {
+        (Some(k), t) => Some((
+            cx.positive(k, "time.settle_kinetic")?,
+            match t {
+                Some(t) => cx.non_negative(t, "time.settle_time")?,
+                None => 0.0,
+            },
+        )),
+        (None, Some(t)) => {
+            return Err(cx.err(
+                t.span(),
+                "time.settle_kinetic",
+                "settle_time needs settle_kinetic (J): the level the kinetic energy must stay below",
+            ));
+        }
+        (None, None) => None,
+    };
+
     Ok(Setup {
         params,
         particles,
@@ -1238,6 +1264,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         files,
         warnings,
         memory: memory_estimate,
+        settle,
         body_forces: Vec::new(),
     })
 }

@@ -83,6 +83,8 @@ pub(super) struct RawTime {
     pub duration: Option<S<f64>>,
     pub steps: Option<S<i64>>,
     pub integrator: Option<S<String>>,
+    pub settle_kinetic: Option<S<f64>>,
+    pub settle_time: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

@@ -168,3 +168,64 @@ fn a_resumed_pour_inserts_the_same_particles() {
         assert_eq!(bits(&b), bits(&whole), "cut at {cut}");
     }
 }
+
+/// Pouring into a periodic box: a new grain is clear of the grains
+/// across the periodic face too (their images), not only of those in the
+/// box.
+#[test]
+fn an_inserter_keeps_clear_of_periodic_images() {
+    let text = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+periodic = ["x"]
+[time]
+dt = 1e-5
+steps = 10
+[contact.particle]
+law = "linear"
+k_r = 1e4
+[[insert]]
+region_min = [0.0, 0.03]
+region_max = [0.012, 0.07]
+rate = 1e9
+count = 8
+radius = 0.004
+density = 2500.0
+mass_model = "sphere"
+interval = 1e-5
+[[particles]]
+source = "list"
+particles = [
+  { pos = [0.0995, 0.034] }, { pos = [0.0995, 0.042] }, { pos = [0.0995, 0.05] },
+  { pos = [0.0995, 0.058] }, { pos = [0.0995, 0.066] },
+]
+radius = 0.004
+density = 2500.0
+mass_model = "sphere"
+"#;
+    // a column of grains against the right face: their images across the
+    // periodic face stand at x = -0.0005, where a new grain (x in 0.004
+    // .. 0.008) placed without looking across would overlap them
+    let mut s = sim(text);
+    s.run(1).unwrap();
+    assert!(s.inserted()[0] >= 3, "{:?}", s.inserted());
+    let p = &s.particles;
+    let mut worst = f64::INFINITY;
+    for i in 0..p.len() {
+        for j in 0..i {
+            if p.id[i] < 5 && p.id[j] < 5 {
+                continue; // the given grains may touch each other
+            }
+            let mut d = p.pos[i] - p.pos[j];
+            d.x -= 0.1 * (d.x / 0.1).round();
+            worst = worst.min(d.length() - p.radius[i] - p.radius[j]);
+        }
+    }
+    assert!(
+        worst >= 0.0,
+        "an overlap of {:e} m across the periodic face",
+        -worst
+    );
+}

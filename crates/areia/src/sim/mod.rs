@@ -875,9 +875,27 @@ impl<D: Dim> Simulation<D> {
                 lo.set(a, lo.get(a) - reach);
                 hi.set(a, hi.get(a) + reach);
             }
+            // with their periodic images: a grain just across a periodic
+            // face is a neighbour too
+            let lengths = self.params.periodicity().lengths;
+            let mut shifts = vec![D::Vector::ZERO];
+            for a in 0..D::DIM {
+                let l = lengths.get(a);
+                if l > 0.0 {
+                    let mut more = Vec::new();
+                    for s in &shifts {
+                        for sign in [-1.0, 1.0] {
+                            let mut t = *s;
+                            t.set(a, sign * l);
+                            more.push(t);
+                        }
+                    }
+                    shifts.extend(more);
+                }
+            }
             let near: Vec<(D::Vector, f64)> = (0..p.len())
-                .filter(|&i| p.pos[i].within(lo, hi))
-                .map(|i| (p.pos[i], p.radius[i]))
+                .flat_map(|i| shifts.iter().map(move |&t| (p.pos[i] + t, p.radius[i])))
+                .filter(|&(x, _)| x.within(lo, hi))
                 .collect();
             let walls = &self.params.walls;
             let clear = |x: D::Vector, r: f64| walls.iter().all(|w| w.distance(x) >= r);

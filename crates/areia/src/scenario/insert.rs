@@ -85,26 +85,9 @@ pub(super) fn inserters<D: Dim>(
                 ),
             ));
         }
-        let rho = cx.positive(&r.density, &f("density"))?;
-        let model = match &r.mass_model {
-            Some(m) => cx.choice(m, &f("mass_model"), &["sphere", "disc"])?,
-            None if D::DIM == 3 => "sphere",
-            None => {
-                return Err(cx.err(
-                    r.density.span(),
-                    &f("mass_model"),
-                    "in 2D say whether density is per volume (mass_model = \"sphere\", kg/m^3) or per area (\"disc\", kg/m^2)",
-                ));
-            }
-        };
-        if model == "disc" && D::DIM == 3 {
-            return Err(cx.err(
-                r.mass_model.as_ref().map_or(s.span(), |m| m.span()),
-                &f("mass_model"),
-                "\"disc\" is for 2D scenarios",
-            ));
-        }
-        let (mass_coefficient, mass_power) = if model == "disc" {
+        let (rho, disc) =
+            super::sources::density_model::<D>(cx, &r.density, &r.mass_model, &field)?;
+        let (mass_coefficient, mass_power) = if disc {
             (rho * std::f64::consts::PI, 2)
         } else {
             (rho * 4.0 / 3.0 * std::f64::consts::PI, 3)
@@ -117,21 +100,8 @@ pub(super) fn inserters<D: Dim>(
                 "the particles' mass comes out zero or not finite",
             ));
         }
-        let inertia_factor = match &r.inertia {
-            None => crate::particles::SPHERE_INERTIA,
-            Some(i) => match cx.choice(i, &f("inertia"), &["sphere", "disc", "none"])? {
-                "sphere" => crate::particles::SPHERE_INERTIA,
-                "disc" if D::DIM == 2 => crate::particles::DISC_INERTIA,
-                "disc" => {
-                    return Err(cx.err(
-                        i.span(),
-                        &f("inertia"),
-                        "\"disc\" (I = m R^2 / 2) is for 2D discs",
-                    ));
-                }
-                _ => 0.0,
-            },
-        };
+        let inertia_factor =
+            super::sources::inertia_factor::<D>(cx, &r.inertia, &field)?.unwrap_or(0.0);
         let velocity = match &r.velocity {
             Some(v) => cx.vector(v, &f("velocity"))?,
             None => D::Vector::ZERO,

@@ -15,30 +15,67 @@ use crate::neighbor::CellGrid;
 use crate::particles::{ParticleInit, Particles};
 use crate::sim::SimParams;
 
-/// Mass of a particle of radius `r` from a density.
-fn mass_from_density<D: Dim>(cx: &Cx, s: &RawSource, field: &str, r: f64) -> R<Option<f64>> {
-    let Some(d) = &s.density else { return Ok(None) };
-    let rho = cx.positive(d, &format!("{field}.density"))?;
-    let model = match &s.mass_model {
+/// A density and whether it is per area: `mass_model = "disc"` (kg/m², 2D
+/// only) or `"sphere"` (kg/m³, the 3D default; required in 2D), as
+/// `[[particles]]` and `[[insert]]` read them.
+pub(super) fn density_model<D: Dim>(
+    cx: &Cx,
+    density: &S<f64>,
+    mass_model: &Option<S<String>>,
+    field: &str,
+) -> R<(f64, bool)> {
+    let rho = cx.positive(density, &format!("{field}.density"))?;
+    let model = match mass_model {
         Some(m) => cx.choice(m, &format!("{field}.mass_model"), &["sphere", "disc"])?,
         None if D::DIM == 3 => "sphere",
         None => {
             return Err(cx.err(
-                d.span(),
+                density.span(),
                 &format!("{field}.mass_model"),
                 "in 2D say whether density is per volume (mass_model = \"sphere\", kg/m^3) or per area (\"disc\", kg/m^2)",
             ));
         }
     };
     if model == "disc" && D::DIM == 3 {
-        let m = s.mass_model.as_ref().expect("given");
+        let m = mass_model.as_ref().expect("given");
         return Err(cx.err(
             m.span(),
             &format!("{field}.mass_model"),
             "\"disc\" is for 2D scenarios",
         ));
     }
-    Ok(Some(if model == "disc" {
+    Ok((rho, model == "disc"))
+}
+
+/// The moment-of-inertia factor κ (I = κ m R²) of `inertia`: `"sphere"`
+/// (the default), `"disc"` (2D only), or `None` for `"none"` (no rotation).
+pub(super) fn inertia_factor<D: Dim>(
+    cx: &Cx,
+    inertia: &Option<S<String>>,
+    field: &str,
+) -> R<Option<f64>> {
+    Ok(match inertia {
+        None => Some(crate::particles::SPHERE_INERTIA),
+        Some(i) => match cx.choice(i, &format!("{field}.inertia"), &["sphere", "disc", "none"])? {
+            "sphere" => Some(crate::particles::SPHERE_INERTIA),
+            "disc" if D::DIM == 2 => Some(crate::particles::DISC_INERTIA),
+            "disc" => {
+                return Err(cx.err(
+                    i.span(),
+                    &format!("{field}.inertia"),
+                    "\"disc\" (I = m R^2 / 2) is for 2D discs",
+                ));
+            }
+            _ => None,
+        },
+    })
+}
+
+/// Mass of a particle of radius `r` from a density.
+fn mass_from_density<D: Dim>(cx: &Cx, s: &RawSource, field: &str, r: f64) -> R<Option<f64>> {
+    let Some(d) = &s.density else { return Ok(None) };
+    let (rho, disc) = density_model::<D>(cx, d, &s.mass_model, field)?;
+    Ok(Some(if disc {
         rho * std::f64::consts::PI * r * r
     } else {
         rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r
@@ -81,21 +118,7 @@ fn source_particles<D: Dim>(
     let f = |name: &str| format!("{field}.{name}");
     let material = laws.material(cx, &r.material, &f("material"), false)?;
     let material_density = laws.densities.get(material as usize).copied().flatten();
-    let kappa = match &r.inertia {
-        None => Some(crate::particles::SPHERE_INERTIA),
-        Some(i) => match cx.choice(i, &f("inertia"), &["sphere", "disc", "none"])? {
-            "sphere" => Some(crate::particles::SPHERE_INERTIA),
-            "disc" if D::DIM == 2 => Some(crate::particles::DISC_INERTIA),
-            "disc" => {
-                return Err(cx.err(
-                    i.span(),
-                    &f("inertia"),
-                    "\"disc\" (I = m R^2 / 2) is for 2D discs",
-                ));
-            }
-            _ => None,
-        },
-    };
+    let kappa = inertia_factor::<D>(cx, &r.inertia, field)?;
     let omega_of = |v: &S<Vec<f64>>, field: &str| -> R<D::Angular> {
         let a = v.get_ref();
         let want = if D::DIM == 2 { 1 } else { 3 };

@@ -924,26 +924,21 @@ impl<D: Dim> Simulation<D> {
         let n = p.len();
         let dt = self.params.dt;
         let a = &mut self.aux;
-        let grow = |v: &mut Vec<D::Vector>, f: &dyn Fn(usize) -> D::Vector| {
+        // only the arrays in use (non-empty) are extended
+        fn grow<T>(v: &mut Vec<T>, n: usize, f: impl Fn(usize) -> T) {
             if !v.is_empty() {
                 let k = v.len();
                 v.extend((k..n).map(f));
             }
-        };
-        grow(&mut a.x_prev, &|i| p.pos[i] - p.vel[i] * dt);
-        grow(&mut a.v_prev, &|i| p.vel[i]);
-        grow(&mut a.disp, &|_| D::Vector::ZERO);
-        grow(&mut a.f_damp, &|_| D::Vector::ZERO);
-        grow(&mut a.f_tan, &|_| D::Vector::ZERO);
-        let grow_w = |v: &mut Vec<D::Angular>, f: &dyn Fn(usize) -> D::Angular| {
-            if !v.is_empty() {
-                let k = v.len();
-                v.extend((k..n).map(f));
-            }
-        };
-        grow_w(&mut a.w_prev, &|i| p.omega[i]);
-        grow_w(&mut a.dtheta, &|_| D::Angular::ZERO);
-        grow_w(&mut a.t_tan, &|_| D::Angular::ZERO);
+        }
+        grow(&mut a.x_prev, n, |i| p.pos[i] - p.vel[i] * dt);
+        grow(&mut a.v_prev, n, |i| p.vel[i]);
+        grow(&mut a.w_prev, n, |i| p.omega[i]);
+        grow(&mut a.disp, n, |_| D::Vector::ZERO);
+        grow(&mut a.f_damp, n, |_| D::Vector::ZERO);
+        grow(&mut a.f_tan, n, |_| D::Vector::ZERO);
+        grow(&mut a.dtheta, n, |_| D::Angular::ZERO);
+        grow(&mut a.t_tan, n, |_| D::Angular::ZERO);
     }
 
     /// The time step to advise after a failure: t_c / 50 when it is below

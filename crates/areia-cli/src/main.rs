@@ -708,6 +708,11 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
                 },
                 if w.spin != 0.0 {
                     format!(", spinning at {:e} rad/s", w.spin)
+                } else if let Some(sv) = w.servo {
+                    format!(
+                        ", servo: holds {:e} N, at most {:e} m/s, gain {}",
+                        sv.target, sv.max_speed, sv.gain
+                    )
                 } else {
                     String::new()
                 }

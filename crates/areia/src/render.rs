@@ -1286,6 +1286,11 @@ pub struct RenderInfo {
     /// Each wall's shape; empty in older files (all flat).
     #[serde(default)]
     pub wall_shape: Vec<crate::wall::Shape>,
+    /// Each wall's servo flag: a servo wall's point over time is read
+    /// from `walls.csv` (its motion follows the loads); empty in older
+    /// files (none).
+    #[serde(default)]
+    pub wall_servo: Vec<bool>,
     /// The run's frame style.
     pub style: FrameStyle,
     /// Video frame rate.
@@ -1315,9 +1320,55 @@ impl RenderInfo {
                 })
                 .collect(),
             wall_shape: params.walls.iter().map(|w| w.shape).collect(),
+            wall_servo: params.walls.iter().map(|w| w.servo.is_some()).collect(),
             style: style.clone(),
             fps,
         }
+    }
+}
+
+/// Each analytic wall's `(time, point)` rows of a run's `walls.csv` (its
+/// `plane` and `cylinder` rows with the point columns `px, py, pz`), for
+/// `count` walls.
+/// A wall's points over time: `(time, point)` rows in time order.
+type WallPath<V> = Vec<(f64, V)>;
+
+fn servo_paths<D: Dim>(path: &Path, count: usize) -> Result<Vec<WallPath<D::Vector>>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = vec![Vec::new(); count];
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() < 14 || f[3] == "particles" {
+            continue;
+        }
+        let bad = || {
+            format!(
+                "{}:{}: not a walls.csv row with a wall's point",
+                path.display(),
+                n + 1
+            )
+        };
+        let num = |s: &str| s.parse::<f64>().map_err(|_| bad());
+        let k: usize = f[2].parse().map_err(|_| bad())?;
+        let x = [num(f[11])?, num(f[12])?, num(f[13])?];
+        let p = D::Vector::from_slice(&x[..D::DIM]).ok_or_else(bad)?;
+        if let Some(rows) = out.get_mut(k) {
+            rows.push((num(f[1])?, p));
+        }
+    }
+    Ok(out)
+}
+
+/// The point of the row nearest in time to `t` (rows in time order).
+fn nearest_point<V: Vector>(rows: &[(f64, V)], t: f64) -> Option<V> {
+    let k = rows.partition_point(|r| r.0 < t);
+    let after = rows.get(k);
+    let before = k.checked_sub(1).and_then(|j| rows.get(j));
+    match (before, after) {
+        (Some(b), Some(a)) => Some(if t - b.0 <= a.0 - t { b.1 } else { a.1 }),
+        (Some(b), None) => Some(b.1),
+        (None, Some(a)) => Some(a.1),
+        (None, None) => None,
     }
 }
 
@@ -1369,6 +1420,7 @@ fn render_dir_d<D: Dim>(
                 motion: None,
                 shape: info.wall_shape.get(k).copied().unwrap_or_default(),
                 spin: 0.0,
+                servo: None,
             })
         })
         .collect::<Result<_, String>>()?;
@@ -1385,12 +1437,22 @@ fn render_dir_d<D: Dim>(
             }))
         })
         .collect::<Result<_, String>>()?;
+    // the servo walls' points over time, from walls.csv
+    let servo_path = if info.wall_servo.iter().any(|&s| s) {
+        servo_paths::<D>(&dir.join("walls.csv"), walls.len())?
+    } else {
+        Vec::new()
+    };
     // the walls where their motion has them at time t
     let walls_at = |t: f64| -> Vec<Wall<D::Vector>> {
         walls
             .iter()
             .enumerate()
             .map(|(k, w)| match motions.get(k).copied().flatten() {
+                _ if info.wall_servo.get(k).copied().unwrap_or(false) => Wall {
+                    point: nearest_point(&servo_path[k], t).unwrap_or(w.point),
+                    ..*w
+                },
                 Some(m) => Wall {
                     point: m.position(t),
                     ..*w

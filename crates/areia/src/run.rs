@@ -337,7 +337,8 @@ fn run_loop<D: Dim>(
     let start_step = sim.step_count();
     if let Some(dir) = out {
         std::fs::create_dir_all(dir)?;
-        let info = render::RenderInfo::of(sim.params(), &files.style, files.fps);
+        // the walls as the run starts (the same file for a resumed run)
+        let info = render::RenderInfo::of(&shell.params, &files.style, files.fps);
         let text = toml::to_string(&info).map_err(std::io::Error::other)?;
         write_atomic(&dir.join("render.toml"), text.as_bytes())?;
     }
@@ -827,8 +828,10 @@ fn write_stress_rows<D: Dim>(
 /// `wall`). Force on the wall (N); torque (N m) about the wall's point (a
 /// cylinder's: on its axis, so that a drum's torque about its axis is
 /// the motor's) or the frozen wall's centroid, z only in 2D; contacts
-/// touching it.
-pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts";
+/// touching it; the wall's point (m: a flat wall's point, a cylinder's on
+/// its axis, where a moving or servo wall is now) or the frozen wall's
+/// centroid. A servo lid's `py` against `time` is a compression's strain.
+pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts,px,py,pz";
 
 /// Columns of `outlets.csv`, one row per outlet at every diagnostics row:
 /// the particles discharged through outlet `outlet` (in scenario order)
@@ -846,23 +849,41 @@ fn write_outlet_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io
 fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
     use crate::math::{Angular, Vector};
     let (planes, groups) = sim.wall_loads();
+    let walls = &sim.params().walls;
+    let p = &sim.particles;
+    // each frozen wall's centroid
+    let centroid = |g: u32| {
+        let (mut sum, mut n) = (D::Vector::ZERO, 0.0);
+        for (i, &k) in p.wall.iter().enumerate() {
+            if k == g {
+                sum += p.pos[i];
+                n += 1.0;
+            }
+        }
+        sum * (1.0 / n)
+    };
     let rows = planes
         .iter()
         .enumerate()
         .map(|(k, l)| {
-            let kind = match sim.params().walls[k].shape {
+            let kind = match walls[k].shape {
                 crate::wall::Shape::Flat => "plane",
                 crate::wall::Shape::Cylinder { .. } => "cylinder",
             };
-            (k as u32, kind, l)
+            (k as u32, kind, l, walls[k].point)
         })
-        .chain(groups.iter().map(|(g, l)| (*g, "particles", l)));
-    for (k, kind, l) in rows {
+        .chain(
+            groups
+                .iter()
+                .map(|(g, l)| (*g, "particles", l, centroid(*g))),
+        );
+    for (k, kind, l, x) in rows {
         let f = l.force.to_array3();
         let t = l.torque.to_array3();
+        let x = x.to_array3();
         writeln!(
             w,
-            "{},{:e},{k},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+            "{},{:e},{k},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e}",
             sim.step_count(),
             sim.time(),
             f[0],
@@ -871,7 +892,10 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
             t[0],
             t[1],
             t[2],
-            l.contacts
+            l.contacts,
+            x[0],
+            x[1],
+            x[2]
         )?;
     }
     w.flush()

@@ -45,6 +45,81 @@ pub struct Wall<V> {
     /// stays where it is; its surface moves at `ω × (c − point)`.
     #[serde(default)]
     pub spin: f64,
+    /// Stress control (`None`: the wall moves as `motion` says, or stays):
+    /// a flat wall that moves along its normal to hold a target load.
+    #[serde(default)]
+    pub servo: Option<Servo>,
+}
+
+/// A servo (stress-controlled) flat wall: it moves along its normal to
+/// hold the compressive load `target` that the particles exert on it
+/// (a piston, the loading plate of a uniaxial or oedometric
+/// compression; LIGGGHTS's servo walls, YADE's stress controllers).
+///
+/// Control law (proportional, with a speed limit): at every step the
+/// wall's velocity along its inward normal is
+///
+/// `u = u_max · clamp(g · (F* − F) / F*, −1, 1)`
+///
+/// with `F*` the target (N), `F` the load measured at the end of the
+/// previous step (the sum over the wall's contacts of the elastic normal
+/// force on the particle along the inward normal: positive when the
+/// particles push the wall outwards), `g` the gain (dimensionless) and `u_max` the
+/// speed limit (m/s). Below the target the wall advances into the
+/// particles, above it it backs away. The wall then moves `u Δt` over
+/// the step (a massless wall, explicit in the load). Against a packing of
+/// stiffness `k` (N/m, the load's change per metre of travel) the load
+/// relaxes to the target with the time constant `τ = F* / (g k u_max)`
+/// once the error is below `1/g` (before that the wall moves at
+/// `u_max`); the loop is stable while `τ` is many steps and quasi-static
+/// while `u_max` is far below the grains' elastic wave speed. The wall
+/// never leaves the box: its point is held inside `[box_min, box_max]`.
+///
+/// The load leaves out the normal dashpot's share, which vanishes at rest
+/// (so the held load is the total load once the packing is still) but
+/// answers the wall's own velocity within the step: fed back, it makes
+/// the loop ring at the step's period once `g u_max c / F*` exceeds 1,
+/// `c` the sum of the contacts' dashpot coefficients (N s/m). Controlling
+/// the total load, a 2D compression at `u_max` = 0.3 m/s did exactly that.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Servo {
+    /// Target compressive load `F*` (N; a force per metre of depth is
+    /// still a force in 2D, where discs carry N).
+    pub target: f64,
+    /// Speed limit `u_max` (m/s).
+    pub max_speed: f64,
+    /// Gain `g` (dimensionless).
+    pub gain: f64,
+    /// The load `F` measured at the end of the last step (N).
+    pub load: f64,
+}
+
+impl Servo {
+    /// The wall's speed along its inward normal for the measured load
+    /// (m/s): the control law above.
+    #[inline]
+    pub fn speed(&self) -> f64 {
+        let e = (self.target - self.load) / self.target;
+        self.max_speed * (self.gain * e).clamp(-1.0, 1.0)
+    }
+
+    /// Why the servo cannot run, or `Ok`: target, speed limit and gain
+    /// positive and finite, the load finite.
+    pub fn check(&self) -> Result<(), String> {
+        let positive = |x: f64| x > 0.0 && x.is_finite();
+        let valid = positive(self.target)
+            && positive(self.gain)
+            && self.max_speed >= 0.0
+            && self.max_speed.is_finite()
+            && self.load.is_finite();
+        if !valid {
+            return Err(format!(
+                "a servo wall with target {} N, max_speed {} m/s, gain {}, load {} N",
+                self.target, self.max_speed, self.gain, self.load
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The shape of a [`Wall`].
@@ -122,6 +197,7 @@ impl<V: Vector> Wall<V> {
             motion: None,
             shape: Shape::Flat,
             spin: 0.0,
+            servo: None,
         })
     }
 
@@ -151,6 +227,7 @@ impl<V: Vector> Wall<V> {
             motion: None,
             shape: Shape::Cylinder { radius, inside },
             spin: 0.0,
+            servo: None,
         })
     }
 
@@ -174,6 +251,12 @@ impl<V: Vector> Wall<V> {
         if !finite {
             return Err("a wall with a non-finite point, normal, velocity, spin or motion".into());
         }
+        if let Some(s) = &self.servo {
+            s.check()?;
+            if self.shape != Shape::Flat || self.motion.is_some() || self.spin != 0.0 {
+                return Err("a servo wall that is not a flat wall at rest otherwise".into());
+            }
+        }
         match self.shape {
             Shape::Flat if !unit => Err("a flat wall whose normal is not a unit vector".into()),
             Shape::Cylinder { radius, .. } if !(radius > 0.0 && radius.is_finite()) => {
@@ -186,11 +269,29 @@ impl<V: Vector> Wall<V> {
         }
     }
 
-    /// True for a wall with a prescribed translation or a spin: its
-    /// surface moves and it can do work on the particles.
+    /// True for a wall with a prescribed translation, a servo or a spin:
+    /// its surface moves and it can do work on the particles.
     #[inline]
     pub fn is_moving(&self) -> bool {
-        self.motion.is_some() || self.spin != 0.0
+        self.translates() || self.spin != 0.0
+    }
+
+    /// True for a wall whose point moves: a prescribed motion or a servo.
+    #[inline]
+    pub fn translates(&self) -> bool {
+        self.motion.is_some() || self.servo.is_some()
+    }
+
+    /// The wall held by a servo at the compressive load `target` (N),
+    /// speed limit `max_speed` (m/s) and gain `gain` ([`Servo`]).
+    pub fn servo(mut self, target: f64, max_speed: f64, gain: f64) -> Self {
+        self.servo = Some(Servo {
+            target,
+            max_speed,
+            gain,
+            load: 0.0,
+        });
+        self
     }
 
     /// The wall moving with `motion` from its current point at t = 0.
@@ -398,6 +499,7 @@ impl BoxSide {
             motion: None,
             shape: Shape::Flat,
             spin: 0.0,
+            servo: None,
         }
     }
 }

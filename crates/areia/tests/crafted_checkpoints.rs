@@ -187,6 +187,28 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
         }),
         "wall 1: a cylinder of radius -1",
     );
+    // servo walls: one the state lacks, one the state puts outside the
+    // box, one with a NaN target
+    let servo = json!({"target": 5.0, "max_speed": 0.1, "gain": 1.0, "load": 0.0});
+    refused(
+        &edit(&|v| v["params"]["walls"][3]["servo"] = servo.clone()),
+        "the state holds 0 servo walls, the parameters 1",
+    );
+    let with_servo = |v: &mut Value, point: Value, target: f64| {
+        v["params"]["walls"][3]["servo"] = servo.clone();
+        let mut w = v["params"]["walls"][3].clone();
+        w["point"] = point;
+        w["servo"]["target"] = json!(target);
+        v["state"]["servo_walls"] = json!([w]);
+    };
+    refused(
+        &edit(&|v| with_servo(v, json!([0.1, 0.5]), 5.0)),
+        "servo wall 0 is not the parameters' wall, or lies outside the box",
+    );
+    refused(
+        &edit(&|v| with_servo(v, json!([0.1, 0.15]), -5.0)),
+        "servo wall 0: a servo wall with target -5 N",
+    );
     // an inserter whose events come every 0 steps
     refused(
         &edit(&|v| {

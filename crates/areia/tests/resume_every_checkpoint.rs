@@ -51,6 +51,8 @@ struct Case {
     beyond: u64,
     /// friction and rolling resistance dissipate (contact history matters)
     frictional: bool,
+    /// particles escape (R_max changes); a closed box has none
+    escapes: bool,
 }
 
 /// Picks the dimension out of a loaded scenario or checkpoint.
@@ -96,7 +98,12 @@ fn check<D: Pick>(case: &Case) {
         let s = run_with(setup(), None, Some(&reference), None, |_, _| {}).unwrap();
         assert!(s.error.is_none(), "{:?}", s.error);
         assert_eq!(s.steps, case.steps);
-        assert!(s.escaped > 0, "{}: particles escape", case.name);
+        assert_eq!(
+            s.escaped > 0,
+            case.escapes,
+            "{}: particles escape",
+            case.name
+        );
         if case.frictional {
             let e = s.last.energies;
             assert!(
@@ -329,6 +336,80 @@ checkpoint_every = 1000
     .to_string()
 }
 
+/// A servo lid (2D): frictional discs on a hexagonal lattice, no gravity,
+/// under a lid that comes down at its speed limit and then holds 100 N/m:
+/// the lid's position, velocity and measured load are state the
+/// checkpoint must carry (they follow the loads, not a formula).
+fn scenario_2d_servo() -> String {
+    r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.0625]
+[time]
+dt = 2e-6
+steps = 8000
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+friction = 0.4
+rolling = "sds"
+rolling_friction = 0.1
+k_roll = 10.0
+gamma_roll = 0.0001
+[[walls]]
+kind = "box"
+sides = ["x_min", "x_max", "y_min"]
+[[walls]]
+kind = "box"
+sides = ["y_max"]
+pressure = 100.0
+max_speed = 0.5
+gain = 2.0
+[[particles]]
+source = "lattice"
+lattice = "hexagonal"
+origin = [0.004, 0.004]
+counts = [11, 8]
+spacing = 0.008
+radius = 0.004
+density = 2500.0
+mass_model = "sphere"
+velocity_jitter = 0.05
+seed = 2
+[output]
+every = 250
+formats = ["csv", "dump", "contacts"]
+stress_bins = 4
+files_every = 500
+checkpoint_every = 1000
+"#
+    .to_string()
+}
+
+#[test]
+fn every_checkpoint_2d_servo() {
+    // the lid reaches the discs and loads them within the run
+    let text = scenario_2d_servo();
+    let mut sim = D2::setup(load_str(&text, "servo.toml", Path::new(".")).unwrap())
+        .into_simulation()
+        .unwrap();
+    sim.run(8000).unwrap();
+    let load = sim.params().walls[3].servo.unwrap().load;
+    assert!(load > 1.0, "the lid carries {load} N at the end");
+    check::<D2>(&Case {
+        name: "2d-servo",
+        text,
+        threads: 1,
+        steps: 8000,
+        checkpoint_every: 1000,
+        beyond: 500,
+        frictional: true,
+        escapes: false,
+    });
+}
+
 #[test]
 fn every_checkpoint_3d_frictional() {
     check::<D3>(&Case {
@@ -339,6 +420,7 @@ fn every_checkpoint_3d_frictional() {
         checkpoint_every: 1000,
         beyond: 500,
         frictional: true,
+        escapes: true,
     });
 }
 
@@ -352,6 +434,7 @@ fn every_checkpoint_2d_one_thread() {
         checkpoint_every: 2000,
         beyond: 1000,
         frictional: false,
+        escapes: true,
     });
 }
 
@@ -368,6 +451,7 @@ fn every_checkpoint_2d_two_threads_parallel_paths() {
         checkpoint_every: 500,
         beyond: 250,
         frictional: false,
+        escapes: true,
     });
 }
 
@@ -381,5 +465,6 @@ fn every_checkpoint_3d_one_thread() {
         checkpoint_every: 1000,
         beyond: 500,
         frictional: false,
+        escapes: true,
     });
 }

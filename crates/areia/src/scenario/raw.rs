@@ -159,6 +159,10 @@ pub(super) struct RawWall {
     pub axis: Option<S<Vec<f64>>>,
     pub inside: Option<S<bool>>,
     pub angular_velocity: Option<S<f64>>,
+    pub force: Option<S<f64>>,
+    pub pressure: Option<S<f64>>,
+    pub max_speed: Option<S<f64>>,
+    pub gain: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]

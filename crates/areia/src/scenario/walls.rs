@@ -178,6 +178,100 @@ pub(super) fn walls<D: Dim>(
             }
         }
         let motion = motion(cx)?;
+        // a servo: force or pressure, max_speed, gain
+        let servoed = ww.force.is_some() || ww.pressure.is_some();
+        if !servoed {
+            for (v, name) in [(&ww.max_speed, "max_speed"), (&ww.gain, "gain")] {
+                cx.absent(
+                    v,
+                    &format!("{field}.{name}"),
+                    "only servo walls (with `force` or `pressure`) have it",
+                )?;
+            }
+        } else {
+            if !(kind == "box" || kind == "plane") {
+                let span = ww
+                    .force
+                    .as_ref()
+                    .or(ww.pressure.as_ref())
+                    .map_or(w.span(), |v| v.span());
+                return Err(cx.err(
+                    span,
+                    &format!(
+                        "{field}.{}",
+                        if ww.force.is_some() {
+                            "force"
+                        } else {
+                            "pressure"
+                        }
+                    ),
+                    "only box and plane walls can be servo-controlled",
+                ));
+            }
+            if motion.is_some() || spin != 0.0 {
+                return Err(cx.err(
+                    w.span(),
+                    &field,
+                    "a servo wall moves to hold its load: give no velocity, amplitude, frequency or angular_velocity",
+                ));
+            }
+            if let (Some(_), Some(p)) = (&ww.force, &ww.pressure) {
+                return Err(cx.err(
+                    p.span(),
+                    &format!("{field}.pressure"),
+                    "give force or pressure, not both",
+                ));
+            }
+            if ww.max_speed.is_none() {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.max_speed"),
+                    "a servo wall needs `max_speed` (m/s), its speed limit",
+                ));
+            }
+        }
+        let servo = |p: Wall<D::Vector>| -> R<Wall<D::Vector>> {
+            if !servoed {
+                return Ok(p);
+            }
+            let max_speed = cx.positive(
+                ww.max_speed.as_ref().expect("checked"),
+                &format!("{field}.max_speed"),
+            )?;
+            let gain = match &ww.gain {
+                Some(g) => cx.positive(g, &format!("{field}.gain"))?,
+                None => 1.0,
+            };
+            let target = match (&ww.force, &ww.pressure) {
+                (Some(f), _) => cx.positive(f, &format!("{field}.force"))?,
+                (None, Some(pr)) => {
+                    let x = cx.positive(pr, &format!("{field}.pressure"))?;
+                    // the area of the box's cross-section across an
+                    // axis-aligned normal
+                    let Some(axis) = (0..D::DIM).find(|&a| p.normal.get(a).abs() == 1.0) else {
+                        return Err(cx.err(
+                            pr.span(),
+                            &format!("{field}.pressure"),
+                            "a pressure needs a wall normal along an axis (the area is the box's cross-section); give `force` in N instead",
+                        ));
+                    };
+                    let area: f64 = (0..D::DIM)
+                        .filter(|&a| a != axis)
+                        .map(|a| box_max.get(a) - box_min.get(a))
+                        .product();
+                    x * area
+                }
+                (None, None) => unreachable!("servoed"),
+            };
+            if !(target * max_speed).is_finite() {
+                return Err(cx.err(
+                    w.span(),
+                    &field,
+                    "the servo's target times its speed limit overflows",
+                ));
+            }
+            Ok(p.servo(target, max_speed, gain))
+        };
         // a moving wall's travel over the run must be a finite distance
         let moved = |p: Wall<D::Vector>| -> R<Wall<D::Vector>> {
             let Some((u, a, f)) = motion else {
@@ -232,7 +326,7 @@ pub(super) fn walls<D: Dim>(
                     on_periodic(&s)?;
                     let mut plane = s.plane(box_min, box_max);
                     plane.material = material;
-                    walls.push(moved(plane)?);
+                    walls.push(servo(moved(plane)?)?);
                 }
             }
             "plane" => {
@@ -273,7 +367,7 @@ pub(super) fn walls<D: Dim>(
                     )
                 })?;
                 plane.material = material;
-                walls.push(spinning(moved(plane)?));
+                walls.push(servo(spinning(moved(plane)?))?);
             }
             "cylinder" => {
                 for (v, name, why) in [

@@ -1240,6 +1240,51 @@ pub struct WallLoad<V: Vector> {
     pub contacts: usize,
 }
 
+/// Each analytic wall's elastic normal load (N): the sum over its
+/// touching contacts of the normal law's elastic force on the particle
+/// along the wall's inward normal (positive when the particles push the
+/// wall outwards; the dashpot's share left out), evaluated as
+/// [`contacts`] evaluates them. One pass over the particles with wall
+/// candidates only.
+pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64> {
+    let mut loads = vec![0.0; st.walls.len()];
+    let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
+    for i in st.list.wall_particles() {
+        let i = *i as usize;
+        let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
+        for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
+            let w = w as usize;
+            let wall = &st.walls[w];
+            let (s, inward) = wall.surface(st.pos[i]);
+            if s >= st.radius[i] {
+                continue;
+            }
+            let mut h = if st.wall_hist.t.len() > q {
+                st.wall_hist.get(q)
+            } else {
+                History::default()
+            };
+            let foot = st.pos[i] - inward * s;
+            let o = contact::<V, SHAPE_ANY>(
+                &st.laws[st.material[i] as usize * st.materials + wall.material as usize],
+                -inward,
+                st.radius[i] - s,
+                st.mass[i],
+                st.radius[i],
+                (st.radius[i], 0.0),
+                (st.vel[i], wall.surface_velocity(foot)),
+                (st.omega[i], V::Angular::ZERO),
+                &mut h,
+                0.0,
+            );
+            // the elastic part of the normal force: the dashpot's share
+            // answers the wall's own velocity at once (see `Servo`)
+            loads[w] += (o.force - o.ft - o.damp).dot(inward);
+        }
+    }
+    loads
+}
+
 /// The loads of the analytic walls (in order) and of the walls of frozen
 /// particles (by wall index).
 pub type WallLoads<V> = (Vec<WallLoad<V>>, Vec<(u32, WallLoad<V>)>);

@@ -184,10 +184,11 @@ impl<D: Dim> Simulation<D> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
-        sim.move_walls();
+        sim.move_walls(false);
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
         sim.compute_forces();
+        sim.measure_servos();
         Ok(sim)
     }
 
@@ -288,6 +289,13 @@ impl<D: Dim> Simulation<D> {
             wall_work: self.wall_work,
             wall_work_next: self.wall_work_next,
             wall_ref: self.wall_ref.clone(),
+            servo_walls: self
+                .params
+                .walls
+                .iter()
+                .filter(|w| w.servo.is_some())
+                .copied()
+                .collect(),
             contact_count: self.contact_count,
             worst_step: self.worst_step,
             interval_overlap: self.interval_overlap,
@@ -343,9 +351,16 @@ impl<D: Dim> Simulation<D> {
     /// Continues from a saved state with the same parameters; the forces
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
-    pub fn from_state(params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
+    pub fn from_state(mut params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
         Self::check_state(&params, &s)?;
         Self::check_walls(&params)?;
+        // the servo walls where the run left them
+        let servos = params.walls.iter_mut().filter(|w| w.servo.is_some());
+        for (w, now) in servos.zip(&s.servo_walls) {
+            w.point = now.point;
+            w.velocity = now.velocity;
+            w.servo = now.servo;
+        }
         Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
         let mut list = PairList::new();
@@ -382,7 +397,7 @@ impl<D: Dim> Simulation<D> {
         sim.escapes = s.escapes;
         sim.suggested_dt = s.suggested_dt;
         sim.active = active_len(&sim.particles);
-        sim.move_walls();
+        sim.move_walls(false);
         sim.kernel = sim.choose_kernel();
         sim.compile_laws();
         sim.unstash(&s.contacts);
@@ -393,6 +408,25 @@ impl<D: Dim> Simulation<D> {
     /// length, index and slot checked (a checkpoint is input).
     fn check_state(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
         let bad = |m: String| Err(SetupError::BadState(m));
+        let servos: Vec<_> = params.walls.iter().filter(|w| w.servo.is_some()).collect();
+        if s.servo_walls.len() != servos.len() {
+            return bad(format!(
+                "the state holds {} servo walls, the parameters {}",
+                s.servo_walls.len(),
+                servos.len()
+            ));
+        }
+        for (k, (w, p)) in s.servo_walls.iter().zip(servos).enumerate() {
+            let inside = w.point.within(params.box_min, params.box_max);
+            if let Err(why) = w.check() {
+                return bad(format!("servo wall {k}: {why}"));
+            }
+            if w.servo.is_none() || w.normal != p.normal || !inside {
+                return bad(format!(
+                    "servo wall {k} is not the parameters' wall, or lies outside the box"
+                ));
+            }
+        }
         let p = &s.particles;
         let n = p.len();
         if let Some(why) = p.inconsistency() {
@@ -774,7 +808,7 @@ impl<D: Dim> Simulation<D> {
         }
         self.step += 1;
         self.time = self.step as f64 * dt;
-        self.move_walls();
+        self.move_walls(true);
         let wall_old = self.wall_work_next;
         let advanced = self.advance(vv);
         // the advance pass flags a non-finite position as an escape
@@ -837,7 +871,23 @@ impl<D: Dim> Simulation<D> {
         if !self.params.inserters.is_empty() {
             self.insert_due();
         }
+        self.measure_servos();
         Ok(StepReport { escaped })
+    }
+
+    /// Each servo wall's load at the current state (the sum over its
+    /// contacts of the force on the particle along the wall's inward
+    /// normal), for the next step's velocity ([`crate::wall::Servo`]).
+    fn measure_servos(&mut self) {
+        if self.params.walls.iter().all(|w| w.servo.is_none()) {
+            return;
+        }
+        let loads = self.with_contact_state(granular::wall_normal_loads);
+        for (w, load) in self.params.walls.iter_mut().zip(loads) {
+            if let Some(s) = &mut w.servo {
+                s.load = load;
+            }
+        }
     }
 
     /// The particles inserted so far by each inserter, in the order of
@@ -1213,10 +1263,27 @@ impl<D: Dim> Simulation<D> {
     /// Puts the moving walls where their motion has them at the current
     /// time, and records each wall's displacement over the step that led
     /// here and over the next one.
-    fn move_walls(&mut self) {
+    ///
+    /// `advance`: the step is being taken, and the servo walls move over
+    /// it: by their velocity, then a new velocity from the load the last
+    /// step measured ([`crate::wall::Servo`]). Otherwise (a new or a
+    /// resumed simulation) they stay.
+    fn move_walls(&mut self, advance: bool) {
         let (t, dt) = (self.time, self.params.dt);
+        let (lo, hi) = (self.params.box_min, self.params.box_max);
         self.wall_steps.clear();
         for w in &mut self.params.walls {
+            if let Some(servo) = w.servo {
+                let was = w.point;
+                if advance {
+                    w.point = (w.point + w.velocity * dt).max(lo).min(hi);
+                    w.velocity = w.normal * servo.speed();
+                }
+                // the next step's travel, as far as the box allows
+                let next = (w.point + w.velocity * dt).max(lo).min(hi) - w.point;
+                self.wall_steps.push((w.point - was, next));
+                continue;
+            }
             match w.motion {
                 Some(m) => {
                     w.point = m.position(t);
@@ -1236,12 +1303,12 @@ impl<D: Dim> Simulation<D> {
     fn walls_moved_too_far(&self, max_sq: f64) -> bool {
         let walls = &self.params.walls;
         if self.wall_ref.len() != walls.len() {
-            return walls.iter().any(|w| w.motion.is_some());
+            return walls.iter().any(|w| w.translates());
         }
         let shift = walls
             .iter()
             .zip(&self.wall_ref)
-            .filter(|(w, _)| w.motion.is_some())
+            .filter(|(w, _)| w.translates())
             .map(|(w, r)| w.shift_since(*r))
             .fold(0.0, f64::max);
         if shift == 0.0 {

@@ -165,6 +165,10 @@ pub struct SimState<D: Dim> {
     /// the walls' points at the last list build
     #[serde(default)]
     pub(super) wall_ref: Vec<D::Vector>,
+    /// the servo walls as they are now (point, velocity, measured load),
+    /// in wall order: their motion follows the loads, not a formula
+    #[serde(default)]
+    pub(super) servo_walls: Vec<crate::wall::Wall<D::Vector>>,
     pub(super) contact_count: usize,
     pub(super) worst_step: Worst,
     pub(super) interval_overlap: f64,

@@ -694,9 +694,30 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         areia::wall::Shape::Flat => "flat",
         areia::wall::Shape::Cylinder { inside: true, .. } => "cylinder (inside)",
         areia::wall::Shape::Cylinder { inside: false, .. } => "cylinder (outside)",
+        areia::wall::Shape::Facet { .. } => "mesh facet",
     };
     println!("analytic walls   {}", prm.walls.len());
     for (k, w) in prm.walls.iter().enumerate() {
+        if let Some(m) = w.mesh() {
+            // one line per mesh, at its first facet
+            if k == 0 || prm.walls[k - 1].mesh() != Some(m) {
+                let n = prm.walls[k..]
+                    .iter()
+                    .take_while(|v| v.mesh() == Some(m))
+                    .count();
+                println!(
+                    "    walls {k}..{}: mesh {m}, {n} {}{}",
+                    k + n - 1,
+                    if D::DIM == 2 { "segments" } else { "triangles" },
+                    if w.motion.is_some() {
+                        ", translating"
+                    } else {
+                        ""
+                    }
+                );
+            }
+            continue;
+        }
         if w.is_moving() || w.shape != areia::wall::Shape::Flat {
             println!(
                 "    wall {k}: {}{}{}",

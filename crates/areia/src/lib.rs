@@ -36,6 +36,7 @@ pub mod insert;
 pub mod integrate;
 pub mod math;
 pub mod measure;
+pub mod mesh;
 pub mod neighbor;
 pub mod output;
 pub mod pairlist;

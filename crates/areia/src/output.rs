@@ -692,6 +692,21 @@ pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Wall<V>], box_min: V, box_max:
             crate::wall::Shape::Cylinder { .. } => {
                 (w.point + w.normal * (centre - w.point).dot(w.normal)).to_array3()
             }
+            // a facet as it is: a segment (2D) or a triangle (3D)
+            crate::wall::Shape::Facet { .. } => {
+                let base = pts.len() as i64;
+                let [a, b, c] = w.facet_vertices();
+                if V::DIM == 2 {
+                    pts.extend([a.to_array3(), b.to_array3()]);
+                    lines.push([base, base + 1]);
+                    tag.extend([k as i32; 2]);
+                } else {
+                    pts.extend([a.to_array3(), b.to_array3(), c.to_array3()]);
+                    polys.push(vec![base, base + 1, base + 2]);
+                    tag.extend([k as i32; 3]);
+                }
+                continue;
+            }
         };
         // a unit vector not parallel to n, then two tangents
         let a = if n[0].abs() < 0.9 {

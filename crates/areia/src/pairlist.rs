@@ -293,9 +293,28 @@ impl<V: Vector> PairList<V> {
         self.wall_particles.clear();
         self.box_particles.clear();
         self.wall_start.push(0);
+        // a mesh facet's box, grown by the largest reach: most particles
+        // are outside most facets' boxes, and the box test is cheap
+        let reach = p.max_radius() + skin;
+        let boxes: Vec<Option<(V, V)>> = walls
+            .iter()
+            .map(|w| {
+                w.mesh().map(|_| {
+                    let [a, b, c] = w.facet_vertices();
+                    let c = if V::DIM == 2 { a } else { c };
+                    let g = V::splat(reach);
+                    (a.min(b).min(c) - g, a.max(b).max(c) + g)
+                })
+            })
+            .collect();
         for (i, x) in pos.iter().enumerate() {
             if !p.frozen[i] {
                 for (w, wall) in walls.iter().enumerate() {
+                    if let Some((lo, hi)) = boxes[w]
+                        && !x.within(lo, hi)
+                    {
+                        continue;
+                    }
                     if wall.distance(*x) < p.radius[i] + skin {
                         self.wall_idx.push(w as u16);
                     }

@@ -399,6 +399,13 @@ pub fn scene<D: Dim>(
                 }
                 continue;
             }
+            if let crate::wall::Shape::Facet { .. } = w.shape {
+                let [a, b, _] = w.facet_vertices().map(|v| v.to_array3());
+                if let Some(s) = clip(to_px(a[0], a[1]), to_px(b[0], b[1]), plo, phi) {
+                    lines.push(s);
+                }
+                continue;
+            }
             let c = (centre - w.normal * w.distance(centre)).to_array3();
             let n = w.normal.to_array3();
             let t = [-n[1], n[0]];
@@ -438,6 +445,18 @@ pub fn scene<D: Dim>(
                     } else {
                         front.push(seg);
                     }
+                }
+            }
+        }
+        // mesh walls: every triangle's edges, behind the spheres
+        for w in walls {
+            if let crate::wall::Shape::Facet { .. } = w.shape {
+                let v = w.facet_vertices().map(|v| {
+                    let (a, b, _) = project(v.to_array3());
+                    to_px(a, b)
+                });
+                for k in 0..3 {
+                    lines.push([v[k], v[(k + 1) % 3]]);
                 }
             }
         }

@@ -823,9 +823,10 @@ fn write_stress_rows<D: Dim>(
 }
 
 /// Columns of `walls.csv`: one row per wall per diagnostics row; `kind` is
-/// `plane` or `cylinder` (analytic wall `wall`, in scenario order) or
-/// `particles` (the wall of frozen particles of `[[walls]]` entry
-/// `wall`). Force on the wall (N); torque (N m) about the wall's point (a
+/// `plane` or `cylinder` (analytic wall `wall`, in scenario order), `mesh`
+/// (all the facets of a mesh wall, numbered by its first facet; torque
+/// about the mesh's centroid) or `particles` (the wall of frozen
+/// particles of `[[walls]]` entry `wall`). Force on the wall (N); torque (N m) about the wall's point (a
 /// cylinder's: on its axis, so that a drum's torque about its axis is
 /// the motor's) or the frozen wall's centroid, z only in 2D; contacts
 /// touching it; the wall's point (m: a flat wall's point, a cylinder's on
@@ -862,16 +863,28 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         }
         sum * (1.0 / n)
     };
-    let rows = planes
+    // a mesh's facets in one row, at its first facet's number
+    type Row<'a, V> = (u32, &'a str, crate::sim::WallLoad<V>, V);
+    let mut meshes: Vec<Row<'_, D::Vector>> = Vec::new();
+    for (k, l) in planes.iter().enumerate() {
+        let kind = match walls[k].shape {
+            crate::wall::Shape::Flat => "plane",
+            crate::wall::Shape::Cylinder { .. } => "cylinder",
+            crate::wall::Shape::Facet { .. } => "mesh",
+        };
+        let m = walls[k].mesh();
+        if m.is_some() && k > 0 && walls[k - 1].mesh() == m {
+            let row = meshes.last_mut().expect("the mesh's first facet");
+            row.2.force += l.force;
+            row.2.torque += l.torque;
+            row.2.contacts += l.contacts;
+            continue;
+        }
+        meshes.push((k as u32, kind, *l, walls[k].point));
+    }
+    let rows = meshes
         .iter()
-        .enumerate()
-        .map(|(k, l)| {
-            let kind = match walls[k].shape {
-                crate::wall::Shape::Flat => "plane",
-                crate::wall::Shape::Cylinder { .. } => "cylinder",
-            };
-            (k as u32, kind, l, walls[k].point)
-        })
+        .map(|(k, kind, l, x)| (*k, *kind, l, *x))
         .chain(
             groups
                 .iter()

@@ -141,6 +141,169 @@ pub enum Shape {
         /// The particles are inside the cylinder.
         inside: bool,
     },
+    /// A facet of a mesh wall: a triangle (3D) with vertices `a`, `b`,
+    /// `c`, or a segment (2D) from `a` to `b` (`c` unused), given
+    /// relative to the wall's point (the mesh's reference point, shared by
+    /// all its facets, which a prescribed motion moves: the mesh moves
+    /// rigidly). `normal` is the facet's unit normal. Two-sided: a
+    /// particle touches it from either side, with the normal from the
+    /// facet's nearest point to its centre, so edges and vertices are
+    /// contacts too. The facets of one mesh (`mesh`, the same for all)
+    /// are consecutive walls and share their contacts out: where a
+    /// particle touches several, a contact whose nearest point lies on a
+    /// facet with a nearer contact is dropped ([`facet_contacts`]), so a
+    /// flat face made of many triangles pushes as one plane does.
+    Facet {
+        /// First vertex, relative to the wall's point (m; z unused in 2D).
+        a: [f64; 3],
+        /// Second vertex.
+        b: [f64; 3],
+        /// Third vertex (3D).
+        c: [f64; 3],
+        /// The mesh's index among the simulation's meshes.
+        mesh: u32,
+    },
+}
+
+/// Where on a facet its nearest point to a query lies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Feature {
+    /// The facet's interior (the contact is with its plane).
+    Face,
+    /// An edge (2D: an end of the segment) or a vertex.
+    Rim,
+}
+
+/// The nearest point to `p` of the segment `a b` (2D facets) or the
+/// triangle `a b c` (3D), and where it lies (Ericson, *Real-Time Collision
+/// Detection*, 2005, §5.1.5: Voronoi regions tested in turn).
+#[inline]
+pub fn closest_on_facet<V: Vector>(p: V, a: V, b: V, c: V) -> (V, Feature) {
+    let ab = b - a;
+    let ap = p - a;
+    if V::DIM == 2 {
+        let l2 = ab.dot(ab);
+        let t = ap.dot(ab) / l2;
+        return if t <= 0.0 {
+            (a, Feature::Rim)
+        } else if t >= 1.0 {
+            (b, Feature::Rim)
+        } else {
+            (a + ab * t, Feature::Face)
+        };
+    }
+    let ac = c - a;
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (a, Feature::Rim);
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (b, Feature::Rim);
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return (a + ab * (d1 / (d1 - d3)), Feature::Rim);
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (c, Feature::Rim);
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return (a + ac * (d2 / (d2 - d6)), Feature::Rim);
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (b + (c - b) * w, Feature::Rim);
+    }
+    let denom = 1.0 / (va + vb + vc);
+    (a + ab * (vb * denom) + ac * (vc * denom), Feature::Face)
+}
+
+/// The most contacts one particle makes with one mesh that
+/// [`facet_contacts`] sorts out; beyond it (facets far smaller than the
+/// particle) the rest are taken as they come.
+pub const MAX_FACET_HITS: usize = 32;
+
+/// One contact of a particle with a facet: the candidate's position in
+/// the slice given to [`facet_contacts`], the distance from the facet
+/// (m) and the unit normal from the facet's nearest point to the centre.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacetHit<V> {
+    /// Position in the candidates.
+    pub k: usize,
+    /// Distance from the centre to the facet (m).
+    pub s: f64,
+    /// Unit normal, facet to centre.
+    pub inward: V,
+}
+
+/// The contacts of a particle (centre `x`, radius `r`) with the facets
+/// `cands` (indices into `walls`, all of one mesh), into `out`, nearest
+/// first: each facet closer than `r` whose nearest point `p` is a nearest
+/// point of the mesh as a whole, once. A facet's contact is left out when
+/// `p` coincides (within `1e-9 r`) with a contact already taken (an edge
+/// or vertex seen from each of its facets), or when `p` lies on its rim
+/// (an edge or a vertex) and on another touching facet that comes nearer
+/// to `x` (then `p` is no local minimum of the distance to the mesh: the
+/// particle's centre is over that other facet, or nearer its edge). A
+/// flat face made of many triangles then gives one contact wherever the
+/// particle is, a convex edge or vertex one, a concave corner one per
+/// face the centre is over. Returns the number of hits.
+pub fn facet_contacts<V: Vector>(
+    walls: &[Wall<V>],
+    cands: &[u16],
+    x: V,
+    r: f64,
+    out: &mut [FacetHit<V>; MAX_FACET_HITS],
+) -> usize {
+    // the touching facets with their nearest points
+    let mut near = [(0usize, 0.0f64, V::ZERO, V::ZERO, Feature::Face); MAX_FACET_HITS];
+    let mut n = 0;
+    for (k, &w) in cands.iter().enumerate() {
+        let (s, inward, point, feature) = walls[w as usize].facet_nearest_feature(x);
+        if s < r && n < MAX_FACET_HITS {
+            near[n] = (k, s, inward, point, feature);
+            n += 1;
+        }
+    }
+    let near = &mut near[..n];
+    if n == 1 {
+        let (k, s, inward, _, _) = near[0];
+        out[0] = FacetHit { k, s, inward };
+        return 1;
+    }
+    near.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    let eps2 = (1e-9 * r) * (1e-9 * r);
+    let on = |w: u16, p: V| {
+        let (q, _) = walls[w as usize].facet_point(p);
+        (q - p).length_squared() <= eps2
+    };
+    let mut taken = [V::ZERO; MAX_FACET_HITS];
+    let mut m = 0;
+    for &(k, s, inward, point, feature) in near.iter() {
+        if taken[..m]
+            .iter()
+            .any(|&q| (q - point).length_squared() <= eps2)
+        {
+            continue;
+        }
+        if feature == Feature::Rim
+            && near
+                .iter()
+                .any(|&(k2, s2, ..)| k2 != k && s2 < s && on(cands[k2], point))
+        {
+            continue;
+        }
+        out[m] = FacetHit { k, s, inward };
+        taken[m] = point;
+        m += 1;
+    }
+    m
 }
 
 fn wall_material() -> u16 {
@@ -265,6 +428,24 @@ impl<V: Vector> Wall<V> {
             Shape::Cylinder { .. } if V::DIM == 3 && !unit => {
                 Err("a cylinder whose axis is not a unit vector".into())
             }
+            Shape::Facet { a, b, c, .. } => {
+                let finite = a.iter().chain(&b).chain(&c).all(|x| x.is_finite());
+                let [pa, pb, pc] = self.facet_vertices();
+                let (e1, e2) = (pb - pa, pc - pa);
+                // the normal must be the facet's: unit and across it
+                let across = e1.dot(self.normal).abs() <= 1e-6 * e1.length()
+                    && (V::DIM == 2 || e2.dot(self.normal).abs() <= 1e-6 * e2.length());
+                if !finite || !unit || !across || e1.length() == 0.0 {
+                    Err(
+                        "a mesh facet with non-finite or degenerate vertices or a wrong normal"
+                            .into(),
+                    )
+                } else if self.spin != 0.0 {
+                    Err("a spinning mesh facet".into())
+                } else {
+                    Ok(())
+                }
+            }
             _ => Ok(()),
         }
     }
@@ -315,12 +496,67 @@ impl<V: Vector> Wall<V> {
         }
     }
 
-    /// Signed distance of `x` from the wall, positive inside (m).
+    /// Signed distance of `x` from the wall, positive inside (m); a
+    /// facet's is its distance (two-sided: never negative).
     #[inline]
     pub fn distance(&self, x: V) -> f64 {
         match self.shape {
             Shape::Flat => (x - self.point).dot(self.normal),
-            Shape::Cylinder { .. } => self.surface_curved(x).0,
+            _ => self.surface_curved(x).0,
+        }
+    }
+
+    /// A facet's vertices in space (the third unused in 2D); zeros for
+    /// other shapes.
+    #[inline]
+    pub fn facet_vertices(&self) -> [V; 3] {
+        let v = |p: [f64; 3]| V::from_slice(&p[..V::DIM]).unwrap_or(V::ZERO);
+        match self.shape {
+            Shape::Facet { a, b, c, .. } => {
+                [self.point + v(a), self.point + v(b), self.point + v(c)]
+            }
+            _ => [V::ZERO; 3],
+        }
+    }
+
+    /// The nearest point of a facet to `x` and where it lies.
+    #[inline]
+    pub fn facet_point(&self, x: V) -> (V, Feature) {
+        let [a, b, c] = self.facet_vertices();
+        closest_on_facet(x, a, b, c)
+    }
+
+    /// A facet's distance from `x` (m), the unit normal from its nearest
+    /// point to `x` (the facet's normal, towards `x`, when that point is
+    /// in its interior: the distance is then taken along it, as a plane's
+    /// is), and that point.
+    #[inline]
+    pub fn facet_nearest(&self, x: V) -> (f64, V, V) {
+        let (s, n, p, _) = self.facet_nearest_feature(x);
+        (s, n, p)
+    }
+
+    /// [`Self::facet_nearest`], and where on the facet its point lies.
+    #[inline]
+    pub fn facet_nearest_feature(&self, x: V) -> (f64, V, V, Feature) {
+        let (p, f) = self.facet_point(x);
+        if f == Feature::Face {
+            let h = (x - p).dot(self.normal);
+            let n = if h < 0.0 { -self.normal } else { self.normal };
+            return (h.abs(), n, p, f);
+        }
+        let d = x - p;
+        let s = d.length();
+        let n = if s > 0.0 { d * (1.0 / s) } else { self.normal };
+        (s, n, p, f)
+    }
+
+    /// The mesh a facet belongs to (`None` for other walls).
+    #[inline]
+    pub fn mesh(&self) -> Option<u32> {
+        match self.shape {
+            Shape::Facet { mesh, .. } => Some(mesh),
+            _ => None,
         }
     }
 
@@ -341,7 +577,7 @@ impl<V: Vector> Wall<V> {
     pub fn surface(&self, x: V) -> (f64, V) {
         match self.shape {
             Shape::Flat => ((x - self.point).dot(self.normal), self.normal),
-            Shape::Cylinder { .. } => self.surface_curved(x),
+            _ => self.surface_curved(x),
         }
     }
 
@@ -351,6 +587,10 @@ impl<V: Vector> Wall<V> {
     fn surface_curved(&self, x: V) -> (f64, V) {
         match self.shape {
             Shape::Flat => ((x - self.point).dot(self.normal), self.normal),
+            Shape::Facet { .. } => {
+                let (s, n, _) = self.facet_nearest(x);
+                (s, n)
+            }
             Shape::Cylinder { radius, inside } => {
                 let d = self.radial(x);
                 let rho = d.length();
@@ -403,7 +643,7 @@ impl<V: Vector> Wall<V> {
         let d = self.point - reference;
         match self.shape {
             Shape::Flat => d.dot(self.normal).abs(),
-            Shape::Cylinder { .. } => d.length(),
+            _ => d.length(),
         }
     }
 

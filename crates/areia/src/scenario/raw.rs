@@ -163,6 +163,11 @@ pub(super) struct RawWall {
     pub pressure: Option<S<f64>>,
     pub max_speed: Option<S<f64>>,
     pub gain: Option<S<f64>>,
+    pub file: Option<S<String>>,
+    pub scale: Option<S<f64>>,
+    pub offset: Option<S<Vec<f64>>>,
+    pub points: Option<S<Vec<Vec<f64>>>>,
+    pub closed: Option<S<bool>>,
 }
 
 #[derive(Deserialize)]

@@ -10,7 +10,9 @@ use crate::wall::{BoxSide, Wall, particle_wall};
 /// A wall's prescribed motion as read: velocity, amplitude, frequency.
 type MotionSpec<V> = (V, V, f64);
 
-/// The analytic walls; the particle walls are added to `particles`.
+/// The analytic walls; the particle walls are added to `particles`, the
+/// notes on left-out facets to `warnings`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn walls<D: Dim>(
     cx: &Cx,
     raw: &Raw,
@@ -19,8 +21,10 @@ pub(super) fn walls<D: Dim>(
     periodic: [bool; 3],
     duration: f64,
     particles: &mut Particles<D>,
+    warnings: &mut Vec<String>,
 ) -> R<Vec<Wall<D::Vector>>> {
     let mut walls = Vec::new();
+    let mut meshes = 0u32;
     for (k, w) in raw.walls.iter().enumerate() {
         let field = format!("walls[{k}]");
         let ww = w.get_ref();
@@ -117,8 +121,77 @@ pub(super) fn walls<D: Dim>(
         let kind = cx.choice(
             &ww.kind,
             &format!("{field}.kind"),
-            &["box", "plane", "cylinder", "particles"],
+            &["box", "plane", "cylinder", "particles", "mesh", "polyline"],
         )?;
+        let meshy = kind == "mesh" || kind == "polyline";
+        for (v, name) in [
+            (ww.file.is_some(), "file"),
+            (ww.scale.is_some(), "scale"),
+            (ww.offset.is_some(), "offset"),
+        ] {
+            if v && kind != "mesh" {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.{name}"),
+                    "only mesh walls (kind = \"mesh\") are read from a file",
+                ));
+            }
+        }
+        for (v, name) in [
+            (ww.points.is_some(), "points"),
+            (ww.closed.is_some(), "closed"),
+        ] {
+            if v && kind != "polyline" {
+                return Err(cx.err(
+                    w.span(),
+                    &format!("{field}.{name}"),
+                    "only polyline walls (kind = \"polyline\", 2D) have points",
+                ));
+            }
+        }
+        if meshy {
+            for (v, name) in [
+                (ww.sides.is_some(), "sides"),
+                (ww.point.is_some(), "point"),
+                (ww.normal.is_some(), "normal"),
+                (ww.axis.is_some(), "axis"),
+                (ww.radius.is_some(), "radius"),
+                (ww.inside.is_some(), "inside"),
+                (ww.count.is_some(), "count"),
+                (ww.spacing.is_some(), "spacing"),
+                (ww.angular_velocity.is_some(), "angular_velocity"),
+            ] {
+                if v {
+                    return Err(cx.err(
+                        w.span(),
+                        &format!("{field}.{name}"),
+                        format!(
+                            "not allowed here: a {kind} wall is given by its {}{}",
+                            if kind == "mesh" { "file" } else { "points" },
+                            if name == "angular_velocity" {
+                                " (mesh walls translate or oscillate, they do not spin yet)"
+                            } else {
+                                ""
+                            }
+                        ),
+                    ));
+                }
+            }
+        }
+        if kind == "mesh" && D::DIM == 2 {
+            return Err(cx.err(
+                ww.kind.span(),
+                &format!("{field}.kind"),
+                "a mesh wall is 3D (triangles); in 2D use kind = \"polyline\" with points",
+            ));
+        }
+        if kind == "polyline" && D::DIM == 3 {
+            return Err(cx.err(
+                ww.kind.span(),
+                &format!("{field}.kind"),
+                "a polyline wall is 2D; in 3D use kind = \"mesh\" with an STL or OBJ file",
+            ));
+        }
         if kind != "cylinder" {
             cx.absent(
                 &ww.axis,
@@ -293,6 +366,114 @@ pub(super) fn walls<D: Dim>(
             p
         };
         match kind {
+            "mesh" | "polyline" => {
+                let tris: Vec<crate::mesh::Triangle> = if kind == "mesh" {
+                    let Some(file) = &ww.file else {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.file"),
+                            "a mesh wall needs file = \"path.stl\" (or .obj)",
+                        ));
+                    };
+                    let scale = match &ww.scale {
+                        Some(x) => cx.positive(x, &format!("{field}.scale"))?,
+                        None => 1.0,
+                    };
+                    let offset: D::Vector = match &ww.offset {
+                        Some(v) => cx.vector(v, &format!("{field}.offset"))?,
+                        None => D::Vector::ZERO,
+                    };
+                    let off = offset.to_array3();
+                    let path = cx.base.join(file.get_ref());
+                    let tris = crate::mesh::read_triangles(&path)
+                        .map_err(|e| cx.err(file.span(), &format!("{field}.file"), e))?;
+                    let moved: Vec<_> = tris
+                        .iter()
+                        .map(|t| t.map(|v| std::array::from_fn(|k| v[k] * scale + off[k])))
+                        .collect();
+                    if moved
+                        .iter()
+                        .flatten()
+                        .flatten()
+                        .any(|x: &f64| !x.is_finite())
+                    {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.scale"),
+                            "the scaled and offset vertices overflow",
+                        ));
+                    }
+                    moved
+                } else {
+                    let Some(pts) = &ww.points else {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.points"),
+                            "a polyline wall needs points = [[x, y], ...] (two at least)",
+                        ));
+                    };
+                    let list = pts.get_ref();
+                    if list.len() < 2 {
+                        return Err(cx.err(
+                            pts.span(),
+                            &format!("{field}.points"),
+                            format!("needs two points at least, got {}", list.len()),
+                        ));
+                    }
+                    let mut xy = Vec::with_capacity(list.len());
+                    for (k, p) in list.iter().enumerate() {
+                        match p.as_slice() {
+                            [x, y] if x.is_finite() && y.is_finite() => xy.push([*x, *y, 0.0]),
+                            _ => {
+                                return Err(cx.err(
+                                    pts.span(),
+                                    &format!("{field}.points[{k}]"),
+                                    format!("must be [x, y] with finite numbers, got {p:?}"),
+                                ));
+                            }
+                        }
+                    }
+                    let closed = ww.closed.as_ref().is_some_and(|c| *c.get_ref());
+                    let mut segs: Vec<_> = xy.windows(2).map(|p| [p[0], p[1], [0.0; 3]]).collect();
+                    if closed && xy.len() > 2 {
+                        segs.push([xy[xy.len() - 1], xy[0], [0.0; 3]]);
+                    }
+                    segs
+                };
+                let (mut facets, skipped) =
+                    crate::mesh::facets::<D::Vector>(&tris, meshes, material);
+                if facets.is_empty() {
+                    return Err(cx.err(
+                        w.span(),
+                        &field,
+                        format!(
+                            "all {} facets are degenerate (no area or length)",
+                            tris.len()
+                        ),
+                    ));
+                }
+                if skipped > 0 {
+                    warnings.push(format!(
+                        "{field}: {skipped} of {} facets have no area (or length) and are left out",
+                        tris.len()
+                    ));
+                }
+                if walls.len() + facets.len() > crate::mesh::MAX_FACETS {
+                    return Err(cx.err(
+                        w.span(),
+                        &field,
+                        format!(
+                            "{} analytic walls and facets in all: at most {} are allowed",
+                            walls.len() + facets.len(),
+                            crate::mesh::MAX_FACETS
+                        ),
+                    ));
+                }
+                meshes += 1;
+                for f in facets.drain(..) {
+                    walls.push(moved(f)?);
+                }
+            }
             "box" => {
                 cx.absent(
                     &ww.point,

@@ -941,9 +941,31 @@ impl<V: Vector> Granular<'_, V> {
                 if with_walls.get(next_wall).is_some_and(|&p| p as usize == i) {
                     next_wall += 1;
                     let (q0, q1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                    for (q, &w) in (q0..q1).zip(&wall_indices[q0..q1]) {
+                    let mut q = q0;
+                    while q < q1 {
+                        let w = wall_indices[q] as usize;
                         let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-                        s.wall::<SHAPE>(i, w as usize, q, (vi, wi), walls, acc, li, &mut tl);
+                        if let Some(m) = s.walls[w].mesh() {
+                            // the candidates on the same mesh, together
+                            let e = q + wall_indices[q..q1]
+                                .iter()
+                                .take_while(|&&v| s.walls[v as usize].mesh() == Some(m))
+                                .count();
+                            s.facets::<SHAPE>(
+                                i,
+                                q,
+                                &wall_indices[q..e],
+                                (vi, wi),
+                                walls,
+                                acc,
+                                li,
+                                &mut tl,
+                            );
+                            q = e;
+                        } else {
+                            s.wall::<SHAPE>(i, w, q, (vi, wi), walls, acc, li, &mut tl);
+                            q += 1;
+                        }
                     }
                 }
                 let ii = s.inv_inertia[i];
@@ -1017,17 +1039,117 @@ impl<V: Vector> Granular<'_, V> {
         li: usize,
         tl: &mut Tally,
     ) {
-        let wall = &self.walls[w];
-        let (xi, ri) = (self.pos[i], self.radius[i]);
-        let (s, inward) = wall.surface(xi);
-        if s >= ri {
+        let (s, inward) = self.walls[w].surface(self.pos[i]);
+        if s >= self.radius[i] {
             if self.update {
                 hist.put(q, History::default());
             }
             return;
         }
+        let h = hist.get(q);
+        self.wall_at::<SHAPE>(
+            i,
+            w,
+            q,
+            (s, inward, h),
+            (vi, wi),
+            hist,
+            (f, t, fd, ft, tt),
+            li,
+            tl,
+        );
+    }
+
+    /// The contacts of particle `i` with the facets of one mesh, its
+    /// candidates `q0..q1` (slots) with walls `cands`: the contacts
+    /// [`crate::wall::facet_contacts`] keeps, each added as a wall's is.
+    /// A new contact takes over the springs of a contact with the same
+    /// mesh that ended at this step (the particle rolled or slid across an
+    /// edge from one facet to the next: LIGGGHTS's mesh history does the
+    /// same), so friction sees one surface where a flat face is made of
+    /// many facets.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(never)]
+    fn facets<const SHAPE: u8>(
+        &self,
+        i: usize,
+        q0: usize,
+        cands: &[u16],
+        (vi, wi): (V, V::Angular),
+        hist: &mut HistMut<'_, V>,
+        (f, t, fd, ft, tt): (
+            &mut [V],
+            &mut [V::Angular],
+            &mut [V],
+            &mut [V],
+            &mut [V::Angular],
+        ),
+        li: usize,
+        tl: &mut Tally,
+    ) {
+        use crate::wall::{FacetHit, MAX_FACET_HITS, facet_contacts};
+        let none = FacetHit {
+            k: 0,
+            s: 0.0,
+            inward: V::ZERO,
+        };
+        let mut hits = [none; MAX_FACET_HITS];
+        let n = facet_contacts(self.walls, cands, self.pos[i], self.radius[i], &mut hits);
+        let hits = &hits[..n];
+        // the springs of the candidates no longer in contact
+        let mut ended: Option<History<V>> = None;
+        for k in 0..cands.len() {
+            if hits.iter().any(|h| h.k == k) {
+                continue;
+            }
+            let old = hist.get(q0 + k);
+            if old != History::default() {
+                ended.get_or_insert(old);
+                if self.update {
+                    hist.put(q0 + k, History::default());
+                }
+            }
+        }
+        for hit in hits {
+            let q = q0 + hit.k;
+            let mut h = hist.get(q);
+            if h == History::default()
+                && let Some(old) = ended.take()
+            {
+                h = old;
+            }
+            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
+            let w = cands[hit.k] as usize;
+            self.wall_at::<SHAPE>(i, w, q, (hit.s, hit.inward, h), (vi, wi), hist, acc, li, tl);
+        }
+    }
+
+    /// The contact of particle `i` with wall `w` (slot `q`) at distance
+    /// `s` < its radius along the unit normal `inward` (wall to centre),
+    /// with history `h`.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(always)]
+    fn wall_at<const SHAPE: u8>(
+        &self,
+        i: usize,
+        w: usize,
+        q: usize,
+        (s, inward, mut h): (f64, V, History<V>),
+        (vi, wi): (V, V::Angular),
+        hist: &mut HistMut<'_, V>,
+        (f, t, fd, ft, tt): (
+            &mut [V],
+            &mut [V::Angular],
+            &mut [V],
+            &mut [V],
+            &mut [V::Angular],
+        ),
+        li: usize,
+        tl: &mut Tally,
+    ) {
+        let wall = &self.walls[w];
+        let (xi, ri) = (self.pos[i], self.radius[i]);
         let law = &self.laws[self.material[i] as usize * self.materials + wall.material as usize];
-        let mut h = hist.get(q);
         let dt = if self.update { self.dt } else { 0.0 };
         let foot = xi - inward * s;
         let o = contact::<V, SHAPE>(
@@ -1248,17 +1370,10 @@ pub struct WallLoad<V: Vector> {
 /// candidates only.
 pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64> {
     let mut loads = vec![0.0; st.walls.len()];
-    let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
     for i in st.list.wall_particles() {
         let i = *i as usize;
-        let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
-        for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
-            let w = w as usize;
+        wall_touches(st, i, |q, w, s, inward| {
             let wall = &st.walls[w];
-            let (s, inward) = wall.surface(st.pos[i]);
-            if s >= st.radius[i] {
-                continue;
-            }
             let mut h = if st.wall_hist.t.len() > q {
                 st.wall_hist.get(q)
             } else {
@@ -1280,7 +1395,7 @@ pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64>
             // the elastic part of the normal force: the dashpot's share
             // answers the wall's own velocity at once (see `Servo`)
             loads[w] += (o.force - o.ft - o.damp).dot(inward);
-        }
+        });
     }
     loads
 }
@@ -1348,23 +1463,58 @@ pub(super) struct ContactState<'a, V: Vector> {
     pub shifts: [V; 27],
 }
 
+/// Calls `f(q, w, s, inward)` for each touching contact of particle `i`
+/// with an analytic wall (candidate slot `q`, wall `w`, distance `s`,
+/// unit normal wall to centre), a mesh's facets sorted out as the force
+/// pass sorts them ([`crate::wall::facet_contacts`]).
+fn wall_touches<V: Vector>(
+    st: &ContactState<'_, V>,
+    i: usize,
+    mut f: impl FnMut(usize, usize, f64, V),
+) {
+    use crate::wall::{FacetHit, MAX_FACET_HITS, facet_contacts};
+    let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
+    let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
+    let mut q = q0;
+    while q < q1 {
+        let w = wi[q] as usize;
+        let wall = &st.walls[w];
+        if let Some(m) = wall.mesh() {
+            let e = q + wi[q..q1]
+                .iter()
+                .take_while(|&&v| st.walls[v as usize].mesh() == Some(m))
+                .count();
+            let none = FacetHit {
+                k: 0,
+                s: 0.0,
+                inward: V::ZERO,
+            };
+            let mut hits = [none; MAX_FACET_HITS];
+            let n = facet_contacts(st.walls, &wi[q..e], st.pos[i], st.radius[i], &mut hits);
+            for h in &hits[..n] {
+                f(q + h.k, wi[q + h.k] as usize, h.s, h.inward);
+            }
+            q = e;
+            continue;
+        }
+        let (s, inward) = wall.surface(st.pos[i]);
+        if s < st.radius[i] {
+            f(q, w, s, inward);
+        }
+        q += 1;
+    }
+}
+
 /// Every touching contact of `st`, analytic walls first (by particle, in
 /// candidate order), then the listed pairs in list order.
 pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<V>> {
     let law = |a: u16, b: u16| &st.laws[a as usize * st.materials + b as usize];
     let (pos, vel, omega, radius) = (st.pos, st.vel, st.omega, st.radius);
     let mut out = Vec::new();
-    let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
     for i in st.list.wall_particles() {
         let i = *i as usize;
-        let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
-        for (q, &w) in (q0..q1).zip(&wi[q0..q1]) {
-            let w = w as usize;
+        wall_touches(st, i, |q, w, s, inward| {
             let wall = &st.walls[w];
-            let (s, inward) = wall.surface(pos[i]);
-            if s >= radius[i] {
-                continue;
-            }
             let mut h = if st.wall_hist.t.len() > q {
                 st.wall_hist.get(q)
             } else {
@@ -1396,7 +1546,7 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
                 f_n: o.f_n,
                 tangential: o.ft,
             });
-        }
+        });
     }
     let images = st.list.images();
     let inv_mass = st.inv_mass;

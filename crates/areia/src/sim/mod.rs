@@ -333,6 +333,30 @@ impl<D: Dim> Simulation<D> {
         for (k, w) in params.walls.iter().enumerate() {
             w.check()
                 .map_err(|why| SetupError::BadState(format!("wall {k}: {why}")))?;
+            // a mesh's facets are consecutive and move as one
+            if let Some(m) = w.mesh() {
+                let prev = k.checked_sub(1).map(|j| &params.walls[j]);
+                let same = prev.is_some_and(|p| p.mesh() == Some(m));
+                let apart = params.walls[..k.saturating_sub(1)]
+                    .iter()
+                    .any(|v| v.mesh() == Some(m));
+                let rigid = prev.is_none_or(|p| {
+                    !same
+                        || (p.point == w.point && p.motion == w.motion && p.velocity == w.velocity)
+                });
+                if (apart && !same) || !rigid {
+                    return Err(SetupError::BadState(format!(
+                        "wall {k}: a facet of mesh {m} apart from its other facets, or moving on its own"
+                    )));
+                }
+            }
+        }
+        if params.walls.len() > crate::mesh::MAX_FACETS {
+            return Err(SetupError::BadState(format!(
+                "{} analytic walls: at most {} are allowed",
+                params.walls.len(),
+                crate::mesh::MAX_FACETS
+            )));
         }
         for (k, i) in params.inserters.iter().enumerate() {
             i.check()
@@ -1214,7 +1238,10 @@ impl<D: Dim> Simulation<D> {
         let legacy_materials = laws.materials() == 2
             && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
             && prm.walls.iter().all(|w| w.material == 1);
-        let moving = prm.walls.iter().any(|w| w.is_moving());
+        let moving = prm
+            .walls
+            .iter()
+            .any(|w| w.is_moving() || w.mesh().is_some());
         if laws.is_frictionless() && legacy_materials && !moving && !prm.periodic.iter().any(|&x| x)
         {
             Kernel::Normal {

@@ -9,7 +9,7 @@
 use areia::math::{D2, D3};
 use areia::scenario::{AnyScenario, load_str};
 use areia::sim::Simulation;
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 use std::path::{Path, PathBuf};
 
 fn dir() -> PathBuf {

@@ -880,6 +880,8 @@ impl<V: Vector> Granular<'_, V> {
         let (wall_offsets, wall_indices) = (list.wall_offsets(), list.wall_indices());
         let with_walls = list.wall_particles();
         let mut next_wall = with_walls.partition_point(|&p| (p as usize) < lo);
+        // mesh facets are walked per mesh; without them, one by one
+        let meshes = s.walls.iter().any(|w| w.mesh().is_some());
         let dt = s.dt;
         let (kick, vv, next) = (s.kick, s.vv, s.next);
         for (b, tally) in tallies.iter_mut().enumerate() {
@@ -941,30 +943,21 @@ impl<V: Vector> Granular<'_, V> {
                 if with_walls.get(next_wall).is_some_and(|&p| p as usize == i) {
                     next_wall += 1;
                     let (q0, q1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                    let mut q = q0;
-                    while q < q1 {
-                        let w = wall_indices[q] as usize;
+                    if meshes {
                         let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-                        if let Some(m) = s.walls[w].mesh() {
-                            // the candidates on the same mesh, together
-                            let e = q + wall_indices[q..q1]
-                                .iter()
-                                .take_while(|&&v| s.walls[v as usize].mesh() == Some(m))
-                                .count();
-                            s.facets::<SHAPE>(
-                                i,
-                                q,
-                                &wall_indices[q..e],
-                                (vi, wi),
-                                walls,
-                                acc,
-                                li,
-                                &mut tl,
-                            );
-                            q = e;
-                        } else {
-                            s.wall::<SHAPE>(i, w, q, (vi, wi), walls, acc, li, &mut tl);
-                            q += 1;
+                        s.walls_with_meshes::<SHAPE>(
+                            i,
+                            (q0, q1),
+                            (vi, wi),
+                            walls,
+                            acc,
+                            li,
+                            &mut tl,
+                        );
+                    } else {
+                        for (q, &w) in (q0..q1).zip(&wall_indices[q0..q1]) {
+                            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
+                            s.wall::<SHAPE>(i, w as usize, q, (vi, wi), walls, acc, li, &mut tl);
                         }
                     }
                 }
@@ -1058,6 +1051,47 @@ impl<V: Vector> Granular<'_, V> {
             li,
             tl,
         );
+    }
+
+    /// The wall contacts of particle `i` (candidate slots `q0..q1`) when
+    /// some walls are mesh facets: each mesh's candidates together
+    /// ([`Self::facets`]), the other walls one by one.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(never)]
+    fn walls_with_meshes<const SHAPE: u8>(
+        &self,
+        i: usize,
+        (q0, q1): (usize, usize),
+        (vi, wi): (V, V::Angular),
+        hist: &mut HistMut<'_, V>,
+        (f, t, fd, ft, tt): (
+            &mut [V],
+            &mut [V::Angular],
+            &mut [V],
+            &mut [V],
+            &mut [V::Angular],
+        ),
+        li: usize,
+        tl: &mut Tally,
+    ) {
+        let wall_indices = self.list.wall_indices();
+        let mut q = q0;
+        while q < q1 {
+            let w = wall_indices[q] as usize;
+            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
+            if let Some(m) = self.walls[w].mesh() {
+                // the candidates on the same mesh, together
+                let e = q + wall_indices[q..q1]
+                    .iter()
+                    .take_while(|&&v| self.walls[v as usize].mesh() == Some(m))
+                    .count();
+                self.facets::<SHAPE>(i, q, &wall_indices[q..e], (vi, wi), hist, acc, li, tl);
+                q = e;
+            } else {
+                self.wall::<SHAPE>(i, w, q, (vi, wi), hist, acc, li, tl);
+                q += 1;
+            }
+        }
     }
 
     /// The contacts of particle `i` with the facets of one mesh, its

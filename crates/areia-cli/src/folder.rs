@@ -29,6 +29,8 @@ pub fn is_areia_file(name: &str) -> bool {
         "video.gif",
         "plots.png",
         "plots.svg",
+        "loads.png",
+        "loads.svg",
         "render.toml",
     ];
     let numbered = |prefix: &str, suffixes: &[&str]| {

@@ -1058,6 +1058,174 @@ pub fn plots(rows: &[crate::sim::Sample], base: &Path) -> Result<(), String> {
     draw_plots(plotters::prelude::SVGBackend::new(&svgp, (900, 1000)), rows)
 }
 
+/// The series of `loads.png`: per wall (from `walls.csv`: `wall kind`
+/// and the magnitude of its force, N) and per outlet (from
+/// `outlets.csv`: its discharged mass, kg), each as `(label, times,
+/// values)`; empty when the run wrote neither file.
+type Series = Vec<(String, Vec<f64>, Vec<f64>)>;
+
+fn read_series(
+    path: &Path,
+    value: impl Fn(&[&str]) -> Option<f64>,
+    label: impl Fn(&[&str]) -> String,
+) -> Series {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    let mut out: Series = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (Some(t), Some(v)) = (f.get(1).and_then(|x| x.parse::<f64>().ok()), value(&f)) else {
+            continue;
+        };
+        let name = label(&f);
+        match out.iter_mut().find(|s| s.0 == name) {
+            Some(s) => {
+                s.1.push(t);
+                s.2.push(v);
+            }
+            None => out.push((name, vec![t], vec![v])),
+        }
+    }
+    out
+}
+
+/// Plots of a run's wall loads and outlet discharge against time, from
+/// its folder's `walls.csv` (the magnitude of each wall's force, the
+/// eight largest at their peak) and `outlets.csv` (each outlet's
+/// discharged mass, whose slope is the mass flow rate, quoted over the
+/// second half of the run): `loads.png` and `loads.svg`. Nothing is
+/// written when the run has neither walls nor outlets. Returns whether
+/// the plots were written.
+pub fn load_plots(dir: &Path) -> Result<bool, String> {
+    let num = |f: &[&str], k: usize| f.get(k).and_then(|x| x.parse::<f64>().ok());
+    let mut walls = read_series(
+        &dir.join("walls.csv"),
+        |f| {
+            let (x, y, z) = (num(f, 4)?, num(f, 5)?, num(f, 6)?);
+            Some((x * x + y * y + z * z).sqrt())
+        },
+        |f| {
+            format!(
+                "wall {} ({})",
+                f.get(2).unwrap_or(&"?"),
+                f.get(3).unwrap_or(&"?")
+            )
+        },
+    );
+    let outlets = read_series(
+        &dir.join("outlets.csv"),
+        |f| num(f, 4),
+        |f| format!("outlet {}", f.get(2).unwrap_or(&"?")),
+    );
+    if walls.is_empty() && outlets.is_empty() {
+        return Ok(false);
+    }
+    let peak = |s: &(String, Vec<f64>, Vec<f64>)| {
+        s.2.iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .fold(0.0, f64::max)
+    };
+    walls.sort_by(|a, b| peak(b).total_cmp(&peak(a)));
+    walls.truncate(8);
+    let _ = plotters::style::register_font(
+        "sans-serif",
+        plotters::style::FontStyle::Normal,
+        dejavu::sans::regular(),
+    );
+    let base = dir.join("loads");
+    draw_loads(
+        plotters::prelude::BitMapBackend::new(&base.with_extension("png"), (900, 700)),
+        &walls,
+        &outlets,
+    )?;
+    draw_loads(
+        plotters::prelude::SVGBackend::new(&base.with_extension("svg"), (900, 700)),
+        &walls,
+        &outlets,
+    )?;
+    Ok(true)
+}
+
+fn draw_loads<B: plotters::prelude::DrawingBackend>(
+    backend: B,
+    walls: &Series,
+    outlets: &Series,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let e = |x: DrawingAreaErrorKind<B::ErrorType>| x.to_string();
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let sets: Vec<_> = [
+        (walls, "force on each wall (magnitude)", "N", false),
+        (outlets, "mass discharged through each outlet", "kg", true),
+    ]
+    .into_iter()
+    .filter(|s| !s.0.is_empty())
+    .collect();
+    let panels = root.split_evenly((sets.len().max(1), 1));
+    const COLOURS: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+    ];
+    let span = |set: &Series| {
+        let t = set
+            .iter()
+            .flat_map(|s| s.1.iter().copied())
+            .filter(|x| x.is_finite());
+        let (a, b) = t.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        if a < b { a..b } else { 0.0..1.0 }
+    };
+    let top = |set: &Series| {
+        let hi = set
+            .iter()
+            .flat_map(|s| s.2.iter().copied())
+            .filter(|x| x.is_finite())
+            .map(|x| x.min(PLOT_CLAMP))
+            .fold(0.0, f64::max);
+        if hi > 0.0 { 1.35 * hi } else { 1.0 }
+    };
+    for (k, (set, caption, unit, mass)) in sets.into_iter().enumerate() {
+        let mut c = panel(&panels[k], caption, unit, span(set), 0.0..top(set), false)?;
+        for (j, (name, t, v)) in set.iter().enumerate() {
+            let col = COLOURS[j % COLOURS.len()];
+            // an outlet's rate over the second half of its rows
+            let label = if mass && t.len() > 2 {
+                let h = t.len() / 2;
+                let (t0, t1) = (t[h], t[t.len() - 1]);
+                let rate = (v[v.len() - 1] - v[h]) / (t1 - t0);
+                format!("{name}: {rate:.3e} kg/s after t = {t0:.3} s")
+            } else {
+                name.clone()
+            };
+            c.draw_series(LineSeries::new(finite_points(t, v), col.stroke_width(2)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2))
+                });
+        }
+        {
+            c.configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
 type Chart<'a, B> = plotters::chart::ChartContext<
     'a,
     B,
@@ -1567,6 +1735,7 @@ fn render_dir_d<D: Dim>(
     let rows = crate::output::read_diagnostics(&dir.join("diagnostics.csv"))
         .map_err(|e| format!("diagnostics.csv: {e}"))?;
     plots(&rows, &dir.join("plots"))?;
+    load_plots(dir)?;
     notes.push(format!("plots {}", dir.join("plots.png").display()));
     Ok(notes)
 }
@@ -1747,6 +1916,34 @@ mod tests {
 
     /// Rows with infinite, NaN and huge values (a run that blew up) are
     /// plotted, not looped over: the ranges leave them out.
+    #[test]
+    fn load_plots_draw_what_the_run_wrote() {
+        let dir = std::env::temp_dir().join(format!("areia-loads-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // neither file: nothing
+        assert!(!load_plots(&dir).unwrap());
+        std::fs::write(
+            dir.join("outlets.csv"),
+            "step,time,outlet,count,mass\n0,0e0,0,0,0e0\n10,1e-1,0,5,1e-3\n20,2e-1,0,9,2e-3\n30,3e-1,0,14,3e-3\n",
+        )
+        .unwrap();
+        assert!(load_plots(&dir).unwrap());
+        std::fs::write(
+            dir.join("walls.csv"),
+            "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts,px,py,pz\n0,0e0,0,plane,0e0,1e0,0e0,0,0,0,1,0,0,0\n10,1e-1,0,plane,0e0,nan,0e0,0,0,0,1,0,0,0\n",
+        )
+        .unwrap();
+        assert!(load_plots(&dir).unwrap());
+        let png = std::fs::read(dir.join("loads.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert!(
+            std::fs::read_to_string(dir.join("loads.svg"))
+                .unwrap()
+                .contains("kg/s")
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn plots_survive_non_finite_rows() {
         let dir = std::env::temp_dir().join(format!("areia-plots-{}", std::process::id()));

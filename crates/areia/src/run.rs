@@ -699,6 +699,9 @@ fn run_loop<D: Dim>(
         {
             notes.push(format!("plots failed: {e}"));
         }
+        if let Err(e) = render::load_plots(dir) {
+            notes.push(format!("loads.png failed: {e}"));
+        }
     }
     let end = sim.peek_sample();
     Ok(Summary {

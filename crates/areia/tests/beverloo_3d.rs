@@ -3,12 +3,13 @@
 //! rim made of edges) discharges at a steady rate
 //! W = C ρ_b √g (D − k d)^{5/2}; C and k are fitted from four orifices.
 
+mod common;
+
 use areia::math::D3;
 use areia::measure::slab_stress;
 use areia::scenario::{AnyScenario, load_str};
 use areia::sim::{EscapeRoute, Simulation};
 
-const G: f64 = 9.81;
 /// Mean grain diameter (m).
 const D_GRAIN: f64 = 0.006;
 /// Half the silo's width (m).
@@ -142,25 +143,13 @@ fn a_3d_silo_with_a_mesh_floor_discharges_as_beverloo_says() {
             r.0, r.1, r.2
         );
     }
-    let pts: Vec<(f64, f64)> = sizes
+    let points: Vec<(f64, f64)> = sizes
         .iter()
         .zip(&runs)
-        .map(|(&d, r)| (d, (0.5 * (r.0 + r.1)).powf(0.4)))
+        .map(|(&d, r)| (d, 0.5 * (r.0 + r.1)))
         .collect();
-    let n = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
-    let (mx, my) = (sx / n, sy / n);
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let a = sxy / sxx;
-    let b = my - a * mx;
-    let rho_b = runs.iter().map(|r| r.2).sum::<f64>() / n;
-    let c = a.powf(2.5) / (rho_b * G.sqrt());
-    let k = -b / (a * D_GRAIN);
-    let resid = pts
-        .iter()
-        .map(|p| ((p.1 - (a * p.0 + b)) / p.1).abs())
-        .fold(0.0, f64::max);
+    let rho_b = runs.iter().map(|r| r.2).sum::<f64>() / runs.len() as f64;
+    let (c, k, resid) = common::beverloo_fit(&points, 2.5, rho_b, D_GRAIN);
     eprintln!(
         "Beverloo 3D: C = {c:.3}, k = {k:.3}, rho_b = {rho_b:.0} kg/m3, fit within {resid:.2e}"
     );

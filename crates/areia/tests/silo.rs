@@ -4,11 +4,12 @@
 //! from four openings. The outlet removes what falls through, and the
 //! energy ledger closes with the discharged energy counted.
 
+mod common;
+
 use areia::math::D2;
 use areia::scenario::{AnyScenario, load_str};
 use areia::sim::{EscapeRoute, Simulation};
 
-const G: f64 = 9.81;
 /// Mean grain diameter (m).
 const D_GRAIN: f64 = 0.004;
 
@@ -90,25 +91,14 @@ fn a_silo_discharges_as_beverloo_says() {
             r.0, r.1, r.2, r.3
         );
     }
-    // W^(2/3) is linear in D: slope a = (C rho_b sqrt g)^(2/3), intercept -a k d
-    let pts: Vec<(f64, f64)> = runs
+    // W^(2/3) is linear in D: slope (C rho_b sqrt g)^(2/3), intercept
+    // -slope k d
+    let points: Vec<(f64, f64)> = runs
         .iter()
-        .map(|r| (r.0, (0.5 * (r.1[0] + r.1[1])).powf(2.0 / 3.0)))
+        .map(|r| (r.0, 0.5 * (r.1[0] + r.1[1])))
         .collect();
-    let n = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
-    let (mx, my) = (sx / n, sy / n);
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let a = sxy / sxx;
-    let b = my - a * mx;
-    let rho_b = runs.iter().map(|r| r.2).sum::<f64>() / n;
-    let c = a.powf(1.5) / (rho_b * G.sqrt());
-    let k = -b / (a * D_GRAIN);
-    let resid = pts
-        .iter()
-        .map(|p| ((p.1 - (a * p.0 + b)) / p.1).abs())
-        .fold(0.0, f64::max);
+    let rho_b = runs.iter().map(|r| r.2).sum::<f64>() / runs.len() as f64;
+    let (c, k, resid) = common::beverloo_fit(&points, 1.5, rho_b, D_GRAIN);
     eprintln!(
         "Beverloo 2D: C = {c:.3}, k = {k:.3}, rho_b = {rho_b:.3} kg/m^2, worst fit residual {resid:e}"
     );

@@ -75,3 +75,27 @@ pub fn measure<D: Dim>(
         max_force,
     }
 }
+
+/// Beverloo's law fitted to discharge rates: `W^(1/n)` is linear in the
+/// opening `D`, `W^(1/n) = a (D − k d)` with `a = (C ρ_b √g)^(1/n)`, where
+/// n is 3/2 for a 2D slot and 5/2 for a 3D orifice. From `(D, W)` points
+/// (m, kg/s; kg/(s m) in 2D), the bulk density `rho_b` and the grain
+/// diameter `d`: `(C, k, worst relative residual of W^(1/n))` by least
+/// squares.
+pub fn beverloo_fit(points: &[(f64, f64)], n: f64, rho_b: f64, d: f64) -> (f64, f64, f64) {
+    let pts: Vec<(f64, f64)> = points.iter().map(|&(x, w)| (x, w.powf(1.0 / n))).collect();
+    let m = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (mx, my) = (sx / m, sy / m);
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let a = sxy / sxx;
+    let b = my - a * mx;
+    let c = a.powf(n) / (rho_b * 9.81f64.sqrt());
+    let k = -b / (a * d);
+    let resid = pts
+        .iter()
+        .map(|p| ((p.1 - (a * p.0 + b)) / p.1).abs())
+        .fold(0.0, f64::max);
+    (c, k, resid)
+}

@@ -229,3 +229,51 @@ mass_model = "sphere"
         -worst
     );
 }
+
+/// A pour given in kilograms: `mass_rate` (kg/s) and `mass` (kg) become a
+/// particle rate and a count through the mean mass of the radius
+/// distribution (uniform radii in [r0, r1], m = c r³: the mean of r³ is
+/// (r1⁴ − r0⁴)/(4 (r1 − r0))), as LIGGGHTS's `massrate` does. The rate is
+/// exact in particles; the mass poured follows the radii drawn (the
+/// standard deviation of the mean of 120 draws is 1.6 %): after 0.3 s
+/// (120 discs) it lies within 0.57 % of mass_rate · t (measured; bound
+/// 2 %), and the pour stops at the count of `mass`, whose mass it
+/// reaches within 1.0 % (bound 2.5 %).
+#[test]
+fn a_pour_in_kilograms() {
+    let (r0, r1) = (0.0018f64, 0.0022f64);
+    let c = 2500.0 * 4.0 / 3.0 * std::f64::consts::PI;
+    let mean = c * (r1.powi(4) - r0.powi(4)) / (4.0 * (r1 - r0));
+    let (w, total) = (400.0 * mean, 200.0 * mean);
+    let text = POUR.replace(
+        "rate = 400.0\ncount = 1000",
+        &format!("mass_rate = {w:e}\nmass = {total:e}"),
+    );
+    let mut s = sim(&text);
+    let dt = s.params().dt;
+    let ins = s.params().inserters[0];
+    assert!(
+        (ins.rate - 400.0).abs() < 1e-9 && ins.count == 200,
+        "{} {}",
+        ins.rate,
+        ins.count
+    );
+    let poured = |s: &Simulation<D2>| -> f64 {
+        let p = &s.particles;
+        (0..p.len())
+            .filter(|&i| p.id[i] != 0)
+            .map(|i| p.mass[i])
+            .sum::<f64>()
+            + s.escapes().iter().map(|e| e.mass).sum::<f64>()
+    };
+    s.run((0.3 / dt).round() as u64).unwrap();
+    assert_eq!(s.inserted()[0], 120);
+    let e1 = (poured(&s) / (w * s.time()) - 1.0).abs();
+    s.run((0.3 / dt).round() as u64).unwrap();
+    assert_eq!(s.inserted()[0], 200);
+    let e2 = (poured(&s) / total - 1.0).abs();
+    eprintln!(
+        "mass poured by 0.3 s within {e1:.2e} of mass_rate t; in all within {e2:.2e} of mass"
+    );
+    assert!(e1 < 0.02 && e2 < 0.025, "{e1} {e2}");
+}

@@ -72,19 +72,6 @@ pub(super) fn inserters<D: Dim>(
                 ));
             }
         }
-        let rate = cx.positive(&r.rate, &f("rate"))?;
-        let count = cx.count(&r.count, &f("count"))? as u64;
-        total = total.saturating_add(count);
-        if total > super::sources::MAX_PARTICLES as u64 {
-            return Err(cx.err(
-                r.count.span(),
-                &f("count"),
-                format!(
-                    "{total} particles in all is more than this build allows ({:.0e})",
-                    super::sources::MAX_PARTICLES as f64
-                ),
-            ));
-        }
         let (rho, disc) =
             super::sources::density_model::<D>(cx, &r.density, &r.mass_model, &field)?;
         let (mass_coefficient, mass_power) = if disc {
@@ -98,6 +85,84 @@ pub(super) fn inserters<D: Dim>(
                 r.density.span(),
                 &f("density"),
                 "the particles' mass comes out zero or not finite",
+            ));
+        }
+        // the mean mass of the radius distribution (uniform radii):
+        // c (r1^(p+1) - r0^(p+1)) / ((p + 1)(r1 - r0)), or c r^p
+        let [r0, r1] = radius;
+        let p1 = f64::from(mass_power + 1);
+        let mean_mass = if r1 > r0 {
+            mass_coefficient * (r1.powf(p1) - r0.powf(p1)) / (p1 * (r1 - r0))
+        } else {
+            mass_coefficient * r0.powi(mass_power)
+        };
+        // particles per second, or kilograms per second over the mean mass
+        let rate = match (&r.rate, &r.mass_rate) {
+            (Some(x), None) => cx.positive(x, &f("rate"))?,
+            (None, Some(x)) => {
+                let w = cx.positive(x, &f("mass_rate"))?;
+                let n = w / mean_mass;
+                if !(n.is_finite() && n > 0.0) {
+                    return Err(cx.err(
+                        x.span(),
+                        &f("mass_rate"),
+                        format!("{n:e} particles per second"),
+                    ));
+                }
+                n
+            }
+            (Some(_), Some(x)) => {
+                return Err(cx.err(
+                    x.span(),
+                    &f("mass_rate"),
+                    "give rate or mass_rate, not both",
+                ));
+            }
+            (None, None) => {
+                return Err(cx.err(
+                    s.span(),
+                    &f("rate"),
+                    "missing: rate (particles/s) or mass_rate (kg/s)",
+                ));
+            }
+        };
+        let (count, count_span) = match (&r.count, &r.mass) {
+            (Some(c), None) => (cx.count(c, &f("count"))? as u64, c.span()),
+            (None, Some(m)) => {
+                let total = cx.positive(m, &f("mass"))?;
+                let n = (total / mean_mass).round();
+                if !(n >= 1.0 && n <= super::sources::MAX_PARTICLES as f64) {
+                    return Err(cx.err(
+                        m.span(),
+                        &f("mass"),
+                        format!(
+                            "{total:e} kg is {n:e} particles of the mean mass {mean_mass:e} kg: at least 1, at most {:.0e}",
+                            super::sources::MAX_PARTICLES as f64
+                        ),
+                    ));
+                }
+                (n as u64, m.span())
+            }
+            (Some(_), Some(m)) => {
+                return Err(cx.err(m.span(), &f("mass"), "give count or mass, not both"));
+            }
+            (None, None) => {
+                return Err(cx.err(
+                    s.span(),
+                    &f("count"),
+                    "missing: count (particles) or mass (kg)",
+                ));
+            }
+        };
+        total = total.saturating_add(count);
+        if total > super::sources::MAX_PARTICLES as u64 {
+            return Err(cx.err(
+                count_span,
+                &f("count"),
+                format!(
+                    "{total} particles in all is more than this build allows ({:.0e})",
+                    super::sources::MAX_PARTICLES as f64
+                ),
             ));
         }
         let inertia_factor =

@@ -442,6 +442,7 @@ const KEYS: &[&str] = &[
     "lever",
     "mass",
     "mass_model",
+    "mass_rate",
     "material",
     "materials",
     "max",
@@ -1105,7 +1106,13 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                 .max_by_key(|(_, i)| i.count)
                 .map_or(0, |(k, _)| k);
             return Err(cx.err(
-                raw.insert[k].get_ref().count.span(),
+                {
+                    let r = raw.insert[k].get_ref();
+                    r.count.as_ref().map_or_else(
+                        || r.mass.as_ref().map_or(raw.insert[k].span(), |m| m.span()),
+                        |c| c.span(),
+                    )
+                },
                 &format!("insert[{k}].count"),
                 format!(
                     "pouring {poured} particles would need about {:.1} GiB, more than the {:.1} GiB of this machine; lower count",

@@ -34,8 +34,10 @@ pub(super) struct Raw {
 pub(super) struct RawInsert {
     pub region_min: S<Vec<f64>>,
     pub region_max: S<Vec<f64>>,
-    pub rate: S<f64>,
-    pub count: S<i64>,
+    pub rate: Option<S<f64>>,
+    pub count: Option<S<i64>>,
+    pub mass_rate: Option<S<f64>>,
+    pub mass: Option<S<f64>>,
     pub radius: Option<S<f64>>,
     pub radius_range: Option<S<Vec<f64>>>,
     pub density: S<f64>,

@@ -242,6 +242,31 @@ pub struct FacetHit<V> {
     pub inward: V,
 }
 
+impl<V: Vector> FacetHit<V> {
+    /// A placeholder to fill a buffer of hits with.
+    pub const NONE: Self = Self {
+        k: 0,
+        s: 0.0,
+        inward: V::ZERO,
+    };
+}
+
+/// How many of the candidates `cands` (indices into `walls`), from the
+/// first on, are facets of the first one's mesh: the run a particle's
+/// contacts with that mesh are sorted out over ([`facet_contacts`]); 0
+/// when the first is no facet or there is none. A mesh's facets are
+/// consecutive walls, and a particle's candidates are in wall order.
+#[inline]
+pub fn mesh_run<V: Vector>(walls: &[Wall<V>], cands: &[u16]) -> usize {
+    let Some(m) = cands.first().and_then(|&w| walls[w as usize].mesh()) else {
+        return 0;
+    };
+    cands
+        .iter()
+        .take_while(|&&w| walls[w as usize].mesh() == Some(m))
+        .count()
+}
+
 /// The contacts of a particle (centre `x`, radius `r`) with the facets
 /// `cands` (indices into `walls`, all of one mesh), into `out`, nearest
 /// first: each facet closer than `r` whose nearest point `p` is a nearest

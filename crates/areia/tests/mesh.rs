@@ -400,18 +400,8 @@ mass_model = "sphere"
             first = first.max((*a - *b).length());
         }
     }
-    for _ in 0..19 {
-        mesh.run(2500).unwrap();
-        flat.run(2500).unwrap();
-        if std::env::var("MESH_DEBUG").is_ok() {
-            eprintln!(
-                "t {:.2} ke {:.3e} {:.3e}",
-                mesh.time(),
-                mesh.energies().kinetic,
-                flat.energies().kinetic
-            );
-        }
-    }
+    mesh.run(47_500).unwrap();
+    flat.run(47_500).unwrap();
     let weight: f64 = mesh.particles.mass.iter().sum::<f64>() * 9.81;
     // every wall's vertical load (the side walls carry some by friction)
     let floor = |s: &Simulation<D3>| -> f64 {

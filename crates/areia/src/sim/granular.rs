@@ -1077,19 +1077,19 @@ impl<V: Vector> Granular<'_, V> {
         let wall_indices = self.list.wall_indices();
         let mut q = q0;
         while q < q1 {
-            let w = wall_indices[q] as usize;
             let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-            if let Some(m) = self.walls[w].mesh() {
-                // the candidates on the same mesh, together
-                let e = q + wall_indices[q..q1]
-                    .iter()
-                    .take_while(|&&v| self.walls[v as usize].mesh() == Some(m))
-                    .count();
-                self.facets::<SHAPE>(i, q, &wall_indices[q..e], (vi, wi), hist, acc, li, tl);
-                q = e;
-            } else {
-                self.wall::<SHAPE>(i, w, q, (vi, wi), hist, acc, li, tl);
-                q += 1;
+            // the candidates on one mesh, together
+            match crate::wall::mesh_run(self.walls, &wall_indices[q..q1]) {
+                0 => {
+                    let w = wall_indices[q] as usize;
+                    self.wall::<SHAPE>(i, w, q, (vi, wi), hist, acc, li, tl);
+                    q += 1;
+                }
+                n => {
+                    let cands = &wall_indices[q..q + n];
+                    self.facets::<SHAPE>(i, q, cands, (vi, wi), hist, acc, li, tl);
+                    q += n;
+                }
             }
         }
     }
@@ -1122,12 +1122,7 @@ impl<V: Vector> Granular<'_, V> {
         tl: &mut Tally,
     ) {
         use crate::wall::{FacetHit, MAX_FACET_HITS, facet_contacts};
-        let none = FacetHit {
-            k: 0,
-            s: 0.0,
-            inward: V::ZERO,
-        };
-        let mut hits = [none; MAX_FACET_HITS];
+        let mut hits = [FacetHit::NONE; MAX_FACET_HITS];
         let n = facet_contacts(self.walls, cands, self.pos[i], self.radius[i], &mut hits);
         let hits = &hits[..n];
         // the springs of the candidates no longer in contact
@@ -1407,25 +1402,7 @@ pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64>
     for i in st.list.wall_particles() {
         let i = *i as usize;
         wall_touches(st, i, |q, w, s, inward| {
-            let wall = &st.walls[w];
-            let mut h = if st.wall_hist.t.len() > q {
-                st.wall_hist.get(q)
-            } else {
-                History::default()
-            };
-            let foot = st.pos[i] - inward * s;
-            let o = contact::<V, SHAPE_ANY>(
-                &st.laws[st.material[i] as usize * st.materials + wall.material as usize],
-                -inward,
-                st.radius[i] - s,
-                st.mass[i],
-                st.radius[i],
-                (st.radius[i], 0.0),
-                (st.vel[i], wall.surface_velocity(foot)),
-                (st.omega[i], V::Angular::ZERO),
-                &mut h,
-                0.0,
-            );
+            let (o, _) = wall_contact(st, i, (q, w), (s, inward));
             // the elastic part of the normal force: the dashpot's share
             // answers the wall's own velocity at once (see `Servo`)
             loads[w] += (o.force - o.ft - o.damp).dot(inward);
@@ -1506,37 +1483,59 @@ fn wall_touches<V: Vector>(
     i: usize,
     mut f: impl FnMut(usize, usize, f64, V),
 ) {
-    use crate::wall::{FacetHit, MAX_FACET_HITS, facet_contacts};
+    use crate::wall::{FacetHit, MAX_FACET_HITS, facet_contacts, mesh_run};
     let (wo, wi) = (st.list.wall_offsets(), st.list.wall_indices());
     let (q0, q1) = (wo[i] as usize, wo[i + 1] as usize);
     let mut q = q0;
     while q < q1 {
-        let w = wi[q] as usize;
-        let wall = &st.walls[w];
-        if let Some(m) = wall.mesh() {
-            let e = q + wi[q..q1]
-                .iter()
-                .take_while(|&&v| st.walls[v as usize].mesh() == Some(m))
-                .count();
-            let none = FacetHit {
-                k: 0,
-                s: 0.0,
-                inward: V::ZERO,
-            };
-            let mut hits = [none; MAX_FACET_HITS];
-            let n = facet_contacts(st.walls, &wi[q..e], st.pos[i], st.radius[i], &mut hits);
-            for h in &hits[..n] {
+        let n = mesh_run(st.walls, &wi[q..q1]);
+        if n > 0 {
+            let mut hits = [FacetHit::NONE; MAX_FACET_HITS];
+            let m = facet_contacts(st.walls, &wi[q..q + n], st.pos[i], st.radius[i], &mut hits);
+            for h in &hits[..m] {
                 f(q + h.k, wi[q + h.k] as usize, h.s, h.inward);
             }
-            q = e;
+            q += n;
             continue;
         }
-        let (s, inward) = wall.surface(st.pos[i]);
+        let w = wi[q] as usize;
+        let (s, inward) = st.walls[w].surface(st.pos[i]);
         if s < st.radius[i] {
             f(q, w, s, inward);
         }
         q += 1;
     }
+}
+
+/// The contact of particle `i` with wall `w` (candidate slot `q`) at
+/// distance `s` along `inward` (wall to centre), evaluated from the state
+/// without advancing its springs, and its foot on the wall.
+fn wall_contact<V: Vector>(
+    st: &ContactState<'_, V>,
+    i: usize,
+    (q, w): (usize, usize),
+    (s, inward): (f64, V),
+) -> (Out<V>, V) {
+    let wall = &st.walls[w];
+    let mut h = if st.wall_hist.t.len() > q {
+        st.wall_hist.get(q)
+    } else {
+        History::default()
+    };
+    let foot = st.pos[i] - inward * s;
+    let o = contact::<V, SHAPE_ANY>(
+        &st.laws[st.material[i] as usize * st.materials + wall.material as usize],
+        -inward,
+        st.radius[i] - s,
+        st.mass[i],
+        st.radius[i],
+        (st.radius[i], 0.0),
+        (st.vel[i], wall.surface_velocity(foot)),
+        (st.omega[i], V::Angular::ZERO),
+        &mut h,
+        0.0,
+    );
+    (o, foot)
 }
 
 /// Every touching contact of `st`, analytic walls first (by particle, in
@@ -1548,26 +1547,8 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
     for i in st.list.wall_particles() {
         let i = *i as usize;
         wall_touches(st, i, |q, w, s, inward| {
-            let wall = &st.walls[w];
-            let mut h = if st.wall_hist.t.len() > q {
-                st.wall_hist.get(q)
-            } else {
-                History::default()
-            };
+            let (o, foot) = wall_contact(st, i, (q, w), (s, inward));
             let normal = -inward;
-            let foot = pos[i] - inward * s;
-            let o = contact::<V, SHAPE_ANY>(
-                law(st.material[i], wall.material),
-                normal,
-                radius[i] - s,
-                st.mass[i],
-                radius[i],
-                (radius[i], 0.0),
-                (vel[i], wall.surface_velocity(foot)),
-                (omega[i], V::Angular::ZERO),
-                &mut h,
-                0.0,
-            );
             out.push(ContactForce {
                 a: i,
                 b: Touching::Wall(w),

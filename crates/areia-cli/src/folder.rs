@@ -23,6 +23,7 @@ pub fn is_areia_file(name: &str) -> bool {
         "checkpoint.ckp",
         "particles.pvd",
         "contacts.pvd",
+        "fields.pvd",
         "dump.lammpstrj",
         "dump.lammpstrj.gz",
         "video.mp4",
@@ -46,6 +47,7 @@ pub fn is_areia_file(name: &str) -> bool {
         || name.strip_suffix(".tmp").is_some_and(is_areia_file)
         || numbered("particles_", &[".vtp"])
         || numbered("contacts_", &[".vtp"])
+        || numbered("fields_", &[".vti"])
         || numbered("state_", &[".csv"])
         || numbered("video.from-", &[".mp4", ".gif"])
 }
@@ -168,6 +170,8 @@ mod tests {
             "particles_00000100.vtp",
             "contacts_00000100.vtp",
             "contacts.pvd",
+            "fields_00000100.vti",
+            "fields.pvd",
             "state_00000000.csv",
             "video.from-00002000.mp4",
             "checkpoint.ckp",
@@ -179,6 +183,7 @@ mod tests {
             "notes.txt",
             "particles_.vtp",
             "contacts_x.vtp",
+            "fields_00000100.vtp",
             "state_x.csv",
             "my.csv",
             "frames",

@@ -30,6 +30,7 @@
 #![warn(missing_docs)]
 
 pub mod body;
+pub mod cg;
 pub mod checkpoint;
 pub mod contact;
 pub mod insert;

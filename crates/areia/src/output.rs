@@ -249,6 +249,10 @@ pub struct FileOutputs {
     /// diagnostics row ([`crate::measure::slab_stress`]).
     #[serde(default)]
     pub stress: Option<(usize, usize)>,
+    /// Coarse-grained fields: `fields_<step>.vti` per output and
+    /// `fields.pvd` ([`crate::cg::fields`], [`fields_vti`]).
+    #[serde(default)]
+    pub fields: Option<crate::cg::CgSpec>,
     /// Steps between checkpoints (`None`: only on interruption).
     pub checkpoint_every: Option<u64>,
     /// Steps between frames (`None`: no frames and no video).
@@ -267,7 +271,7 @@ pub struct FileOutputs {
 impl FileOutputs {
     /// True if any state-file format is on.
     pub fn any_format(&self) -> bool {
-        self.vtk || self.dump.is_some() || self.csv || self.contacts
+        self.vtk || self.dump.is_some() || self.csv || self.contacts || self.fields.is_some()
     }
 
     /// True if frames or a video are wanted.
@@ -672,6 +676,64 @@ pub fn contacts_vtp<D: Dim>(
         ("id_b", "Int64", 1, i64s(&id_b)),
     ];
     vtp_cells(&pts, false, &lines, &[], &[], &cells)
+}
+
+/// Coarse-grained fields ([`crate::cg::fields`]) as VTK XML image data
+/// (`.vti`, binary appended raw), which ParaView slices and contours.
+/// Point data: `density` (kg/m³; kg/m² in 2D), `solid_fraction`,
+/// `velocity` (m/s), `temperature` (m²/s²), and the 3 × 3 tensors
+/// `stress`, `contact_stress` and `kinetic_stress` (Pa; N/m in 2D,
+/// positive in compression, row-major).
+pub fn fields_vti(f: &crate::cg::Fields) -> Vec<u8> {
+    let g = &f.grid;
+    let f64s = |v: &mut dyn Iterator<Item = f64>| v.flat_map(f64::to_le_bytes).collect::<Vec<u8>>();
+    let tensor =
+        |t: &[[[f64; 3]; 3]]| f64s(&mut t.iter().flat_map(|m| m.iter().flatten().copied()));
+    let total: Vec<[[f64; 3]; 3]> = (0..g.len()).map(|k| f.stress(k)).collect();
+    let arrays: Vec<(&str, usize, Vec<u8>)> = vec![
+        ("density", 1, f64s(&mut f.density.iter().copied())),
+        (
+            "solid_fraction",
+            1,
+            f64s(&mut f.solid_fraction.iter().copied()),
+        ),
+        (
+            "velocity",
+            3,
+            f64s(&mut f.velocity.iter().flatten().copied()),
+        ),
+        ("temperature", 1, f64s(&mut f.temperature.iter().copied())),
+        ("stress", 9, tensor(&total)),
+        ("contact_stress", 9, tensor(&f.contact)),
+        ("kinetic_stress", 9, tensor(&f.kinetic)),
+    ];
+    let extent = format!(
+        "0 {} 0 {} 0 {}",
+        g.dims[0] - 1,
+        g.dims[1] - 1,
+        g.dims[2] - 1
+    );
+    let mut xml = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+    );
+    xml.push_str(&format!(
+        " <ImageData WholeExtent=\"{extent}\" Origin=\"{:e} {:e} {:e}\" Spacing=\"{:e} {:e} {:e}\">\n  <Piece Extent=\"{extent}\">\n   <PointData Scalars=\"density\">\n",
+        g.origin[0], g.origin[1], g.origin[2], g.spacing[0], g.spacing[1], g.spacing[2]
+    ));
+    let mut offset = 0usize;
+    for (name, comps, data) in &arrays {
+        xml.push_str(&format!("    <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"appended\" offset=\"{offset}\"/>\n"));
+        offset += 8 + data.len();
+    }
+    xml.push_str(
+        "   </PointData>\n  </Piece>\n </ImageData>\n <AppendedData encoding=\"raw\">\n  _",
+    );
+    let mut out = xml.into_bytes();
+    for (_, _, data) in &arrays {
+        put_block(&mut out, data);
+    }
+    out.extend_from_slice(b"\n </AppendedData>\n</VTKFile>\n");
+    out
 }
 
 /// The analytic walls as VTK PolyData: each wall is drawn as a patch (3D,

@@ -414,6 +414,7 @@ fn run_loop<D: Dim>(
     };
     let mut pvd: Vec<(f64, String)> = Vec::new();
     let mut contacts_pvd: Vec<(f64, String)> = Vec::new();
+    let mut fields_pvd: Vec<(f64, String)> = Vec::new();
     let mut dump = None;
     if let (Some(dir), Some(every)) = (out, files.every) {
         if files.vtk {
@@ -444,6 +445,13 @@ fn run_loop<D: Dim>(
                 .map(|s| (s as f64 * dt, format!("contacts_{s:08}.vtp")))
                 .collect();
         }
+        if files.fields.is_some() {
+            let dt = sim.params().dt;
+            fields_pvd = (0..=start_step)
+                .filter(|s| resumed && s % every == 0)
+                .map(|s| (s as f64 * dt, format!("fields_{s:08}.vti")))
+                .collect();
+        }
         if let Some(gz) = files.dump {
             let path = dir.join(if gz {
                 "dump.lammpstrj.gz"
@@ -459,6 +467,7 @@ fn run_loop<D: Dim>(
     let write_files = |sim: &Simulation<D>,
                        pvd: &mut Vec<(f64, String)>,
                        contacts_pvd: &mut Vec<(f64, String)>,
+                       fields_pvd: &mut Vec<(f64, String)>,
                        dump: &mut Option<DumpWriter>|
      -> std::io::Result<()> {
         let (Some(dir), Some(every)) = (out, files.every) else {
@@ -487,6 +496,14 @@ fn run_loop<D: Dim>(
             write_atomic(&dir.join(&name), &bytes)?;
             contacts_pvd.push((sim.time(), name));
             write_atomic(&dir.join("contacts.pvd"), &pvd_bytes(contacts_pvd))?;
+        }
+        if let Some(spec) = &files.fields
+            && let Some(f) = crate::cg::fields(sim, spec)
+        {
+            let name = format!("fields_{s:08}.vti");
+            write_atomic(&dir.join(&name), &crate::output::fields_vti(&f))?;
+            fields_pvd.push((sim.time(), name));
+            write_atomic(&dir.join("fields.pvd"), &pvd_bytes(fields_pvd))?;
         }
         if let Some(d) = dump.as_mut() {
             d.write(&frame).map_err(at(Path::new("dump.lammpstrj")))?;
@@ -600,7 +617,13 @@ fn run_loop<D: Dim>(
         if let (Some(w), Some((axis, bins))) = (stress_csv.as_mut(), files.stress) {
             write_stress_rows(w, &sim, axis, bins).map_err(at(Path::new("stress.csv")))?;
         }
-        write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
+        write_files(
+            &sim,
+            &mut pvd,
+            &mut contacts_pvd,
+            &mut fields_pvd,
+            &mut dump,
+        )?;
         tally = Some(RunTally {
             dump_bytes: 0,
             total_start: first.energies.total(),
@@ -659,7 +682,13 @@ fn run_loop<D: Dim>(
             error = Some(e);
             break;
         }
-        write_files(&sim, &mut pvd, &mut contacts_pvd, &mut dump)?;
+        write_files(
+            &sim,
+            &mut pvd,
+            &mut contacts_pvd,
+            &mut fields_pvd,
+            &mut dump,
+        )?;
         pictures(&sim, &mut video, &mut notes)?;
         let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
         let due = files.checkpoint_every.is_some_and(|c| k % c == 0);

@@ -373,3 +373,96 @@ fn skipped(why: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "SKIPPED ({}): {why}", module_path!());
 }
+
+/// The coarse-grained fields read by VTK as image data: the grid the
+/// scenario asks for (cell centres across the box), and every array
+/// exactly (bit for bit) the fields of the same state computed in
+/// memory; one dataset per state-file output, listed in fields.pvd.
+#[test]
+fn coarse_grained_fields_read_by_vtk() {
+    let text = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.06, 0.05, 0.08]
+[time]
+dt = 2e-5
+steps = 4000
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.3
+friction = 0.5
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "lattice"
+origin = [0.005, 0.005, 0.0001]
+counts = [5, 4, 3]
+radius = 0.005
+density = 2500.0
+velocity = [0.1, 0.05, 0.0]
+[output]
+every = 1000
+formats = ["fields"]
+fields_width = 0.02
+fields_spacing = 0.004
+"#;
+    let load = || {
+        let AnyScenario::D3(setup) = load_str(text, "fields.toml", Path::new(".")).unwrap() else {
+            panic!()
+        };
+        setup
+    };
+    let dir = tmp("fields");
+    run(load(), Some(&dir), |_, _| {}).unwrap();
+    // the same state in memory
+    let mut sim = load().simulation().unwrap();
+    sim.run(4000).unwrap();
+    let spec = areia::cg::CgSpec {
+        kernel: areia::cg::Kernel::Lucy,
+        width: 0.02,
+        spacing: 0.004,
+    };
+    let f = areia::cg::fields(&sim, &spec).unwrap();
+    assert_eq!(f.grid.dims, [15, 13, 20]);
+    let Some(py) = python("vtk") else { return };
+    let v = reader(&py, "check_fields.py", &dir);
+    let files: Vec<&str> = (v["files"].as_array().unwrap().iter())
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        files,
+        (0..=4)
+            .map(|k| format!("fields_{:08}.vti", 1000 * k))
+            .collect::<Vec<_>>()
+    );
+    let nums = |name: &str| -> Vec<f64> {
+        (v[name].as_array().unwrap().iter())
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    assert_eq!(nums("dims"), f.grid.dims.map(|n| n as f64).to_vec());
+    assert_eq!(nums("origin"), f.grid.origin.to_vec());
+    assert_eq!(nums("spacing"), f.grid.spacing.to_vec());
+    let tensor = |t: &[[[f64; 3]; 3]]| -> Vec<f64> {
+        t.iter().flat_map(|m| m.iter().flatten().copied()).collect()
+    };
+    let total: Vec<[[f64; 3]; 3]> = (0..f.grid.len()).map(|k| f.stress(k)).collect();
+    assert_eq!(nums("density"), f.density);
+    assert!(
+        f.density.iter().any(|&r| r > 100.0),
+        "the bed is in the grid"
+    );
+    assert_eq!(nums("solid_fraction"), f.solid_fraction);
+    assert_eq!(nums("temperature"), f.temperature);
+    assert_eq!(
+        nums("velocity"),
+        f.velocity.iter().flatten().copied().collect::<Vec<_>>()
+    );
+    assert_eq!(nums("stress"), tensor(&total));
+    assert_eq!(nums("contact_stress"), tensor(&f.contact));
+    assert_eq!(nums("kinetic_stress"), tensor(&f.kinetic));
+}

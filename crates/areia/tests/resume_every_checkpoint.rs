@@ -215,7 +215,9 @@ density = 2500.0
 mass_model = "sphere"
 [output]
 every = {every}
-formats = ["csv", "dump.gz", "vtk", "contacts"]
+formats = ["csv", "dump.gz", "vtk", "contacts", "fields"]
+fields_width = 0.02
+fields_spacing = 0.01
 stress_bins = 5
 files_every = {files}
 checkpoint_every = {ckp}
@@ -380,7 +382,9 @@ velocity_jitter = 0.05
 seed = 2
 [output]
 every = 250
-formats = ["csv", "dump", "contacts"]
+formats = ["csv", "dump", "contacts", "fields"]
+fields_kernel = "gaussian"
+fields_width = 0.006
 stress_bins = 4
 files_every = 500
 checkpoint_every = 1000

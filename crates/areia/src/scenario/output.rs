@@ -36,6 +36,7 @@ pub(super) fn output(
         if let Some(l) = &o.overlap_limit {
             overlap_limit = cx.positive(l, "output.overlap_limit")?;
         }
+        let mut fields_wanted = None;
         if let Some(f) = &o.formats {
             for name in f.get_ref() {
                 match name.as_str() {
@@ -44,11 +45,12 @@ pub(super) fn output(
                     "dump.gz" => files.dump = Some(true),
                     "csv" => files.csv = true,
                     "contacts" => files.contacts = true,
+                    "fields" => fields_wanted = Some(f.span()),
                     other => {
                         return Err(cx.err(
                             f.span(),
                             "output.formats",
-                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv, contacts"),
+                            format!("unknown format \"{other}\", expected any of: vtk, dump, dump.gz, csv, contacts, fields"),
                         ));
                     }
                 }
@@ -197,10 +199,127 @@ pub(super) fn output(
                 Some((axis, bins))
             }
         };
+        files.fields = cg_spec(cx, raw, o, fields_wanted)?;
         if files.any_format() && files.every.is_none() {
             files.every = Some(output_every);
         }
     }
 
     Ok((output_every, overlap_limit, files))
+}
+
+/// The most grid points of the coarse-grained fields (each takes about
+/// 300 bytes while the fields are computed).
+const MAX_FIELD_POINTS: f64 = 2e6;
+
+/// `fields_kernel`, `fields_width`, `fields_spacing`: the coarse-graining
+/// of `formats = ["fields"]` ([`crate::cg`]); `wanted` is the span of the
+/// formats list when it names `fields`.
+fn cg_spec(
+    cx: &Cx,
+    raw: &Raw,
+    o: &RawOutput,
+    wanted: Option<std::ops::Range<usize>>,
+) -> R<Option<crate::cg::CgSpec>> {
+    use crate::cg::Kernel;
+    let Some(formats_span) = wanted else {
+        // the keys without the format would be ignored silently
+        let key = [
+            (
+                "output.fields_kernel",
+                o.fields_kernel.as_ref().map(|v| v.span()),
+            ),
+            (
+                "output.fields_width",
+                o.fields_width.as_ref().map(|v| v.span()),
+            ),
+            (
+                "output.fields_spacing",
+                o.fields_spacing.as_ref().map(|v| v.span()),
+            ),
+        ]
+        .into_iter()
+        .find_map(|(k, s)| s.map(|s| (k, s)));
+        return match key {
+            Some((k, span)) => Err(cx.err(
+                span,
+                k,
+                "coarse-grained fields are written only with \"fields\" in output.formats",
+            )),
+            None => Ok(None),
+        };
+    };
+    let kernel = match &o.fields_kernel {
+        None => Kernel::Lucy,
+        Some(k) => match k.get_ref().as_str() {
+            "lucy" => Kernel::Lucy,
+            "gaussian" => Kernel::Gaussian,
+            other => {
+                return Err(cx.err(
+                    k.span(),
+                    "output.fields_kernel",
+                    format!("unknown kernel \"{other}\", expected lucy or gaussian"),
+                ));
+            }
+        },
+    };
+    let Some(w) = &o.fields_width else {
+        return Err(cx.err(
+            formats_span,
+            "output.fields_width",
+            "\"fields\" needs output.fields_width (m): the Lucy kernel's cutoff or the Gaussian's standard deviation, typically one to two particle diameters",
+        ));
+    };
+    let width = cx.positive(w, "output.fields_width")?;
+    let cutoff = kernel.cutoff(width);
+    let spacing = match &o.fields_spacing {
+        None => cutoff / 6.0,
+        Some(s) => cx.positive(s, "output.fields_spacing")?,
+    };
+    let dim = *raw.dimension.get_ref() as usize;
+    let b = raw.box_.get_ref();
+    let (lo, hi) = (b.min.get_ref(), b.max.get_ref());
+    let mut points = 1.0f64;
+    for d in 0..dim.min(lo.len()).min(hi.len()) {
+        points *= ((hi[d] - lo[d]) / spacing).ceil().max(1.0);
+    }
+    // a kernel as wide as a periodic box would meet its own images
+    if let Some(per) = &b.periodic {
+        for name in per.get_ref() {
+            let d = match name.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                _ => continue,
+            };
+            if d < dim.min(lo.len()).min(hi.len()) && 2.0 * cutoff >= hi[d] - lo[d] {
+                return Err(cx.err(
+                    w.span(),
+                    "output.fields_width",
+                    format!(
+                        "the kernel's cutoff ({cutoff:e} m) must be less than half the box along the periodic axis {name} ({:e} m)",
+                        0.5 * (hi[d] - lo[d])
+                    ),
+                ));
+            }
+        }
+    }
+    if points.is_nan() || points > MAX_FIELD_POINTS {
+        let (span, field) = match &o.fields_spacing {
+            Some(s) => (s.span(), "output.fields_spacing"),
+            None => (w.span(), "output.fields_width"),
+        };
+        return Err(cx.err(
+            span,
+            field,
+            format!(
+                "the fields' grid would have {points:.3e} points, more than {MAX_FIELD_POINTS:.0e}; give a larger output.fields_spacing (now {spacing:e} m)"
+            ),
+        ));
+    }
+    Ok(Some(crate::cg::CgSpec {
+        kernel,
+        width,
+        spacing,
+    }))
 }

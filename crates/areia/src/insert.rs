@@ -17,13 +17,14 @@ use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
 use crate::math::Vector;
 use crate::particles::ParticleInit;
+use crate::sizes::SizeDistribution;
 
 /// The most particles one insertion event places (the placement test is
 /// quadratic in them); what is left waits for the next events.
 pub const MAX_PER_EVENT: u64 = 10_000;
 
 /// A region that inserts particles at a rate (see the module docs).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Inserter<V> {
     /// Lower corner of the region (m): every new particle lies wholly in
     /// `[min, max]`.
@@ -36,8 +37,13 @@ pub struct Inserter<V> {
     pub count: u64,
     /// Steps between insertion events (≥ 1).
     pub every: u64,
-    /// Radii are drawn uniformly from `[radius[0], radius[1]]` (m).
+    /// Radii are drawn uniformly from `[radius[0], radius[1]]` (m), or
+    /// from `sizes` within these bounds.
     pub radius: [f64; 2],
+    /// The size distribution (`None`: uniform on `radius`), whose
+    /// [`SizeDistribution::bounds`] are `radius`.
+    #[serde(default)]
+    pub sizes: Option<SizeDistribution>,
     /// Mass `m = mass_coefficient · r^mass_power` (kg): a density times
     /// the volume (power 3) or area (power 2) of a sphere or disc.
     pub mass_coefficient: f64,
@@ -87,7 +93,11 @@ impl<V: Vector> Inserter<V> {
             && (self.mass_coefficient * r1.powi(self.mass_power)).is_finite()
             && self.inertia_factor >= 0.0
             && self.inertia_factor.is_finite()
-            && self.velocity.is_finite();
+            && self.velocity.is_finite()
+            && self.sizes.as_ref().is_none_or(|d| {
+                let (lo, hi) = d.bounds();
+                lo == r0 && hi == r1
+            });
         if ok {
             Ok(())
         } else {
@@ -121,7 +131,9 @@ impl<V: Vector> Inserter<V> {
     /// `index`, each clear of the particles `(x, r)` of `near` (those that
     /// may reach into the region), of the surfaces `clear` (a position and
     /// radius are acceptable when it returns true) and of each other, in
-    /// at most `20 n + 100` attempts; at most [`MAX_PER_EVENT`].
+    /// at most `20 n + 100` attempts; at most [`MAX_PER_EVENT`]. Each
+    /// particle's radius is drawn once and kept while positions are tried
+    /// for it, so that crowding does not favour small grains.
     pub fn place(
         &self,
         index: usize,
@@ -137,9 +149,24 @@ impl<V: Vector> Inserter<V> {
         let n = n.min(MAX_PER_EVENT);
         let attempts = 20 * n + 100;
         let mut tries = 0;
+        let mass = |r: f64| self.mass_coefficient * r.powi(self.mass_power);
+        let mut next = None;
         while (out.len() as u64) < n && tries < attempts {
             tries += 1;
-            let r = self.radius[0] + (self.radius[1] - self.radius[0]) * uni();
+            let r = match next {
+                Some(r) => r,
+                None => {
+                    let r = match &self.sizes {
+                        None => Some(self.radius[0] + (self.radius[1] - self.radius[0]) * uni()),
+                        Some(d) => d.draw_one(&mut uni, &mass),
+                    };
+                    // a truncation that holds almost nothing of its
+                    // distribution (the scenario reader refuses those)
+                    let Some(r) = r else { break };
+                    next = Some(r);
+                    r
+                }
+            };
             let mut x = self.min;
             for k in 0..V::DIM {
                 let (a, b) = (self.min.get(k) + r, self.max.get(k) - r);
@@ -150,7 +177,8 @@ impl<V: Vector> Inserter<V> {
                 && out.iter().all(|p| free(p.pos, p.radius))
                 && clear(x, r)
             {
-                let m = self.mass_coefficient * r.powi(self.mass_power);
+                next = None;
+                let m = mass(r);
                 let mut p = ParticleInit::new(x, r, m).with_vel(self.velocity);
                 p.inertia = if self.inertia_factor > 0.0 {
                     self.inertia_factor * m * r * r

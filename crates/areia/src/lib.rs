@@ -46,6 +46,7 @@ pub mod render;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod sizes;
 pub mod wall;
 
 /// The vector library of areia's API (`glam::DVec2`, `glam::DVec3`), at

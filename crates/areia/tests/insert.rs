@@ -115,6 +115,7 @@ fn an_inserter_pours_at_its_rate_clear_of_everything() {
             // closes to round-off with 16 insertions counted (3.9e-15)
             let e = s.energies();
             let r = (e.total() - e0) / e.inserted;
+            eprintln!("free fall: ledger residual {r:.1e} of the inserted energy");
             assert!(r.abs() < 1e-13, "free fall: ledger residual {r:e}");
         }
     }
@@ -124,7 +125,8 @@ fn an_inserter_pours_at_its_rate_clear_of_everything() {
     let e = s.energies();
     assert!(e.inserted > 0.0);
     let residual = (e.total() - e0) / e.inserted;
-    // the impacts' discretisation (t_c / dt = 20): 8.8e-4 measured
+    eprintln!("0.3 s: ledger residual {residual:.1e} of the inserted energy");
+    // the impacts' discretisation (t_c / dt = 20): 9.2e-4 measured
     assert!(residual.abs() < 2e-3, "ledger residual {residual:e}");
 }
 
@@ -236,9 +238,9 @@ mass_model = "sphere"
 /// (r1⁴ − r0⁴)/(4 (r1 − r0))), as LIGGGHTS's `massrate` does. The rate is
 /// exact in particles; the mass poured follows the radii drawn (the
 /// standard deviation of the mean of 120 draws is 1.6 %): after 0.3 s
-/// (120 discs) it lies within 0.57 % of mass_rate · t (measured; bound
+/// (120 discs) it lies within 0.33 % of mass_rate · t (measured; bound
 /// 2 %), and the pour stops at the count of `mass`, whose mass it
-/// reaches within 1.0 % (bound 2.5 %).
+/// reaches within 0.47 % (bound 2.5 %).
 #[test]
 fn a_pour_in_kilograms() {
     let (r0, r1) = (0.0018f64, 0.0022f64);
@@ -251,7 +253,7 @@ fn a_pour_in_kilograms() {
     );
     let mut s = sim(&text);
     let dt = s.params().dt;
-    let ins = s.params().inserters[0];
+    let ins = s.params().inserters[0].clone();
     assert!(
         (ins.rate - 400.0).abs() < 1e-9 && ins.count == 200,
         "{} {}",
@@ -276,4 +278,114 @@ fn a_pour_in_kilograms() {
         "mass poured by 0.3 s within {e1:.2e} of mass_rate t; in all within {e2:.2e} of mass"
     );
     assert!(e1 < 0.02 && e2 < 0.025, "{e1} {e2}");
+}
+
+/// A 2D pour of `count` discs in one event (a 1 m square region at
+/// 10⁶/s, so crowding is negligible) with the given size fields.
+fn one_event(count: u64, sizes: &str) -> Simulation<D2> {
+    let text = format!(
+        r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+[time]
+dt = 1e-4
+duration = 0.02
+[contact.particle]
+law = "linear"
+k_r = 1e4
+[[insert]]
+region_min = [0.0, 0.0]
+region_max = [1.0, 1.0]
+rate = 1e6
+count = {count}
+{sizes}
+density = 2500.0
+mass_model = "disc"
+seed = 3
+interval = 0.01
+[[particles]]
+source = "list"
+particles = [{{ pos = [0.5, 0.5] }}]
+radius = 0.001
+density = 2500.0
+mass_model = "disc"
+"#
+    );
+    let mut s = sim(&text);
+    s.run(100).unwrap();
+    assert_eq!(s.inserted(), vec![count]);
+    s
+}
+
+/// An inserter draws its radii from the random source's distributions.
+/// Log-normal (median 2 mm, σ = 0.2, cut at ±3σ, 3000 discs): ln r has
+/// the mean ln(median) (measured 0.10 standard errors off) and the
+/// truncated normal's standard deviation σ·0.98654 (1.39 standard errors
+/// off; bounds 4). Two radii 1 and 2 mm with equal mass fractions: the
+/// number fraction of the small ones is 4/5 (disc masses 1 : 4), measured
+/// 0.8003 (bound 4 standard errors, 0.029). Placed clear of each other.
+#[test]
+fn an_inserter_draws_its_sizes_from_a_distribution() {
+    let n = 3000;
+    let s = one_event(
+        n,
+        "size_distribution = \"lognormal\"\nradius_median = 0.002\nradius_sigma = 0.2",
+    );
+    // the inserted discs (the list's disc has id 0)
+    let radii = |s: &Simulation<D2>| -> Vec<f64> {
+        let p = &s.particles;
+        (0..p.len())
+            .filter(|&i| p.id[i] != 0)
+            .map(|i| p.radius[i])
+            .collect()
+    };
+    let ln: Vec<f64> = radii(&s).iter().map(|r| r.ln()).collect();
+    assert_eq!(ln.len() as u64, n);
+    let mean = ln.iter().sum::<f64>() / n as f64;
+    let sd = (ln.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+    let want_sd = 0.2 * 0.98654;
+    let se_mean = want_sd / (n as f64).sqrt();
+    let se_sd = want_sd / (2.0 * n as f64).sqrt();
+    let (z_mean, z_sd) = ((mean - 0.002f64.ln()) / se_mean, (sd - want_sd) / se_sd);
+    eprintln!("lognormal: ln r mean off by {z_mean:.2} standard errors, sd by {z_sd:.2}");
+    assert!(z_mean.abs() < 4.0 && z_sd.abs() < 4.0, "{z_mean} {z_sd}");
+    let all: Vec<u64> = s.particles.id.clone();
+    assert!(worst_gap(&s, &all) >= 0.0);
+    let s = one_event(
+        n,
+        "size_distribution = \"discrete\"\nradii = [0.001, 0.002]\nfractions = [0.5, 0.5]\nfractions_by = \"mass\"",
+    );
+    let small = radii(&s).iter().filter(|&&r| r == 0.001).count() as f64 / n as f64;
+    let se = (0.8f64 * 0.2 / n as f64).sqrt();
+    eprintln!("discrete by mass: {small:.4} small (4/5 expected, standard error {se:.4})");
+    assert!((small - 0.8).abs() < 4.0 * se, "{small}");
+}
+
+/// `mass_rate` with a size distribution: the particle rate is the mass
+/// rate over the distribution's mean mass. Log-normal radii cut at ±8σ
+/// (the cut removes ~1e-15 of it): discs of density ρ have the mean mass
+/// ρ π median² e^{2σ²}, met within 1e-9 (measured 4.6e-14).
+#[test]
+fn mass_rate_uses_the_distributions_mean_mass() {
+    let (median, sigma) = (0.002f64, 0.3f64);
+    let (lo, hi) = (median * (-8.0 * sigma).exp(), median * (8.0 * sigma).exp());
+    let text = POUR
+        .replace(
+            "radius_range = [0.0018, 0.0022]",
+            &format!(
+                "size_distribution = \"lognormal\"\nradius_median = {median:e}\nradius_sigma = {sigma:e}\nradius_range = [{lo:e}, {hi:e}]"
+            ),
+        )
+        .replace("mass_model = \"sphere\"\nvelocity", "mass_model = \"disc\"\nvelocity")
+        .replace("rate = 400.0", "mass_rate = 0.01")
+        .replace("region_min = [0.01, 0.22]", "region_min = [0.01, 0.1]");
+    let s = sim(&text);
+    let mean = 2500.0 * std::f64::consts::PI * median * median * (2.0 * sigma * sigma).exp();
+    let want = 0.01 / mean;
+    let got = s.params().inserters[0].rate;
+    let e = (got / want - 1.0).abs();
+    eprintln!("rate {got} per s, closed form {want}: within {e:.1e}");
+    assert!(e < 1e-9, "{got} {want}");
 }

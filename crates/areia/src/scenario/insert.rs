@@ -24,36 +24,79 @@ pub(super) fn inserters<D: Dim>(
         let r = s.get_ref();
         let min: D::Vector = cx.vector(&r.region_min, &f("region_min"))?;
         let max: D::Vector = cx.vector(&r.region_max, &f("region_max"))?;
-        let radius = match (&r.radius, &r.radius_range) {
-            (Some(a), None) => {
-                let a = cx.positive(a, &f("radius"))?;
-                [a, a]
-            }
-            (None, Some(v)) => {
-                let x = v.get_ref();
-                if x.len() != 2 || !(x[0] > 0.0 && x[0] <= x[1] && x[1].is_finite()) {
-                    return Err(cx.err(
-                        v.span(),
-                        &f("radius_range"),
-                        "must be [min, max] with 0 < min <= max, finite (m)",
-                    ));
-                }
-                [x[0], x[1]]
-            }
-            (Some(_), Some(v)) => {
+        let (rho, disc) =
+            super::sources::density_model::<D>(cx, &r.density, &r.mass_model, &field)?;
+        let (mass_coefficient, mass_power) = if disc {
+            (rho * std::f64::consts::PI, 2)
+        } else {
+            (rho * 4.0 / 3.0 * std::f64::consts::PI, 3)
+        };
+        let mass_of = |x: f64| mass_coefficient * x.powi(mass_power);
+        let fields = super::sources::size_fields!(r);
+        let (radius, sizes) = if fields.names_a_distribution() {
+            // a size distribution, as a random source takes it
+            let fixed = match &r.radius {
+                Some(a) => Some(cx.positive(a, &f("radius"))?),
+                None => None,
+            };
+            let d = super::sources::size_distribution(cx, &fields, s.span(), fixed, &f, &|x| {
+                Ok(mass_of(x))
+            })?;
+            let (lo, hi) = d.bounds();
+            // a truncation that holds almost none of its distribution
+            let mut state = 1u64;
+            let mut uni = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (state >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+            };
+            if d.draw_one(&mut uni, &mass_of).is_none() {
                 return Err(cx.err(
-                    v.span(),
+                    r.size_distribution.as_ref().map_or(s.span(), |d| d.span()),
                     &f("radius_range"),
-                    "give radius or radius_range, not both",
+                    format!(
+                        "the radius range [{lo:e}, {hi:e}] m holds almost none of the distribution ({} draws in a row outside it)",
+                        crate::sizes::MAX_REJECTIONS
+                    ),
                 ));
             }
-            (None, None) => {
-                return Err(cx.err(
-                    s.span(),
-                    &f("radius"),
-                    "missing: radius (m) or radius_range = [min, max]",
-                ));
-            }
+            ([lo, hi], Some(d))
+        } else {
+            (
+                match (&r.radius, &r.radius_range) {
+                    (Some(a), None) => {
+                        let a = cx.positive(a, &f("radius"))?;
+                        [a, a]
+                    }
+                    (None, Some(v)) => {
+                        let x = v.get_ref();
+                        if x.len() != 2 || !(x[0] > 0.0 && x[0] <= x[1] && x[1].is_finite()) {
+                            return Err(cx.err(
+                                v.span(),
+                                &f("radius_range"),
+                                "must be [min, max] with 0 < min <= max, finite (m)",
+                            ));
+                        }
+                        [x[0], x[1]]
+                    }
+                    (Some(_), Some(v)) => {
+                        return Err(cx.err(
+                            v.span(),
+                            &f("radius_range"),
+                            "give radius or radius_range, not both",
+                        ));
+                    }
+                    (None, None) => {
+                        return Err(cx.err(
+                            s.span(),
+                            &f("radius"),
+                            "missing: radius (m) or radius_range = [min, max]",
+                        ));
+                    }
+                },
+                None,
+            )
         };
         for a in 0..D::DIM {
             let axis = ["x", "y", "z"][a];
@@ -72,29 +115,23 @@ pub(super) fn inserters<D: Dim>(
                 ));
             }
         }
-        let (rho, disc) =
-            super::sources::density_model::<D>(cx, &r.density, &r.mass_model, &field)?;
-        let (mass_coefficient, mass_power) = if disc {
-            (rho * std::f64::consts::PI, 2)
-        } else {
-            (rho * 4.0 / 3.0 * std::f64::consts::PI, 3)
-        };
-        let m_max = mass_coefficient * radius[1].powi(mass_power);
-        if !(m_max.is_finite() && mass_coefficient * radius[0].powi(mass_power) > 0.0) {
+        let m_max = mass_of(radius[1]);
+        if !(m_max.is_finite() && mass_of(radius[0]) > 0.0) {
             return Err(cx.err(
                 r.density.span(),
                 &f("density"),
                 "the particles' mass comes out zero or not finite",
             ));
         }
-        // the mean mass of the radius distribution (uniform radii):
-        // c (r1^(p+1) - r0^(p+1)) / ((p + 1)(r1 - r0)), or c r^p
+        // the mean mass of the radius distribution: for uniform radii
+        // c (r1^(p+1) - r0^(p+1)) / ((p + 1)(r1 - r0)), or c r^p;
+        // otherwise the distribution's mean of m(r)
         let [r0, r1] = radius;
         let p1 = f64::from(mass_power + 1);
-        let mean_mass = if r1 > r0 {
-            mass_coefficient * (r1.powf(p1) - r0.powf(p1)) / (p1 * (r1 - r0))
-        } else {
-            mass_coefficient * r0.powi(mass_power)
+        let mean_mass = match &sizes {
+            Some(d) => d.mean_of(&mass_of, &mass_of),
+            None if r1 > r0 => mass_coefficient * (r1.powf(p1) - r0.powf(p1)) / (p1 * (r1 - r0)),
+            None => mass_of(r0),
         };
         // particles per second, or kilograms per second over the mean mass
         let rate = match (&r.rate, &r.mass_rate) {
@@ -197,6 +234,7 @@ pub(super) fn inserters<D: Dim>(
             count,
             every,
             radius,
+            sizes,
             mass_coefficient,
             mass_power,
             inertia_factor,

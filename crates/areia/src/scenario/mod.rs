@@ -110,7 +110,7 @@ mod laws;
 mod output;
 pub mod overrides;
 mod raw;
-pub mod sizes;
+
 mod sources;
 mod walls;
 

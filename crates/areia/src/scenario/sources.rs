@@ -8,12 +8,12 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{Rng, SeedableRng};
 
 use super::raw::*;
-use super::sizes::{self, SizeDistribution};
 use super::{Cx, R};
 use crate::math::{Dim, Vector};
 use crate::neighbor::CellGrid;
 use crate::particles::{ParticleInit, Particles};
 use crate::sim::SimParams;
+use crate::sizes::{self, SizeDistribution};
 
 /// A density and whether it is per area: `mass_model = "disc"` (kg/m², 2D
 /// only) or `"sphere"` (kg/m³, the 3D default; required in 2D), as
@@ -455,7 +455,8 @@ fn source_particles<D: Dim>(
                 Some(a) => cx.count(a, &f("max_attempts"))?,
                 None => 1000 * n + 10_000,
             };
-            let dist = size_distribution(cx, r, s.span(), fixed_radius, &f, &mass_for)?;
+            let dist =
+                size_distribution(cx, &size_fields!(r), s.span(), fixed_radius, &f, &mass_for)?;
             let (rmin, rmax) = dist.bounds();
             // the masses the weighting needs (errors of the mass model first)
             mass_for(rmin)?;
@@ -624,16 +625,63 @@ fn source_particles<D: Dim>(
     Ok(out)
 }
 
-/// The size distribution of a random source (see [`sizes`]).
-fn size_distribution(
+/// The size fields of a random source or an inserter.
+pub(super) struct SizeFields<'a> {
+    pub size_distribution: &'a Option<S<String>>,
+    pub radius: &'a Option<S<f64>>,
+    pub radius_range: &'a Option<S<Vec<f64>>>,
+    pub radius_mean: &'a Option<S<f64>>,
+    pub radius_std: &'a Option<S<f64>>,
+    pub radius_median: &'a Option<S<f64>>,
+    pub radius_sigma: &'a Option<S<f64>>,
+    pub radii: &'a Option<S<Vec<f64>>>,
+    pub fractions: &'a Option<S<Vec<f64>>>,
+    pub fractions_by: &'a Option<S<String>>,
+}
+
+impl SizeFields<'_> {
+    /// True when a field only a size distribution uses is given.
+    pub fn names_a_distribution(&self) -> bool {
+        self.size_distribution.is_some()
+            || self.radius_mean.is_some()
+            || self.radius_std.is_some()
+            || self.radius_median.is_some()
+            || self.radius_sigma.is_some()
+            || self.radii.is_some()
+            || self.fractions.is_some()
+            || self.fractions_by.is_some()
+    }
+}
+
+macro_rules! size_fields {
+    ($r:expr) => {
+        $crate::scenario::sources::SizeFields {
+            size_distribution: &$r.size_distribution,
+            radius: &$r.radius,
+            radius_range: &$r.radius_range,
+            radius_mean: &$r.radius_mean,
+            radius_std: &$r.radius_std,
+            radius_median: &$r.radius_median,
+            radius_sigma: &$r.radius_sigma,
+            radii: &$r.radii,
+            fractions: &$r.fractions,
+            fractions_by: &$r.fractions_by,
+        }
+    };
+}
+pub(super) use size_fields;
+
+/// The size distribution of a random source or an inserter (see
+/// [`sizes`]).
+pub(super) fn size_distribution(
     cx: &Cx,
-    r: &RawSource,
+    r: &SizeFields,
     whole: Range<usize>,
     fixed_radius: Option<f64>,
     f: &dyn Fn(&str) -> String,
     mass: &dyn Fn(f64) -> R<f64>,
 ) -> R<SizeDistribution> {
-    let kind = match &r.size_distribution {
+    let kind = match r.size_distribution {
         None => None,
         Some(k) => Some(cx.choice(
             k,
@@ -641,7 +689,7 @@ fn size_distribution(
             &["uniform", "uniform-mass", "normal", "lognormal", "discrete"],
         )?),
     };
-    let range = match &r.radius_range {
+    let range = match r.radius_range {
         None => None,
         Some(rr) => {
             let v = rr.get_ref();
@@ -771,8 +819,8 @@ fn size_distribution(
         }
         Some("normal") => {
             let (mean, std) = (
-                positive(&r.radius_mean, "radius_mean")?,
-                positive(&r.radius_std, "radius_std")?,
+                positive(r.radius_mean, "radius_mean")?,
+                positive(r.radius_std, "radius_std")?,
             );
             let (lo, hi) = match range {
                 Some(b) => b,
@@ -788,8 +836,8 @@ fn size_distribution(
             SizeDistribution::Normal { mean, std, lo, hi }
         }
         Some("lognormal") => {
-            let median = positive(&r.radius_median, "radius_median")?;
-            let sigma = positive(&r.radius_sigma, "radius_sigma")?;
+            let median = positive(r.radius_median, "radius_median")?;
+            let sigma = positive(r.radius_sigma, "radius_sigma")?;
             let (lo, hi) =
                 range.unwrap_or((median * (-3.0 * sigma).exp(), median * (3.0 * sigma).exp()));
             if !(lo > 0.0 && hi.is_finite()) {
@@ -808,7 +856,7 @@ fn size_distribution(
         }
         _ => {
             // discrete
-            let (Some(radii), Some(fractions)) = (&r.radii, &r.fractions) else {
+            let (Some(radii), Some(fractions)) = (r.radii, r.fractions) else {
                 return Err(cx.err(
                     r.size_distribution.as_ref().map_or(whole, |d| d.span()),
                     &f("radii"),
@@ -843,7 +891,7 @@ fn size_distribution(
                     ),
                 ));
             }
-            let by_mass = match &r.fractions_by {
+            let by_mass = match r.fractions_by {
                 None => false,
                 Some(b) => cx.choice(b, &f("fractions_by"), &["number", "mass"])? == "mass",
             };

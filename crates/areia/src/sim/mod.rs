@@ -933,7 +933,7 @@ impl<D: Dim> Simulation<D> {
         self.inserted.resize(self.params.inserters.len(), 0);
         let mut added = 0;
         for k in 0..self.params.inserters.len() {
-            let ins = self.params.inserters[k];
+            let ins = &self.params.inserters[k];
             if step % ins.every != 0 {
                 continue;
             }

@@ -1478,6 +1478,11 @@ pub struct RenderInfo {
     /// files (none).
     #[serde(default)]
     pub wall_servo: Vec<bool>,
+    /// Each wall's turn ([`crate::wall::Turn`]): the axis' point at t = 0,
+    /// the axis and `[angular velocity]`; empty lists for a wall that does
+    /// not turn; empty in older files (none).
+    #[serde(default)]
+    pub wall_turn: Vec<[Vec<f64>; 3]>,
     /// The run's frame style.
     pub style: FrameStyle,
     /// Video frame rate.
@@ -1496,7 +1501,10 @@ impl RenderInfo {
             walls: params
                 .walls
                 .iter()
-                .map(|w| [v(w.at_start().point), v(w.normal)])
+                .map(|w| {
+                    let s = w.at_start();
+                    [v(s.point), v(s.normal)]
+                })
                 .collect(),
             wall_motion: params
                 .walls
@@ -1506,8 +1514,16 @@ impl RenderInfo {
                     None => [v(D::Vector::ZERO), v(D::Vector::ZERO), vec![0.0]],
                 })
                 .collect(),
-            wall_shape: params.walls.iter().map(|w| w.shape).collect(),
+            wall_shape: params.walls.iter().map(|w| w.at_start().shape).collect(),
             wall_servo: params.walls.iter().map(|w| w.servo.is_some()).collect(),
+            wall_turn: params
+                .walls
+                .iter()
+                .map(|w| match w.turn {
+                    Some(t) => [v(t.centre), v(t.axis), vec![w.spin]],
+                    None => [Vec::new(), Vec::new(), Vec::new()],
+                })
+                .collect(),
             style: style.clone(),
             fps,
         }
@@ -1599,7 +1615,7 @@ fn render_dir_d<D: Dim>(
         .iter()
         .enumerate()
         .map(|(k, [p, n])| {
-            Ok(Wall {
+            let mut w = Wall {
                 point: vec(p)?,
                 normal: vec(n)?,
                 material: crate::contact::WALL_MATERIAL,
@@ -1608,20 +1624,24 @@ fn render_dir_d<D: Dim>(
                 shape: info.wall_shape.get(k).copied().unwrap_or_default(),
                 spin: 0.0,
                 servo: None,
-            })
-        })
-        .collect::<Result<_, String>>()?;
-    let motions: Vec<Option<crate::wall::Motion<D::Vector>>> = info
-        .wall_motion
-        .iter()
-        .zip(&walls)
-        .map(|([u, a, f], w)| {
-            Ok(Some(crate::wall::Motion {
-                origin: w.point,
-                velocity: vec(u)?,
-                amplitude: vec(a)?,
-                frequency: f.first().copied().unwrap_or(0.0),
-            }))
+                turn: None,
+            };
+            if let Some([u, a, f]) = info.wall_motion.get(k) {
+                w.motion = Some(crate::wall::Motion {
+                    origin: w.point,
+                    velocity: vec(u)?,
+                    amplitude: vec(a)?,
+                    frequency: f.first().copied().unwrap_or(0.0),
+                });
+            }
+            if let Some([c, axis, omega]) = info.wall_turn.get(k)
+                && let Some(&omega) = omega.first()
+            {
+                w = w
+                    .turning(vec(c)?, vec(axis)?, omega)
+                    .ok_or("render.toml: a wall's turn")?;
+            }
+            Ok(w)
         })
         .collect::<Result<_, String>>()?;
     // the servo walls' points over time, from walls.csv
@@ -1635,16 +1655,15 @@ fn render_dir_d<D: Dim>(
         walls
             .iter()
             .enumerate()
-            .map(|(k, w)| match motions.get(k).copied().flatten() {
-                _ if info.wall_servo.get(k).copied().unwrap_or(false) => Wall {
-                    point: nearest_point(&servo_path[k], t).unwrap_or(w.point),
-                    ..*w
-                },
-                Some(m) => Wall {
-                    point: m.position(t),
-                    ..*w
-                },
-                None => *w,
+            .map(|(k, w)| {
+                if info.wall_servo.get(k).copied().unwrap_or(false) {
+                    Wall {
+                        point: nearest_point(&servo_path[k], t).unwrap_or(w.point),
+                        ..*w
+                    }
+                } else {
+                    w.at_time(t)
+                }
             })
             .collect()
     };

@@ -49,6 +49,90 @@ pub struct Wall<V> {
     /// a flat wall that moves along its normal to hold a target load.
     #[serde(default)]
     pub servo: Option<Servo>,
+    /// Rotation about an axis of its own choosing (`None`: none): a mesh
+    /// turning as a rigid body (a drum, a mixer's blade). With it `spin`
+    /// is the angular velocity about [`Turn::axis`], and the wall's
+    /// point, normal and facet vertices are set from the time.
+    #[serde(default)]
+    pub turn: Option<Turn<V>>,
+}
+
+/// A wall turning as a rigid body about an axis at a constant angular
+/// velocity `ω` (the wall's `spin`), composed with its prescribed
+/// translation ([`Motion`]), which carries the axis along: at time `t`
+/// every point `x₀` of the wall (as it was at t = 0) is at
+///
+/// `x(t) = c₀ + s(t) + R(ω t) (x₀ − c₀)`
+///
+/// with `c₀` a point of the axis at t = 0, `s(t)` the translation
+/// (`Motion::position(t) − Motion::origin`; zero without a motion) and
+/// `R(θ)` the rotation by `θ` about the axis (right-handed; about z in
+/// 2D); its surface moves at `ṡ(t) + ω × (x − c₀ − s(t))`. The rotation is
+/// applied to the wall as it was at t = 0 at every step (never step by
+/// step), so the wall is where the formula puts it whatever the number of
+/// steps, and a resumed run puts it there too (LIGGGHTS's `move/mesh
+/// rotate`, LAMMPS's `fix wall/gran/region` with a rotating region).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Turn<V> {
+    /// A point of the axis at t = 0 (m).
+    pub centre: V,
+    /// The axis (unit; zero in 2D, where it is z).
+    pub axis: V,
+    /// The wall's point at t = 0 (m).
+    pub point: V,
+    /// The wall's normal at t = 0.
+    pub normal: V,
+    /// The wall's shape at t = 0 (a facet's vertices relative to
+    /// `point`).
+    pub shape: Shape,
+    /// The largest distance of the wall's vertices (its point, for a flat
+    /// wall) from the axis (m): no point of a facet moves farther than
+    /// this per radian of the turn.
+    pub reach: f64,
+    /// The axis' point `c₀ + s(t)` now (m).
+    pub now: V,
+}
+
+/// `v` rotated by `angle` (rad) about the unit `axis` through the origin
+/// (Rodrigues' formula; in 2D about z, `axis` unused).
+#[inline]
+pub fn rotate<V: Vector>(v: V, axis: V, angle: f64) -> V {
+    let (sin, cos) = angle.sin_cos();
+    let k = V::spin_about(axis, 1.0);
+    let along = V::ang_dot(k, v);
+    let mut out = v * cos + V::ang_cross(k, v) * sin;
+    if V::DIM == 3 {
+        out += axis * (along * (1.0 - cos));
+    }
+    out
+}
+
+impl<V: Vector> Turn<V> {
+    /// Places `wall` where the turn has it at time `t` (s) with the axis
+    /// translated by `shift` (m): its point, normal and facet vertices.
+    pub fn place(&self, wall: &mut Wall<V>, t: f64, shift: V) {
+        let angle = wall.spin * t;
+        let r = |v: V| rotate(v, self.axis, angle);
+        let r3 = |a: [f64; 3]| -> [f64; 3] {
+            let v = V::from_slice(&a[..V::DIM]).unwrap_or(V::ZERO);
+            r(v).to_array3()
+        };
+        let now = self.centre + shift;
+        wall.point = now + r(self.point - self.centre);
+        wall.normal = r(self.normal);
+        wall.shape = match self.shape {
+            Shape::Facet { a, b, c, mesh } => Shape::Facet {
+                a: r3(a),
+                b: r3(b),
+                c: r3(c),
+                mesh,
+            },
+            other => other,
+        };
+        if let Some(turn) = wall.turn.as_mut() {
+            turn.now = now;
+        }
+    }
 }
 
 /// A servo (stress-controlled) flat wall: it moves along its normal to
@@ -386,6 +470,7 @@ impl<V: Vector> Wall<V> {
             shape: Shape::Flat,
             spin: 0.0,
             servo: None,
+            turn: None,
         })
     }
 
@@ -416,6 +501,7 @@ impl<V: Vector> Wall<V> {
             shape: Shape::Cylinder { radius, inside },
             spin: 0.0,
             servo: None,
+            turn: None,
         })
     }
 
@@ -441,8 +527,32 @@ impl<V: Vector> Wall<V> {
         }
         if let Some(s) = &self.servo {
             s.check()?;
-            if self.shape != Shape::Flat || self.motion.is_some() || self.spin != 0.0 {
+            if self.shape != Shape::Flat
+                || self.motion.is_some()
+                || self.spin != 0.0
+                || self.turn.is_some()
+            {
                 return Err("a servo wall that is not a flat wall at rest otherwise".into());
+            }
+        }
+        if let Some(t) = &self.turn {
+            let axis_ok = V::DIM == 2 || (t.axis.length() - 1.0).abs() < 1e-9;
+            let finite = t.centre.is_finite()
+                && t.axis.is_finite()
+                && t.point.is_finite()
+                && t.normal.is_finite()
+                && t.now.is_finite()
+                && t.reach.is_finite()
+                && t.reach >= 0.0;
+            let shape_ok = match (self.shape, t.shape) {
+                (Shape::Flat, Shape::Flat) => true,
+                (Shape::Facet { mesh: m1, .. }, Shape::Facet { mesh: m2, a, b, c }) => {
+                    m1 == m2 && a.iter().chain(&b).chain(&c).all(|x| x.is_finite())
+                }
+                _ => false,
+            };
+            if !(axis_ok && finite && shape_ok) {
+                return Err("a turning wall with a bad axis, start or shape".into());
             }
         }
         match self.shape {
@@ -465,7 +575,7 @@ impl<V: Vector> Wall<V> {
                         "a mesh facet with non-finite or degenerate vertices or a wrong normal"
                             .into(),
                     )
-                } else if self.spin != 0.0 {
+                } else if self.spin != 0.0 && self.turn.is_none() {
                     Err("a spinning mesh facet".into())
                 } else {
                     Ok(())
@@ -486,6 +596,55 @@ impl<V: Vector> Wall<V> {
     #[inline]
     pub fn translates(&self) -> bool {
         self.motion.is_some() || self.servo.is_some()
+    }
+
+    /// The wall turning at `omega` (rad/s) about the axis through `centre`
+    /// along `axis` (normalised here; ignored in 2D, where it is z) from
+    /// where it is now at t = 0 ([`Turn`]); `None` for a zero or
+    /// non-finite axis in 3D or a non-finite rate. Call it after
+    /// [`Self::moving`]: the motion then carries the axis.
+    pub fn turning(mut self, centre: V, axis: V, omega: f64) -> Option<Self> {
+        if !omega.is_finite() || !centre.is_finite() {
+            return None;
+        }
+        let axis = if V::DIM == 2 {
+            V::ZERO
+        } else {
+            let l = axis.length();
+            if !(l > 0.0 && l.is_finite()) {
+                return None;
+            }
+            axis / l
+        };
+        // the farthest vertex from the axis
+        let off = |x: V| {
+            let d = x - centre;
+            let d = if V::DIM == 2 {
+                d
+            } else {
+                d - axis * d.dot(axis)
+            };
+            d.length()
+        };
+        let reach = match self.shape {
+            Shape::Facet { .. } => self
+                .facet_vertices()
+                .iter()
+                .map(|&v| off(v))
+                .fold(0.0, f64::max),
+            _ => off(self.point),
+        };
+        self.spin = omega;
+        self.turn = Some(Turn {
+            centre,
+            axis,
+            point: self.point,
+            normal: self.normal,
+            shape: self.shape,
+            reach,
+            now: centre,
+        });
+        Some(self)
     }
 
     /// The wall held by a servo at the compressive load `target` (N),
@@ -515,10 +674,44 @@ impl<V: Vector> Wall<V> {
 
     /// The wall where it starts (its motion's origin; itself when at rest).
     pub fn at_start(&self) -> Self {
+        if let Some(t) = &self.turn {
+            return Self {
+                point: t.point,
+                normal: t.normal,
+                shape: t.shape,
+                turn: Some(Turn {
+                    now: t.centre,
+                    ..*t
+                }),
+                ..*self
+            };
+        }
         Self {
             point: self.motion.map_or(self.point, |m| m.origin),
             ..*self
         }
+    }
+
+    /// The wall at time `t` (s) as its prescribed motion and turn place
+    /// it (a servo wall or a wall at rest: as it is).
+    pub fn at_time(&self, t: f64) -> Self {
+        let mut w = *self;
+        let shift = match self.motion {
+            Some(m) => {
+                w.velocity = m.velocity_at(t);
+                m.position(t) - m.origin
+            }
+            None => V::ZERO,
+        };
+        match self.turn {
+            Some(turn) => turn.place(&mut w, t, shift),
+            None => {
+                if let Some(m) = self.motion {
+                    w.point = m.position(t);
+                }
+            }
+        }
+        w
     }
 
     /// Signed distance of `x` from the wall, positive inside (m); a
@@ -638,7 +831,8 @@ impl<V: Vector> Wall<V> {
     }
 
     /// The velocity of the wall's surface at the point `c` on it (m/s):
-    /// its translation plus its spin, `u + ω × (c − point)`.
+    /// its translation plus its spin, `u + ω × (c − point)` (a turning
+    /// wall's about its [`Turn`] axis: `u + ω × (c − axis point)`).
     #[inline]
     pub fn surface_velocity(&self, c: V) -> V {
         if self.spin == 0.0 {
@@ -650,7 +844,13 @@ impl<V: Vector> Wall<V> {
     /// [`Self::surface_velocity`] of a spinning wall, out of line.
     #[inline(never)]
     fn spun(&self, c: V) -> V {
-        self.velocity + V::ang_cross(V::spin_about(self.spin_axis(), self.spin), c - self.point)
+        match &self.turn {
+            Some(t) => self.velocity + V::ang_cross(V::spin_about(t.axis, self.spin), c - t.now),
+            None => {
+                self.velocity
+                    + V::ang_cross(V::spin_about(self.spin_axis(), self.spin), c - self.point)
+            }
+        }
     }
 
     /// The spin's axis: `normal` in 3D (a flat wall's normal, a
@@ -765,6 +965,7 @@ impl BoxSide {
             shape: Shape::Flat,
             spin: 0.0,
             servo: None,
+            turn: None,
         }
     }
 }

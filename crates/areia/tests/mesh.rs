@@ -10,29 +10,10 @@ use areia::math::{D2, D3};
 use areia::scenario::{AnyScenario, load_str};
 use areia::sim::Simulation;
 use glam::DVec2;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("areia-mesh-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// An ASCII STL of `tris`.
-fn stl(name: &str, tris: &[[[f64; 3]; 3]]) -> PathBuf {
-    let mut s = String::from("solid t\n");
-    for t in tris {
-        s += "facet normal 0 0 0\nouter loop\n";
-        for v in t {
-            s += &format!("vertex {:e} {:e} {:e}\n", v[0], v[1], v[2]);
-        }
-        s += "endloop\nendfacet\n";
-    }
-    s += "endsolid t\n";
-    let p = dir().join(name);
-    std::fs::write(&p, s).unwrap();
-    p
-}
+mod common;
+use common::stl;
 
 /// The square [-h, h]² on the plane z = z0 + sx x + sy y cut into n × n
 /// cells of two triangles each (diagonals alternating), as triangles.

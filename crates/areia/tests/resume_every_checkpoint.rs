@@ -392,6 +392,77 @@ checkpoint_every = 1000
     .to_string()
 }
 
+/// A turning polyline drum (2D): 48 segments about the origin turning at
+/// 10 rad/s, frictional discs with rolling resistance falling inside it:
+/// the drum's place follows the time, the rebuild test its turn since
+/// the last build (state the checkpoint must carry).
+fn scenario_2d_turning() -> String {
+    let pts: Vec<String> = (0..48)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 48.0;
+            format!("[{:e}, {:e}]", 0.04 * a.cos(), 0.04 * a.sin())
+        })
+        .collect();
+    format!(
+        r#"
+dimension = 2
+[box]
+min = [-0.045, -0.045]
+max = [0.045, 0.045]
+[time]
+dt = 5e-6
+steps = 6000
+[contact.particle]
+law = "linear"
+k_r = 2e4
+restitution = 0.5
+friction = 0.5
+rolling = "sds"
+rolling_friction = 0.1
+k_roll = 10.0
+gamma_roll = 0.0001
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "polyline"
+points = [{}]
+closed = true
+axis_point = [0.0, 0.0]
+angular_velocity = 10.0
+[[particles]]
+source = "random"
+region_min = [-0.025, -0.035]
+region_max = [0.025, 0.02]
+count = 80
+radius_range = [0.0015, 0.002]
+density = 2500.0
+mass_model = "sphere"
+velocity = [0.0, -0.3]
+seed = 9
+[output]
+every = 250
+formats = ["csv", "contacts"]
+files_every = 500
+checkpoint_every = 1000
+"#,
+        pts.join(", ")
+    )
+}
+
+#[test]
+fn every_checkpoint_2d_turning_drum() {
+    check::<D2>(&Case {
+        name: "2d-turning",
+        text: scenario_2d_turning(),
+        threads: 1,
+        steps: 6000,
+        checkpoint_every: 1000,
+        beyond: 500,
+        frictional: true,
+        escapes: false,
+    });
+}
+
 #[test]
 fn every_checkpoint_2d_servo() {
     // the lid reaches the discs and loads them within the run

@@ -384,6 +384,7 @@ const KEYS: &[&str] = &[
     "amplitude",
     "angular_velocity",
     "axis",
+    "axis_point",
     "beta",
     "body_forces",
     "box",

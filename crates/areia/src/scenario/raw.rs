@@ -176,6 +176,7 @@ pub(super) struct RawWall {
     pub file: Option<S<String>>,
     pub scale: Option<S<f64>>,
     pub offset: Option<S<Vec<f64>>>,
+    pub axis_point: Option<S<Vec<f64>>>,
     pub points: Option<S<Vec<Vec<f64>>>>,
     pub closed: Option<S<bool>>,
 }

@@ -154,29 +154,55 @@ pub(super) fn walls<D: Dim>(
                 (ww.sides.is_some(), "sides"),
                 (ww.point.is_some(), "point"),
                 (ww.normal.is_some(), "normal"),
-                (ww.axis.is_some(), "axis"),
                 (ww.radius.is_some(), "radius"),
                 (ww.inside.is_some(), "inside"),
                 (ww.count.is_some(), "count"),
                 (ww.spacing.is_some(), "spacing"),
-                (ww.angular_velocity.is_some(), "angular_velocity"),
             ] {
                 if v {
                     return Err(cx.err(
                         w.span(),
                         &format!("{field}.{name}"),
                         format!(
-                            "not allowed here: a {kind} wall is given by its {}{}",
+                            "not allowed here: a {kind} wall is given by its {}",
                             if kind == "mesh" { "file" } else { "points" },
-                            if name == "angular_velocity" {
-                                " (mesh walls translate or oscillate, they do not spin yet)"
-                            } else {
-                                ""
-                            }
                         ),
                     ));
                 }
             }
+            // a turning mesh: about `axis` (3D) through `axis_point`
+            match &ww.angular_velocity {
+                None => {
+                    for (v, name) in [(&ww.axis, "axis"), (&ww.axis_point, "axis_point")] {
+                        cx.absent(
+                            v,
+                            &format!("{field}.{name}"),
+                            "only a turning mesh (with angular_velocity) has a rotation axis",
+                        )?;
+                    }
+                }
+                Some(w) if D::DIM == 3 && ww.axis.is_none() => {
+                    return Err(cx.err(
+                        w.span(),
+                        &format!("{field}.axis"),
+                        "a turning mesh needs axis = [x, y, z], the direction it turns about",
+                    ));
+                }
+                Some(_) if D::DIM == 2 => {
+                    cx.absent(
+                        &ww.axis,
+                        &format!("{field}.axis"),
+                        "in 2D a polyline turns about z: give axis_point only",
+                    )?;
+                }
+                Some(_) => {}
+            }
+        } else {
+            cx.absent(
+                &ww.axis_point,
+                &format!("{field}.axis_point"),
+                "only mesh and polyline walls turn about an axis point (a cylinder spins about its own axis)",
+            )?;
         }
         if kind == "mesh" && D::DIM == 2 {
             return Err(cx.err(
@@ -192,7 +218,7 @@ pub(super) fn walls<D: Dim>(
                 "a polyline wall is 2D; in 3D use kind = \"mesh\" with an STL or OBJ file",
             ));
         }
-        if kind != "cylinder" {
+        if kind != "cylinder" && !meshy {
             cx.absent(
                 &ww.axis,
                 &format!("{field}.axis"),
@@ -470,8 +496,40 @@ pub(super) fn walls<D: Dim>(
                     ));
                 }
                 meshes += 1;
+                // a turn about the axis through axis_point (default the
+                // mesh's reference point, the mean of its vertices)
+                let turn = if spin != 0.0 {
+                    let centre: D::Vector = match &ww.axis_point {
+                        Some(v) => cx.vector(v, &format!("{field}.axis_point"))?,
+                        None => facets[0].point,
+                    };
+                    let axis: D::Vector = match &ww.axis {
+                        Some(a) => {
+                            let v: D::Vector = cx.vector(a, &format!("{field}.axis"))?;
+                            let l = v.length();
+                            if !(l > 0.0 && l.is_finite()) {
+                                return Err(cx.err(
+                                    a.span(),
+                                    &format!("{field}.axis"),
+                                    "needs a non-zero direction of finite length",
+                                ));
+                            }
+                            v
+                        }
+                        None => D::Vector::ZERO,
+                    };
+                    Some((centre, axis))
+                } else {
+                    None
+                };
                 for f in facets.drain(..) {
-                    walls.push(moved(f)?);
+                    let f = moved(f)?;
+                    walls.push(match turn {
+                        Some((centre, axis)) => f.turning(centre, axis, spin).ok_or_else(|| {
+                            cx.err(w.span(), &field, "a turn with a non-finite axis or rate")
+                        })?,
+                        None => f,
+                    });
                 }
             }
             "box" => {

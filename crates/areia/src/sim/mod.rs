@@ -156,6 +156,8 @@ pub struct Simulation<D: Dim> {
     wall_work_next: f64,
     /// the walls' points at the last list build
     wall_ref: Vec<D::Vector>,
+    /// the time of the last list build (s): how far turning walls turned
+    list_time: f64,
     /// per wall: its displacement over the step that led here and over
     /// the next step (zero for a wall at rest)
     wall_steps: Vec<(D::Vector, D::Vector)>,
@@ -230,6 +232,7 @@ impl<D: Dim> Simulation<D> {
             wall_work_new: 0.0,
             wall_work_next: 0.0,
             wall_ref: Vec::new(),
+            list_time: 0.0,
             wall_steps: Vec::new(),
             worst_step: Worst::default(),
             interval_overlap: 0.0,
@@ -289,6 +292,7 @@ impl<D: Dim> Simulation<D> {
             wall_work: self.wall_work,
             wall_work_next: self.wall_work_next,
             wall_ref: self.wall_ref.clone(),
+            list_time: self.list_time,
             servo_walls: self
                 .params
                 .walls
@@ -387,6 +391,21 @@ impl<D: Dim> Simulation<D> {
         }
         Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
+        // the wall candidates as the last build found them: the walls
+        // where they were then (a turning wall as the time of the build
+        // places it, a translating one at its point then), so that a
+        // mesh's candidates, and with them its contacts' hand-over of
+        // springs, are the uninterrupted run's
+        let built: Vec<crate::wall::Wall<D::Vector>> = params
+            .walls
+            .iter()
+            .enumerate()
+            .map(|(k, w)| match (w.turn, s.wall_ref.get(k)) {
+                (Some(_), _) => w.at_time(s.list_time),
+                (None, Some(&p)) if w.translates() => crate::wall::Wall { point: p, ..*w },
+                _ => *w,
+            })
+            .collect();
         let mut list = PairList::new();
         list.restore(
             s.pairs,
@@ -394,7 +413,10 @@ impl<D: Dim> Simulation<D> {
             s.list_ref_pos,
             s.list_builds,
             &s.particles,
-            params.bounds(),
+            crate::pairlist::Bounds {
+                walls: &built,
+                ..params.bounds()
+            },
             params.skin,
         );
         let mut sim = Self::assemble(params, s.particles, search, cell_size);
@@ -414,6 +436,7 @@ impl<D: Dim> Simulation<D> {
         sim.wall_work = s.wall_work;
         sim.wall_work_next = s.wall_work_next;
         sim.wall_ref = s.wall_ref;
+        sim.list_time = s.list_time;
         sim.contact_count = s.contact_count;
         sim.worst_step = s.worst_step;
         sim.interval_overlap = s.interval_overlap;
@@ -1311,6 +1334,25 @@ impl<D: Dim> Simulation<D> {
                 self.wall_steps.push((w.point - was, next));
                 continue;
             }
+            if let Some(turn) = w.turn {
+                // the turn from the wall at t = 0; the translation's
+                // steps (of the axis) go to the ledger, the turn's surface
+                // velocity is added there per contact
+                let (shift, steps) = match w.motion {
+                    Some(m) => {
+                        w.velocity = m.velocity_at(t);
+                        let x = m.position(t);
+                        (
+                            x - m.origin,
+                            (x - m.position(t - dt), m.position(t + dt) - x),
+                        )
+                    }
+                    None => (D::Vector::ZERO, (D::Vector::ZERO, D::Vector::ZERO)),
+                };
+                turn.place(w, t, shift);
+                self.wall_steps.push(steps);
+                continue;
+            }
             match w.motion {
                 Some(m) => {
                     w.point = m.position(t);
@@ -1330,13 +1372,30 @@ impl<D: Dim> Simulation<D> {
     fn walls_moved_too_far(&self, max_sq: f64) -> bool {
         let walls = &self.params.walls;
         if self.wall_ref.len() != walls.len() {
-            return walls.iter().any(|w| w.translates());
+            return walls.iter().any(|w| w.translates() || w.turn.is_some());
         }
+        // a turning wall's points move at most its axis' translation plus
+        // its reach times the angle turned since the build
+        let turned = |w: &crate::wall::Wall<D::Vector>| -> f64 {
+            let Some(turn) = &w.turn else { return 0.0 };
+            let t0 = self.list_time;
+            let axis = match w.motion {
+                Some(m) => (m.position(self.time) - m.position(t0)).length(),
+                None => 0.0,
+            };
+            axis + (w.spin * (self.time - t0)).abs() * turn.reach
+        };
         let shift = walls
             .iter()
             .zip(&self.wall_ref)
-            .filter(|(w, _)| w.translates())
-            .map(|(w, r)| w.shift_since(*r))
+            .filter(|(w, _)| w.translates() || w.turn.is_some())
+            .map(|(w, r)| {
+                if w.turn.is_some() {
+                    turned(w)
+                } else {
+                    w.shift_since(*r)
+                }
+            })
             .fold(0.0, f64::max);
         if shift == 0.0 {
             return false;
@@ -1364,6 +1423,7 @@ impl<D: Dim> Simulation<D> {
             skin,
         );
         self.wall_ref = self.params.walls.iter().map(|w| w.point).collect();
+        self.list_time = self.time;
         self.active = active_len(&self.particles);
         self.kernel = self.choose_kernel();
         self.compile_laws();

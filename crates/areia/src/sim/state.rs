@@ -165,6 +165,9 @@ pub struct SimState<D: Dim> {
     /// the walls' points at the last list build
     #[serde(default)]
     pub(super) wall_ref: Vec<D::Vector>,
+    /// the time of the last list build (s)
+    #[serde(default)]
+    pub(super) list_time: f64,
     /// the servo walls as they are now (point, velocity, measured load),
     /// in wall order: their motion follows the loads, not a formula
     #[serde(default)]

@@ -99,3 +99,22 @@ pub fn beverloo_fit(points: &[(f64, f64)], n: f64, rho_b: f64, d: f64) -> (f64, 
         .fold(0.0, f64::max);
     (c, k, resid)
 }
+
+/// An ASCII STL of `tris` written as `name` in a folder of this test
+/// process's own under the temporary directory; its path.
+pub fn stl(name: &str, tris: &[[[f64; 3]; 3]]) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("areia-mesh-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let mut s = String::from("solid t\n");
+    for t in tris {
+        s += "facet normal 0 0 0\nouter loop\n";
+        for v in t {
+            s += &format!("vertex {:e} {:e} {:e}\n", v[0], v[1], v[2]);
+        }
+        s += "endloop\nendfacet\n";
+    }
+    s += "endsolid t\n";
+    let p = d.join(name);
+    std::fs::write(&p, s).unwrap();
+    p
+}

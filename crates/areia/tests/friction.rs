@@ -1056,3 +1056,183 @@ seed = 11
     // measured 0.53
     assert!((0.3..0.8).contains(&k), "Janssen K {k}");
 }
+
+/// Janssen in 3D: a frictional column poured into a vertical cylinder
+/// (an analytic wall of radius 15 mm, W = 30 mm, about six grains
+/// across; 1300 grains, 7.6 W tall) and settled on a floor at rest, until
+/// the floor and the wall carry its weight within 1e-3. With the grains'
+/// friction on the wall (μ_w = 0.5) the vertical stress σ_zz, from the
+/// slabs' contacts, is a liquid's near the top (measured 1.001 of γ z at
+/// a depth of W; bound ±20 %) and saturates deep down: 0.754 of γ z at
+/// 4.5 W (bound 0.8), growing from 4 W to 6 W by a factor of 0.963 where a
+/// liquid's would grow by 1.5 (bound 1.2). Janssen's
+/// σ = σ_∞ (1 − e^{−z/λ}) fits the profile down to 6.5 W within 4.7 % of
+/// σ_∞ (RMS; bound 8 %), and its λ = W / (4 μ_w K) gives μ_w K = 0.094:
+/// in a poured bed the wall's friction is only partly mobilised (the 2D
+/// slot's test lowers its floor to mobilise it). The wall carries 48 % of
+/// the weight (bound > 40 %). With a smooth wall (μ_w = 0) the same column
+/// is hydrostatic: σ_zz at 4.5 W is 0.990 of γ z (bound ±5 %), the floor
+/// carrying all the weight.
+#[test]
+fn a_cylinder_saturates_as_janssen_says() {
+    /// The settled column with the wall's friction `mu_w`: σ_zz against
+    /// depth (every 5 mm from the top, N/m²), γ (N/m³), the floor's share
+    /// of the weight.
+    fn column(mu_w: f64) -> (Vec<(f64, f64)>, f64, f64) {
+        let damped = if mu_w > 0.0 { "gamma_t = 2000.0" } else { "" };
+        let text = format!(
+            r#"
+dimension = 3
+[box]
+min = [-0.016, -0.016, -0.01]
+max = [0.016, 0.016, 0.3]
+[time]
+dt = 8e-6
+steps = 120000
+[search]
+skin = 0.0006
+[contact.particle]
+law = "linear"
+k_r = 1e4
+restitution = 0.2
+friction = 0.5
+gamma_t = 2000.0
+rolling = "sds"
+rolling_friction = 0.1
+k_roll = 1e2
+gamma_roll = 0.0005
+[contact.wall]
+law = "linear"
+k_r = 1e4
+restitution = 0.2
+friction = {mu_w}
+{damped}
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "cylinder"
+point = [0.0, 0.0, 0.0]
+axis = [0.0, 0.0, 1.0]
+radius = 0.015
+[[walls]]
+kind = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+[[insert]]
+region_min = [-0.0095, -0.0095, 0.2]
+region_max = [0.0095, 0.0095, 0.29]
+rate = 3000.0
+count = 1300
+radius_range = [0.0022, 0.0028]
+density = 2500.0
+velocity = [0.0, 0.0, -0.5]
+seed = 4
+interval = 0.004
+[[particles]]
+source = "list"
+particles = [{{ pos = [0.0, 0.0, 0.0026] }}]
+radius = 0.0025
+density = 2500.0
+"#
+        );
+        let areia::scenario::AnyScenario::D3(setup) =
+            areia::scenario::load_str(&text, "janssen3d.toml", std::path::Path::new(".")).unwrap()
+        else {
+            panic!()
+        };
+        let mut sim = setup.simulation().unwrap();
+        // poured by 0.45 s, at rest by 0.96 s or, with the smooth wall,
+        // whose column rings longer, a little later: at rest means the
+        // floor and the wall carry the weight within 1e-3
+        sim.run(120_000).unwrap();
+        assert_eq!(sim.inserted(), vec![1300]);
+        let weight: f64 = sim.particles.mass.iter().map(|m| m * G).sum();
+        let unbalanced =
+            |s: &Simulation<D3>| s.particles.force.iter().map(|f| f.z).sum::<f64>().abs();
+        let mut extra = 0;
+        for _ in 0..20 {
+            if unbalanced(&sim) < 1e-3 * weight {
+                break;
+            }
+            sim.run(10_000).unwrap();
+            extra += 10_000;
+        }
+        println!("mu_w {mu_w}: at rest after {extra} steps more");
+        assert!(
+            unbalanced(&sim) < 1e-3 * weight,
+            "at rest: {}",
+            unbalanced(&sim) / weight
+        );
+        assert_eq!(sim.escapes().len(), 0);
+        let p = &sim.particles;
+        let top = (0..p.len())
+            .map(|i| p.pos[i].z + p.radius[i])
+            .fold(0.0, f64::max);
+        let area = std::f64::consts::PI * 0.015 * 0.015;
+        let gamma = weight / (area * top);
+        // slab_stress divides by the box's cross-section; the bed fills
+        // the cylinder's
+        let box_area = 0.032 * 0.032;
+        let slabs = areia::measure::slab_stress(&sim, 2, 62).unwrap();
+        let at = |depth: f64| -> f64 {
+            let z = top - depth;
+            let near: Vec<f64> = (slabs.iter())
+                .filter(|s| (0.5 * (s.lo + s.hi) - z).abs() <= 0.005)
+                .map(|s| s.contact[2][2] * box_area / area)
+                .collect();
+            near.iter().sum::<f64>() / near.len() as f64
+        };
+        let profile = (1..=39)
+            .map(|k| 0.005 * k as f64)
+            .map(|d| (d, at(d)))
+            .collect();
+        let (planes, _) = sim.wall_loads();
+        let floor = -planes[1].force.z / weight;
+        (profile, gamma, floor)
+    }
+    let w = 0.03;
+    let sigma = |prof: &[(f64, f64)], depth: f64| {
+        prof.iter()
+            .min_by(|a, b| (a.0 - depth).abs().total_cmp(&(b.0 - depth).abs()))
+            .unwrap()
+            .1
+    };
+    let (rough, gamma, floor) = column(0.5);
+    let (shallow, deep) = (sigma(&rough, w), sigma(&rough, 4.5 * w));
+    let growth = sigma(&rough, 6.0 * w) / sigma(&rough, 4.0 * w);
+    // Janssen's exponential, least squares: σ_∞ linear for each λ
+    let fit: Vec<&(f64, f64)> = rough.iter().filter(|p| p.0 <= 6.5 * w).collect();
+    let (mut best, mut lambda, mut s_inf) = (f64::INFINITY, 0.0, 0.0);
+    for k in 1..=4000 {
+        let l = 0.0001 * k as f64;
+        let f: Vec<f64> = fit.iter().map(|p| 1.0 - (-p.0 / l).exp()).collect();
+        let s = fit.iter().zip(&f).map(|(p, f)| p.1 * f).sum::<f64>()
+            / f.iter().map(|f| f * f).sum::<f64>();
+        let r = fit
+            .iter()
+            .zip(&f)
+            .map(|(p, f)| (p.1 - s * f).powi(2))
+            .sum::<f64>();
+        if r < best {
+            (best, lambda, s_inf) = (r, l, s);
+        }
+    }
+    let rms = (best / fit.len() as f64).sqrt() / s_inf;
+    let mu_k = w / (4.0 * lambda);
+    println!(
+        "rough wall: gamma {gamma:.0} N/m^3; sigma_zz at W {shallow:.0} ({:.3} of gamma z), at 4.5 W {deep:.0} ({:.3}); 4 W -> 6 W x{growth:.3}; Janssen fit sigma_inf {s_inf:.0}, lambda {lambda:.4} m, mu_w K {mu_k:.3}, rms {rms:.1e}; floor carries {floor:.3}",
+        shallow / (gamma * w),
+        deep / (gamma * 4.5 * w)
+    );
+    assert!((shallow / (gamma * w) - 1.0).abs() < 0.2, "{shallow}");
+    assert!(deep < 0.8 * gamma * 4.5 * w, "{deep}");
+    assert!(growth < 1.2, "saturates: {growth}");
+    assert!(rms < 0.08, "Janssen's form: {rms}");
+    assert!(floor < 0.6, "the wall carries a share: floor {floor}");
+    // the control: a smooth wall carries nothing, the column is a liquid's
+    let (smooth, gamma, floor) = column(0.0);
+    let deep = sigma(&smooth, 4.5 * w) / (gamma * 4.5 * w);
+    println!("smooth wall: sigma_zz at 4.5 W {deep:.3} of gamma z; floor carries {floor:.4}");
+    assert!((deep - 1.0).abs() < 0.05, "{deep}");
+    assert!((floor - 1.0).abs() < 2e-3, "{floor}");
+}

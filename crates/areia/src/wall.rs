@@ -93,6 +93,16 @@ pub struct Turn<V> {
     pub now: V,
 }
 
+/// An axis direction normalised (3D; `None` for a zero or non-finite
+/// one), or zero in 2D, where every axis is z.
+fn unit_axis<V: Vector>(axis: V) -> Option<V> {
+    if V::DIM == 2 {
+        return Some(V::ZERO);
+    }
+    let l = axis.length();
+    (l > 0.0 && l.is_finite()).then(|| axis / l)
+}
+
 /// `v` rotated by `angle` (rad) about the unit `axis` through the origin
 /// (Rodrigues' formula; in 2D about z, `axis` unused).
 #[inline]
@@ -483,15 +493,7 @@ impl<V: Vector> Wall<V> {
         if !(radius > 0.0 && radius.is_finite()) {
             return None;
         }
-        let normal = if V::DIM == 2 {
-            V::ZERO
-        } else {
-            let l = axis.length();
-            if !(l > 0.0 && l.is_finite()) {
-                return None;
-            }
-            axis / l
-        };
+        let normal = unit_axis(axis)?;
         Some(Self {
             point,
             normal,
@@ -607,15 +609,7 @@ impl<V: Vector> Wall<V> {
         if !omega.is_finite() || !centre.is_finite() {
             return None;
         }
-        let axis = if V::DIM == 2 {
-            V::ZERO
-        } else {
-            let l = axis.length();
-            if !(l > 0.0 && l.is_finite()) {
-                return None;
-            }
-            axis / l
-        };
+        let axis = unit_axis(axis)?;
         // the farthest vertex from the axis
         let off = |x: V| {
             let d = x - centre;

@@ -128,6 +128,12 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
         }),
         "no particles",
     );
+    // a list built after now (the turning walls' rebuild test measures
+    // the turn since the build)
+    refused(
+        &edit(&|v| v["state"]["list_time"] = json!(1e9)),
+        "list build time",
+    );
     // intervals of zero steps
     refused(
         &edit(&|v| v["output_every"] = json!(0)),

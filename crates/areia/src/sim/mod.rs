@@ -526,6 +526,14 @@ impl<D: Dim> Simulation<D> {
         if !(s.time.is_finite() && s.suggested_dt > 0.0) {
             return bad("time or suggested time step".into());
         }
+        // the last list build happened before now (the turning walls'
+        // rebuild test measures the turn since then)
+        if !(s.list_time.is_finite() && s.list_time <= s.time) {
+            return bad(format!(
+                "list build time {} (the state's time is {})",
+                s.list_time, s.time
+            ));
+        }
         if let Some(c) = s.cell_size
             && !(c > 0.0 && c.is_finite())
         {

@@ -1342,34 +1342,21 @@ impl<D: Dim> Simulation<D> {
                 self.wall_steps.push((w.point - was, next));
                 continue;
             }
-            if let Some(turn) = w.turn {
-                // the turn from the wall at t = 0; the translation's
-                // steps (of the axis) go to the ledger, the turn's surface
-                // velocity is added there per contact
-                let (shift, steps) = match w.motion {
-                    Some(m) => {
-                        w.velocity = m.velocity_at(t);
-                        let x = m.position(t);
-                        (
-                            x - m.origin,
-                            (x - m.position(t - dt), m.position(t + dt) - x),
-                        )
-                    }
-                    None => (D::Vector::ZERO, (D::Vector::ZERO, D::Vector::ZERO)),
-                };
-                turn.place(w, t, shift);
-                self.wall_steps.push(steps);
-                continue;
+            // a prescribed motion and a turn place the wall by the time;
+            // the ledger takes the translation's steps (of the point, or of
+            // a turning wall's axis) and a turn's surface velocity per
+            // contact (a wall at rest is left alone: a mesh may hold
+            // thousands)
+            if w.motion.is_some() || w.turn.is_some() {
+                *w = w.at_time(t);
             }
-            match w.motion {
+            self.wall_steps.push(match w.motion {
                 Some(m) => {
-                    w.point = m.position(t);
-                    w.velocity = m.velocity_at(t);
-                    let (prev, next) = (m.position(t - dt), m.position(t + dt));
-                    self.wall_steps.push((w.point - prev, next - w.point));
+                    let x = m.position(t);
+                    (x - m.position(t - dt), m.position(t + dt) - x)
                 }
-                None => self.wall_steps.push((D::Vector::ZERO, D::Vector::ZERO)),
-            }
+                None => (D::Vector::ZERO, D::Vector::ZERO),
+            });
         }
     }
 

@@ -43,6 +43,7 @@ pub mod output;
 pub mod pairlist;
 pub mod particles;
 pub mod render;
+pub mod rigid;
 pub mod run;
 pub mod scenario;
 pub mod sim;

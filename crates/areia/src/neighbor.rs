@@ -414,6 +414,13 @@ impl<D: Dim> CellGrid<D> {
         self.per
     }
 
+    /// Forgets the frozen particles' cell lists, so that the next
+    /// [`CellGrid::pairs`] builds them again: frozen particles that move
+    /// (rigid bodies with a prescribed motion) change cells.
+    pub fn forget_frozen(&mut self) {
+        self.frozen_generation = None;
+    }
+
     /// The particle slots sorted by cell (flat index, then slot), mobile
     /// particles first, frozen ones after them: applied with
     /// [`Particles::permute`], it puts particles that are close in space

@@ -217,7 +217,7 @@ impl<V: Vector> PairList<V> {
     ) {
         self.found = pairs;
         self.images = images;
-        self.index(p.len(), &p.frozen);
+        self.index(p);
         self.bounds_from(&ref_pos, p, bounds, skin);
         self.ref_pos = ref_pos;
         self.generation = Some(p.generation());
@@ -247,10 +247,14 @@ impl<V: Vector> PairList<V> {
 
     /// CSR index by first particle from the sorted `found`, the span of
     /// the pairs that do not cross a periodic face, and the far pairs.
-    /// Pairs with a frozen second particle are left out of both: frozen
-    /// particles are not in any range of the passes, so such a pair is
-    /// never recomputed by another range.
-    fn index(&mut self, n: usize, frozen: &[bool]) {
+    /// Pairs with a frozen second particle are left out of the span:
+    /// frozen particles at rest are in no range of the passes (or take no
+    /// force), so such a pair is never recomputed by another range; those
+    /// whose second particle moves with a rigid body are far pairs (the
+    /// pass sums the forces on a body's particles, in their range).
+    fn index<D: Dim<Vector = V>>(&mut self, p: &Particles<D>) {
+        let (n, frozen) = (p.len(), &p.frozen);
+        let moving = |j: usize| p.body.get(j).is_some_and(|&b| b != crate::rigid::NO_BODY);
         self.first.clear();
         self.first.resize(n + 1, 0);
         self.span = 0;
@@ -266,7 +270,8 @@ impl<V: Vector> PairList<V> {
         }
         self.far.clear();
         for (k, &[i, j]) in self.found.iter().enumerate() {
-            if (j - i) as usize > self.span && !frozen[j as usize] {
+            let j_ = j as usize;
+            if (j - i) as usize > self.span && (!frozen[j_] || moving(j_)) {
                 self.far.push(k as u32);
             }
         }
@@ -383,7 +388,7 @@ impl<V: Vector> PairList<V> {
             // the search grew the vector by doubling: give back the slack
             self.found.shrink_to_fit();
         }
-        self.index(p.len(), &p.frozen);
+        self.index(p);
         self.bounds_from(&p.pos, p, bounds, skin);
         self.ref_pos.clone_from(&p.pos);
         self.generation = Some(p.generation());

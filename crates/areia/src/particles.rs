@@ -46,6 +46,9 @@ pub struct ParticleInit<V: Vector> {
     /// The wall of frozen particles this particle belongs to, or
     /// [`NO_WALL`].
     pub wall: u32,
+    /// The rigid body (of frozen particles) this particle moves with, or
+    /// [`crate::rigid::NO_BODY`].
+    pub body: u32,
 }
 
 impl<V: Vector> ParticleInit<V> {
@@ -64,6 +67,7 @@ impl<V: Vector> ParticleInit<V> {
             kind: 0,
             material: 0,
             wall: NO_WALL,
+            body: crate::rigid::NO_BODY,
         }
     }
     /// The same particle with velocity `vel`.
@@ -198,6 +202,14 @@ fields! {
     unwrap: D::Vector,
     /// Inertia of mobile particles kept for `set_frozen` (kg m²).
     inertia: f64,
+    /// The rigid body a frozen particle moves with (an index into
+    /// [`crate::sim::SimParams::bodies`]), or [`crate::rigid::NO_BODY`].
+    #[serde(default)]
+    body: u32,
+    /// Where a body's particle was at t = 0 (m): the body's motion places
+    /// it from there ([`crate::rigid::RigidMotion::place`]).
+    #[serde(default)]
+    anchor: D::Vector,
 }
 
 impl<D: Dim> Particles<D> {
@@ -260,6 +272,12 @@ impl<D: Dim> Particles<D> {
         self.wall.push(p.wall);
         self.unwrap.push(D::Vector::ZERO);
         self.inertia.push(p.inertia);
+        self.body.push(if frozen {
+            p.body
+        } else {
+            crate::rigid::NO_BODY
+        });
+        self.anchor.push(p.pos);
         id
     }
 
@@ -276,6 +294,9 @@ impl<D: Dim> Particles<D> {
                 self.mobile -= 1;
             } else {
                 self.mobile += 1;
+                if let Some(b) = self.body.get_mut(i) {
+                    *b = crate::rigid::NO_BODY;
+                }
             }
             self.generation += 1;
         }
@@ -284,6 +305,18 @@ impl<D: Dim> Particles<D> {
     /// Largest radius (0 when empty).
     pub fn max_radius(&self) -> f64 {
         self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Gives the fields a state written before they existed lacks their
+    /// defaults (no body; the anchor at the position).
+    pub fn fill_missing(&mut self) {
+        let n = self.len();
+        if self.body.is_empty() && n > 0 {
+            self.body = vec![crate::rigid::NO_BODY; n];
+        }
+        if self.anchor.is_empty() && n > 0 {
+            self.anchor.clone_from(&self.pos);
+        }
     }
 
     /// Reorders the particles: slot `i` receives the particle of slot
@@ -307,7 +340,25 @@ impl<D: Dim> Particles<D> {
     /// `None`: for state read from a file.
     pub fn inconsistency(&self) -> Option<String> {
         let n = self.len();
-        if let Some((name, len)) = self.field_lens().into_iter().find(|(_, l)| *l != n) {
+        if let Some(i) = (0..n).find(|&i| {
+            self.body
+                .get(i)
+                .is_some_and(|&b| b != crate::rigid::NO_BODY)
+                && !self.frozen[i]
+        }) {
+            return Some(format!(
+                "particle id {} moves with a body but is not frozen",
+                self.id[i]
+            ));
+        }
+        // a state written before `body` and `anchor` existed lacks them
+        // (`fill_missing` gives them their defaults)
+        let late = |name: &str, len: usize| len == 0 && (name == "body" || name == "anchor");
+        if let Some((name, len)) = self
+            .field_lens()
+            .into_iter()
+            .find(|&(name, l)| l != n && !late(name, l))
+        {
             return Some(format!("{name} has {len} entries for {n} particles"));
         }
         let mut ids = self.id.clone();

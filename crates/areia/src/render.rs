@@ -1541,7 +1541,7 @@ fn servo_paths<D: Dim>(path: &Path, count: usize) -> Result<Vec<WallPath<D::Vect
     let mut out = vec![Vec::new(); count];
     for (n, line) in text.lines().enumerate().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() < 14 || f[3] == "particles" {
+        if f.len() < 14 || f[3] == "particles" || f[3] == "body" {
             continue;
         }
         let bad = || {

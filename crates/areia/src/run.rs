@@ -364,6 +364,7 @@ fn run_loop<D: Dim>(
     };
     // the load on every wall at each diagnostics row
     let has_walls = !sim.params().walls.is_empty()
+        || !sim.params().bodies.is_empty()
         || sim
             .particles
             .wall
@@ -858,12 +859,15 @@ fn write_stress_rows<D: Dim>(
 /// `plane` or `cylinder` (analytic wall `wall`, in scenario order), `mesh`
 /// (all the facets of a mesh wall, numbered by its first facet; torque
 /// about the mesh's centroid) or `particles` (the wall of frozen
-/// particles of `[[walls]]` entry `wall`). Force on the wall (N); torque (N m) about the wall's point (a
+/// particles of `[[walls]]` entry `wall`) or `body` (moving rigid body
+/// `wall` of frozen particles, numbered in order of their `[[particles]]`
+/// tables). Force on the wall (N); torque (N m) about the wall's point (a
 /// cylinder's: on its axis, so that a drum's torque about its axis is
-/// the motor's) or the frozen wall's centroid, z only in 2D; contacts
-/// touching it; the wall's point (m: a flat wall's point, a cylinder's on
-/// its axis, where a moving or servo wall is now) or the frozen wall's
-/// centroid. A servo lid's `py` against `time` is a compression's strain.
+/// the motor's), the frozen wall's centroid or the body's axis point, z
+/// only in 2D; contacts touching it; the wall's point (m: a flat wall's
+/// point, a cylinder's on its axis, where a moving or servo wall is now),
+/// the frozen wall's centroid or the body's axis point now (`c₀ + s(t)`,
+/// not wrapped through periodic faces). A servo lid's `py` against `time` is a compression's strain.
 pub const WALLS_HEADER: &str = "step,time,wall,kind,fx,fy,fz,tx,ty,tz,contacts,px,py,pz";
 
 /// Columns of `outlets.csv`, one row per outlet at every diagnostics row:
@@ -914,6 +918,11 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         }
         meshes.push((k as u32, kind, *l, walls[k].point));
     }
+    let bodies = sim.body_loads();
+    let axis = |b: u32| {
+        let m = &sim.params().bodies[b as usize];
+        m.centre + m.shift(sim.time())
+    };
     let rows = meshes
         .iter()
         .map(|(k, kind, l, x)| (*k, *kind, l, *x))
@@ -921,7 +930,8 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
             groups
                 .iter()
                 .map(|(g, l)| (*g, "particles", l, centroid(*g))),
-        );
+        )
+        .chain(bodies.iter().map(|(b, l)| (*b, "body", l, axis(*b))));
     for (k, kind, l, x) in rows {
         let f = l.force.to_array3();
         let t = l.torque.to_array3();

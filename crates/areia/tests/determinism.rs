@@ -105,6 +105,7 @@ fn compare(a: &[Sample], pa: &Particles<D2>, ba: u64, b: &[Sample], pb: &Particl
 fn chute_on(
     threads: usize,
     rolling: bool,
+    belt: bool,
 ) -> (
     Vec<Sample>,
     Particles<D3>,
@@ -146,15 +147,30 @@ fn chute_on(
         let th = 154.0_f64.to_radians();
         prm.fields.gravity = DVec3::new(th.sin(), 0.0, th.cos());
         prm.skin = 0.1;
+        if belt {
+            // the base slides along the slope and shakes: a rigid body
+            prm.bodies = vec![areia::rigid::RigidMotion {
+                centre: DVec3::ZERO,
+                axis: DVec3::ZERO,
+                rate: 0.0,
+                velocity: DVec3::new(0.5, 0.0, 0.0),
+                amplitude: DVec3::new(0.0, 0.0, 0.02),
+                frequency: 5.0,
+                reach: 0.0,
+            }];
+        }
         let m = std::f64::consts::PI / 6.0;
         let mut p = Particles::new();
         let mut id = 0u64;
         for j in 0..ny {
             for i in 0..nx {
-                p.push(
+                let mut q =
                     ParticleInit::new(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, 0.0), 0.5, m)
-                        .frozen(),
-                );
+                        .frozen();
+                if belt {
+                    q.body = 0;
+                }
+                p.push(q);
             }
         }
         for k in 1..=nz {
@@ -191,12 +207,24 @@ fn chute_on(
 #[test]
 fn frictional_periodic_runs_are_bitwise_identical_on_any_thread_count() {
     for rolling in [true, false] {
-        chutes_agree(rolling);
+        chutes_agree(rolling, false);
     }
 }
 
-fn chutes_agree(rolling: bool) {
-    let (a, pa, ha) = chute_on(1, rolling);
+/// The same chute on a base that slides and shakes as a rigid body (its
+/// particles in the ranges of the pass, their pairs recomputed by the
+/// range that holds them): bitwise the same on 1, 2 and 3 threads, and
+/// the base does work.
+#[test]
+fn a_chute_on_a_moving_base_is_bitwise_identical_on_any_thread_count() {
+    chutes_agree(false, true);
+}
+
+fn chutes_agree(rolling: bool, belt: bool) {
+    let (a, pa, ha) = chute_on(1, rolling, belt);
+    if belt {
+        assert!(a.last().unwrap().energies.wall_work != 0.0);
+    }
     assert!(pa.mobile_count() >= areia::sim::PARALLEL_MIN);
     assert!(a.last().unwrap().energies.friction > 0.0);
     assert_eq!(a.last().unwrap().energies.rolling_dissipated > 0.0, rolling);
@@ -206,7 +234,7 @@ fn chutes_agree(rolling: bool) {
         ha.pairs.len()
     );
     for threads in [2, 3] {
-        let (b, pb, hb) = chute_on(threads, rolling);
+        let (b, pb, hb) = chute_on(threads, rolling, belt);
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(

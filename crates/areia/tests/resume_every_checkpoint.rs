@@ -449,6 +449,92 @@ checkpoint_every = 1000
     )
 }
 
+/// Rigid bodies of frozen particles (2D, periodic in x): a rough floor of
+/// frozen discs sliding and oscillating through the periodic faces, and a
+/// turning paddle of frozen discs, frictional discs between them: the
+/// bodies are placed by the time from their anchors less their shifts
+/// through the periodic faces (state the checkpoint carries).
+fn scenario_2d_bodies() -> String {
+    let paddle: Vec<String> = (-4..=4)
+        .map(|k| format!("{{ pos = [{:e}, 0.02] }}", 0.05 + 0.004 * k as f64))
+        .collect();
+    format!(
+        r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.06]
+periodic = ["x"]
+[time]
+dt = 5e-6
+steps = 6000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 2e4
+restitution = 0.5
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+sides = ["y_max"]
+[[particles]]
+source = "lattice"
+lattice = "square"
+origin = [0.0, 0.0]
+counts = [20, 1]
+spacing = 0.005
+radius = 0.0025
+density = 2500.0
+mass_model = "sphere"
+frozen = true
+velocity = [0.5, 0.0]
+amplitude = [0.0, 0.0005]
+frequency = 30.0
+[[particles]]
+source = "list"
+particles = [{}]
+radius = 0.002
+density = 2500.0
+mass_model = "sphere"
+frozen = true
+angular_velocity = [40.0]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.0065]
+region_max = [0.1, 0.0135]
+count = 20
+velocity = [0.0, -0.2]
+radius_range = [0.0015, 0.002]
+density = 2500.0
+mass_model = "sphere"
+seed = 4
+[output]
+every = 250
+formats = ["csv", "contacts"]
+files_every = 500
+checkpoint_every = 1000
+"#,
+        paddle.join(", ")
+    )
+}
+
+#[test]
+fn every_checkpoint_2d_rigid_bodies() {
+    check::<D2>(&Case {
+        name: "2d-bodies",
+        text: scenario_2d_bodies(),
+        threads: 1,
+        steps: 6000,
+        checkpoint_every: 1000,
+        beyond: 500,
+        frictional: false,
+        escapes: false,
+    });
+}
+
 #[test]
 fn every_checkpoint_2d_turning_drum() {
     check::<D2>(&Case {

@@ -848,6 +848,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     }
     let mut particles = Particles::<D>::new();
     let mut source_ends = Vec::new();
+    let mut bodies = Vec::new();
     for (k, src) in raw.particles.iter().enumerate() {
         let field = format!("particles[{k}]");
         let made = source::<D>(cx, src, &field, &laws)?;
@@ -857,6 +858,14 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
                 &field,
                 "this source gives no particles (an empty list or file); give it particles or remove it",
             ));
+        }
+        let mut made = made;
+        if let Some(m) = sources::rigid_motion::<D>(cx, src, &field, &made)? {
+            let b = bodies.len() as u32;
+            for p in made.iter_mut().filter(|p| p.frozen) {
+                p.body = b;
+            }
+            bodies.push(m);
         }
         for mut p in made {
             if laws.names.is_empty() {
@@ -1132,6 +1141,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     params.integrator = integrator;
     params.fields = fields;
     params.walls = walls;
+    params.bodies = bodies;
     params.outlets = walls::outlets::<D>(cx, raw, (box_min, box_max))?;
     params.inserters = inserters;
     params.search = search;

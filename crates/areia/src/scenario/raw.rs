@@ -208,6 +208,10 @@ pub(super) struct RawSource {
     pub inertia: Option<S<String>>,
     pub angular_velocity: Option<S<Vec<f64>>>,
     pub velocity_jitter: Option<S<f64>>,
+    // a frozen group's rigid motion (with velocity, angular_velocity)
+    pub amplitude: Option<S<Vec<f64>>>,
+    pub frequency: Option<S<f64>>,
+    pub axis_point: Option<S<Vec<f64>>>,
     // list
     pub particles: Option<Vec<S<RawListParticle>>>,
     // csv

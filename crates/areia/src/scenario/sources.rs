@@ -1162,3 +1162,136 @@ pub(super) fn check_initial_overlaps<D: Dim>(
     }
     Ok(())
 }
+
+/// The rigid motion of a source's frozen particles (`velocity`,
+/// `amplitude`, `frequency`, `angular_velocity`, `axis_point`:
+/// [`crate::rigid::RigidMotion`]), or `None` when they do not move. The
+/// axis goes through `axis_point` (default: the frozen particles'
+/// centroid), along the angular velocity (3D; z in 2D).
+pub(super) fn rigid_motion<D: Dim>(
+    cx: &Cx,
+    s: &S<RawSource>,
+    field: &str,
+    made: &[ParticleInit<D::Vector>],
+) -> R<Option<crate::rigid::RigidMotion<D::Vector>>> {
+    let r = s.get_ref();
+    let f = |name: &str| format!("{field}.{name}");
+    let frozen: Vec<D::Vector> = made.iter().filter(|p| p.frozen).map(|p| p.pos).collect();
+    if frozen.is_empty() {
+        for (v, name) in [
+            (r.amplitude.as_ref().map(|v| v.span()), "amplitude"),
+            (r.frequency.as_ref().map(|v| v.span()), "frequency"),
+            (r.axis_point.as_ref().map(|v| v.span()), "axis_point"),
+        ] {
+            if let Some(span) = v {
+                return Err(cx.err(
+                    span,
+                    &f(name),
+                    "moves a rigid body of frozen particles: set `frozen = true` (mobile particles move by their forces)",
+                ));
+            }
+        }
+        return Ok(None);
+    }
+    let u = match &r.velocity {
+        Some(v) => cx.vector::<D::Vector>(v, &f("velocity"))?,
+        None => D::Vector::ZERO,
+    };
+    let a = match &r.amplitude {
+        Some(v) => cx.vector::<D::Vector>(v, &f("amplitude"))?,
+        None => D::Vector::ZERO,
+    };
+    let freq = match &r.frequency {
+        Some(x) => cx.positive(x, &f("frequency"))?,
+        None if r.amplitude.is_some() => {
+            return Err(cx.err(
+                r.amplitude.as_ref().map_or(s.span(), |a| a.span()),
+                &f("frequency"),
+                "an oscillating body (amplitude) needs a frequency in Hz",
+            ));
+        }
+        None => 0.0,
+    };
+    if let (Some(x), None) = (&r.frequency, &r.amplitude) {
+        return Err(cx.err(
+            x.span(),
+            &f("amplitude"),
+            "an oscillating body (frequency) needs an amplitude [m, ...]",
+        ));
+    }
+    if !(a * (2.0 * std::f64::consts::PI * freq)).is_finite() {
+        return Err(cx.err(
+            r.frequency.as_ref().map_or(s.span(), |x| x.span()),
+            &f("frequency"),
+            "amplitude times frequency overflows",
+        ));
+    }
+    let w = match &r.angular_velocity {
+        Some(v) => {
+            let want = if D::DIM == 2 { 1 } else { 3 };
+            let x = v.get_ref();
+            if x.len() != want || x.iter().any(|c| !c.is_finite()) {
+                return Err(cx.err(
+                    v.span(),
+                    &f("angular_velocity"),
+                    format!(
+                        "needs {want} finite component(s) in a {}D scenario (rad/s)",
+                        D::DIM
+                    ),
+                ));
+            }
+            let mut w3 = [0.0; 3];
+            if D::DIM == 2 {
+                w3[2] = x[0];
+            } else {
+                w3.copy_from_slice(x);
+            }
+            w3
+        }
+        None => [0.0; 3],
+    };
+    let (rate, axis) = if D::DIM == 2 {
+        (w[2], D::Vector::ZERO)
+    } else {
+        let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        if l > 0.0 {
+            let mut axis = D::Vector::ZERO;
+            for (k, c) in w.iter().enumerate() {
+                axis.set(k, c / l);
+            }
+            (l, axis)
+        } else {
+            (0.0, D::Vector::ZERO)
+        }
+    };
+    if !rate.is_finite() {
+        return Err(cx.err(s.span(), &f("angular_velocity"), "its magnitude overflows"));
+    }
+    let centre = match &r.axis_point {
+        Some(v) if rate == 0.0 => {
+            return Err(cx.err(
+                v.span(),
+                &f("axis_point"),
+                "a point of the rotation axis, for a body with an angular_velocity",
+            ));
+        }
+        Some(v) => cx.vector::<D::Vector>(v, &f("axis_point"))?,
+        None => {
+            let sum = frozen.iter().fold(D::Vector::ZERO, |acc, &x| acc + x);
+            sum * (1.0 / frozen.len() as f64)
+        }
+    };
+    let m = crate::rigid::RigidMotion {
+        centre,
+        axis,
+        rate,
+        velocity: u,
+        amplitude: a,
+        frequency: freq,
+        reach: crate::rigid::reach(frozen.iter().copied(), centre, axis),
+    };
+    if let Err(why) = m.check() {
+        return Err(cx.err(s.span(), field, why));
+    }
+    Ok(m.is_moving().then_some(m))
+}

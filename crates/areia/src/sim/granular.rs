@@ -300,6 +300,19 @@ pub(super) struct Granular<'a, V: Vector> {
     /// per wall: its displacement over the step that led here and over
     /// the next one (zero at rest)
     pub wall_steps: &'a [(V, V)],
+    /// the moving rigid bodies of frozen particles (`None`: none)
+    pub bodies: Option<&'a Bodies<'a, V>>,
+}
+
+/// What the pass reads of the moving rigid bodies.
+pub(super) struct Bodies<'a, V: Vector> {
+    /// their motions
+    pub motions: &'a [crate::rigid::RigidMotion<V>],
+    /// each particle's body ([`crate::rigid::NO_BODY`]: none) and anchor
+    pub body: &'a [u32],
+    pub anchor: &'a [V],
+    /// the time the state is at (s)
+    pub time: f64,
 }
 
 /// One touching contact: force on particle 1, torques on both, the
@@ -765,14 +778,20 @@ impl<V: Vector> Granular<'_, V> {
         walls: &mut HistMut<'_, V>,
         tallies: &mut [Tally],
     ) {
+        if self.bodies.is_some() {
+            // moving rigid bodies: one copy, every law in its general form
+            // (the copies without bodies stay as they are)
+            return self
+                .range_with::<A, H, SHAPE_ANY, true>(lo, hi, acc, mot, hist, walls, tallies);
+        }
         match shape {
             SHAPE_LINEAR => {
-                self.range_with::<A, H, SHAPE_LINEAR>(lo, hi, acc, mot, hist, walls, tallies)
+                self.range_with::<A, H, SHAPE_LINEAR, false>(lo, hi, acc, mot, hist, walls, tallies)
             }
             SHAPE_HERTZ => {
-                self.range_with::<A, H, SHAPE_HERTZ>(lo, hi, acc, mot, hist, walls, tallies)
+                self.range_with::<A, H, SHAPE_HERTZ, false>(lo, hi, acc, mot, hist, walls, tallies)
             }
-            _ => self.range_with::<A, H, SHAPE_ANY>(lo, hi, acc, mot, hist, walls, tallies),
+            _ => self.range_with::<A, H, SHAPE_ANY, false>(lo, hi, acc, mot, hist, walls, tallies),
         }
     }
 
@@ -780,7 +799,7 @@ impl<V: Vector> Granular<'_, V> {
     /// accumulators, `walls` the histories of the range's wall candidates
     /// (from the range's first candidate on), `tallies` one entry per block.
     #[allow(clippy::too_many_arguments)]
-    fn range_with<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8>(
+    fn range_with<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8, const BODIES: bool>(
         &self,
         lo: usize,
         hi: usize,
@@ -932,6 +951,9 @@ impl<V: Vector> Granular<'_, V> {
                 let (vi, wi) = (mot.v(i), mot.w(i));
                 let im = s.inv_mass[i];
                 if im == 0.0 {
+                    if BODIES {
+                        s.body_end(i, li, (&*f, &*t, &*fd, &*ft, &*tt), &mut tl);
+                    }
                     f[li] = V::ZERO;
                     t[li] = V::Angular::ZERO;
                     fd[li] = V::ZERO;
@@ -1334,6 +1356,59 @@ impl<V: Vector> Granular<'_, V> {
         tl.tangential += ut;
         tl.contacts += 1;
         self.tally_overlap(tl, i, j, xi);
+    }
+
+    /// The work of particle `i` (range slot `li`, frozen) if it moves with
+    /// a rigid body, from the range's accumulators ([`Self::body_work`]).
+    #[allow(clippy::type_complexity)]
+    #[inline(never)]
+    fn body_end(
+        &self,
+        i: usize,
+        li: usize,
+        (f, t, fd, ft, tt): (&[V], &[V::Angular], &[V], &[V], &[V::Angular]),
+        tl: &mut Tally,
+    ) {
+        let Some(b) = self.bodies else { return };
+        if b.body[i] != crate::rigid::NO_BODY {
+            let tti = if self.roll { tt[li] } else { t[li] };
+            self.body_work(b, i, (f[li], fd[li], ft[li]), (t[li], tti), tl);
+        }
+    }
+
+    /// The ledger's share of rigid body particle `b`: `(F, F_d, F_t)` the
+    /// contacts' force on it and its dashpot and tangential parts, `(T,
+    /// T_t)` their torque and the tangential forces'. The body does the
+    /// work `−(F·Δx + T·Δθ)` on the grains (counted with the walls'), and
+    /// the non-conservative parts work along `Δx` and `Δθ` as on a mobile
+    /// particle (so that the dissipation counts the motion relative to
+    /// the body): over the step that led here and over the next one, from
+    /// the body's prescribed motion.
+    #[allow(clippy::type_complexity)]
+    #[inline]
+    fn body_work(
+        &self,
+        bodies: &Bodies<'_, V>,
+        b: usize,
+        (force, damp, f_t): (V, V, V),
+        (torque, t_t): (V::Angular, V::Angular),
+        tl: &mut Tally,
+    ) {
+        let m = &bodies.motions[bodies.body[b] as usize];
+        let (t, dt, x0) = (bodies.time, self.dt, bodies.anchor[b]);
+        let x = m.place(x0, t);
+        let prev = x - m.place(x0, t - dt);
+        let next = m.place(x0, t + dt) - x;
+        let dth = m.angular() * dt;
+        let t_r = torque - t_t;
+        tl.wall_new -= force.dot(prev) + torque.dot(dth);
+        tl.wall_next -= force.dot(next) + torque.dot(dth);
+        tl.work_new += damp.dot(prev);
+        tl.work_next += damp.dot(next);
+        tl.work_t_new += f_t.dot(prev) + t_t.dot(dth);
+        tl.work_t_next += f_t.dot(next) + t_t.dot(dth);
+        tl.work_r_new += t_r.dot(dth);
+        tl.work_r_next += t_r.dot(dth);
     }
 
     /// The step's Δt for the springs (0 for a force evaluation between

@@ -187,6 +187,8 @@ impl<D: Dim> Simulation<D> {
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
         sim.move_walls(false);
+        sim.move_bodies()
+            .map_err(|e| SetupError::BadState(e.to_string()))?;
         sim.suggested_dt = sim.estimate_contact_time() / 50.0;
         sim.remove_escaped();
         sim.compute_forces();
@@ -379,7 +381,8 @@ impl<D: Dim> Simulation<D> {
     /// Continues from a saved state with the same parameters; the forces
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
-    pub fn from_state(mut params: SimParams<D>, s: SimState<D>) -> Result<Self, SetupError> {
+    pub fn from_state(mut params: SimParams<D>, mut s: SimState<D>) -> Result<Self, SetupError> {
+        s.particles.fill_missing();
         Self::check_state(&params, &s)?;
         Self::check_walls(&params)?;
         // the servo walls where the run left them
@@ -445,6 +448,8 @@ impl<D: Dim> Simulation<D> {
         sim.suggested_dt = s.suggested_dt;
         sim.active = active_len(&sim.particles);
         sim.move_walls(false);
+        sim.move_bodies()
+            .map_err(|e| SetupError::BadState(e.to_string()))?;
         sim.kernel = sim.choose_kernel();
         sim.compile_laws();
         sim.unstash(&s.contacts);
@@ -478,6 +483,23 @@ impl<D: Dim> Simulation<D> {
         let n = p.len();
         if let Some(why) = p.inconsistency() {
             return bad(why);
+        }
+        for (k, b) in params.bodies.iter().enumerate() {
+            if let Err(why) = b.check() {
+                return bad(format!("rigid body {k}: {why}"));
+            }
+        }
+        let nb = params.bodies.len();
+        if let Some(i) = (0..n).find(|&i| {
+            p.body
+                .get(i)
+                .is_some_and(|&b| b != crate::rigid::NO_BODY && b as usize >= nb)
+                || p.anchor.get(i).is_some_and(|a| !a.is_finite())
+        }) {
+            return bad(format!(
+                "particle id {} moves with a rigid body the parameters lack ({nb} bodies), or has a non-finite anchor",
+                p.id[i]
+            ));
         }
         if s.list_ref_pos.len() != n {
             return bad(format!(
@@ -679,6 +701,36 @@ impl<D: Dim> Simulation<D> {
         self.with_contact_state(|st| granular::wall_loads(st, &self.particles.wall))
     }
 
+    /// The force and torque each moving rigid body of frozen particles
+    /// receives at the current state (by body index, every body listed),
+    /// as [`Self::wall_loads`] evaluates them; torques about the body's
+    /// axis point now (`c₀ + s(t)`: the motor's torque of a turning body).
+    pub fn body_loads(&self) -> Vec<(u32, WallLoad<D::Vector>)> {
+        if self.params.bodies.is_empty() {
+            return Vec::new();
+        }
+        let (_, groups) =
+            self.with_contact_state(|st| granular::wall_loads(st, &self.particles.body));
+        // the torques came about each body's centroid c: T_a = T_c + (c - a) x F
+        let p = &self.particles;
+        groups
+            .into_iter()
+            .map(|(b, mut l)| {
+                let (mut sum, mut n) = (D::Vector::ZERO, 0.0);
+                for (i, &k) in p.body.iter().enumerate() {
+                    if k == b {
+                        sum += p.pos[i];
+                        n += 1.0;
+                    }
+                }
+                let m = &self.params.bodies[b as usize];
+                let axis = m.centre + m.shift(self.time);
+                l.torque += (sum * (1.0 / n) - axis).cross(l.force);
+                (b, l)
+            })
+            .collect()
+    }
+
     /// Every touching contact at the current state, evaluated as
     /// [`Self::wall_loads`] evaluates them: the analytic walls' first, then
     /// the particle pairs in list order. Slots, not ids: see
@@ -864,6 +916,9 @@ impl<D: Dim> Simulation<D> {
         self.step += 1;
         self.time = self.step as f64 * dt;
         self.move_walls(true);
+        if !self.params.bodies.is_empty() {
+            self.move_bodies()?;
+        }
         let wall_old = self.wall_work_next;
         let advanced = self.advance(vv);
         // the advance pass flags a non-finite position as an escape
@@ -876,7 +931,8 @@ impl<D: Dim> Simulation<D> {
         let generation = self.particles.generation();
         let mut stale = self.list.changed(&self.particles.pos, generation)
             || moved_too_far(advanced.max_sq, self.params.skin)
-            || self.walls_moved_too_far(advanced.max_sq);
+            || self.walls_moved_too_far(advanced.max_sq)
+            || self.bodies_moved_too_far(advanced.max_sq);
         // the advance pass tests only each particle's candidate walls: a
         // particle can cross another one only by moving farther than the
         // skin allows, which makes the list stale, and then all are tested
@@ -1272,7 +1328,8 @@ impl<D: Dim> Simulation<D> {
         let moving = prm
             .walls
             .iter()
-            .any(|w| w.is_moving() || w.mesh().is_some());
+            .any(|w| w.is_moving() || w.mesh().is_some())
+            || !prm.bodies.is_empty();
         if laws.is_frictionless() && legacy_materials && !moving && !prm.periodic.iter().any(|&x| x)
         {
             Kernel::Normal {
@@ -1360,6 +1417,60 @@ impl<D: Dim> Simulation<D> {
         }
     }
 
+    /// Places the particles of the moving rigid bodies by the time (their
+    /// anchors, less the shifts through periodic faces) and sets their
+    /// velocities and spins ([`crate::rigid::RigidMotion`]). A body
+    /// particle carried out of the box through a face that is not periodic
+    /// stops the run.
+    fn move_bodies(&mut self) -> Result<(), StepError> {
+        let bodies = &self.params.bodies;
+        if bodies.is_empty() {
+            return Ok(());
+        }
+        let t = self.time;
+        let (lo, hi) = (self.params.box_min, self.params.box_max);
+        let per = self.params.periodic;
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            let b = p.body[i];
+            if b == crate::rigid::NO_BODY {
+                continue;
+            }
+            let m = &bodies[b as usize];
+            let x = m.place(p.anchor[i], t);
+            let pos = x - p.unwrap[i];
+            let out =
+                (0..D::DIM).any(|k| !(per[k] || (lo.get(k)..=hi.get(k)).contains(&pos.get(k))));
+            if out {
+                return Err(StepError::BodyLeftBox {
+                    step: self.step,
+                    time: t,
+                    id: p.id[i],
+                    body: b,
+                    pos: pos.to_array3(),
+                });
+            }
+            p.pos[i] = pos;
+            p.vel[i] = m.velocity_at(x, t);
+            p.omega[i] = m.angular();
+        }
+        Ok(())
+    }
+
+    /// True when a rigid body and a particle together moved far enough
+    /// since the last list build to bring a contact the list does not
+    /// hold (as [`Self::walls_moved_too_far`]).
+    fn bodies_moved_too_far(&self, max_sq: f64) -> bool {
+        let (t0, t) = (self.list_time, self.time);
+        let shift = self
+            .params
+            .bodies
+            .iter()
+            .map(|b| b.travel(t0, t))
+            .fold(0.0, f64::max);
+        shift > 0.0 && max_sq.sqrt() + shift > 0.5 * self.params.skin
+    }
+
     /// True when a wall and a particle together moved far enough since the
     /// last list build to bring a contact the list does not hold: the
     /// largest particle displacement (`max_sq` its square) plus the
@@ -1402,6 +1513,12 @@ impl<D: Dim> Simulation<D> {
     fn rebuild_list(&mut self, store: Option<&ContactStore<D::Vector>>) {
         let skin = self.params.skin;
         self.wrap();
+        if let Search::CellGrid(grid) = &mut self.search
+            && !self.params.bodies.is_empty()
+        {
+            // the bodies' frozen particles have moved
+            grid.forget_frozen();
+        }
         if let Search::CellGrid(grid) = &self.search
             && skin > 0.0
         {
@@ -1756,7 +1873,13 @@ impl<D: Dim> Simulation<D> {
 
     /// The general scatter pass ([`granular`]).
     fn scatter_granular(&mut self, kick: Option<f64>, update: bool) -> [f64; 3] {
-        let n = self.active;
+        // the particles of moving bodies (frozen, behind the mobile ones)
+        // are visited too, for the forces on them and their work
+        let n = if self.params.bodies.is_empty() {
+            self.active
+        } else {
+            self.particles.len()
+        };
         let nb = n.div_ceil(TALLY_BLOCK);
         self.tallies.resize(nb, Tally::default());
         let shifts = self.params.periodicity().shifts();
@@ -1782,8 +1905,16 @@ impl<D: Dim> Simulation<D> {
             inv_mass,
             inv_inertia,
             material,
+            body,
+            anchor,
             ..
         } = &mut self.particles;
+        let bodies = granular::Bodies {
+            motions: &self.params.bodies,
+            body,
+            anchor,
+            time: self.time,
+        };
         let g = granular::Granular {
             pos,
             radius,
@@ -1819,6 +1950,7 @@ impl<D: Dim> Simulation<D> {
                 .any(|l| l.tangential.keep_open_history),
             general: self.general_pass,
             wall_steps: &self.wall_steps,
+            bodies: (!self.params.bodies.is_empty()).then_some(&bodies),
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
@@ -1977,7 +2109,7 @@ const RANGES_PER_THREAD: usize = 8;
 /// Shortest contact duration expected (s): the head-on collision
 /// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
 /// lightest mobile particle with a wall, under every law of the table, at
-/// a speed scale `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box
+/// a speed scale `max(max |v|, √(2 |g| H), 1e-3 m/s)` (|v| of the mobile particles and of the moving bodies' fastest points: `|u| + 2π f |a| + |ω| reach`) with H the box
 /// diagonal. Infinite when there is no mobile particle.
 pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) -> f64 {
     let mut m_min = f64::INFINITY;
@@ -1992,6 +2124,11 @@ pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) ->
     }
     if !m_min.is_finite() {
         return f64::INFINITY;
+    }
+    // a moving body's fastest point
+    for b in &params.bodies {
+        let a = 2.0 * std::f64::consts::PI * b.frequency * b.amplitude.length();
+        vmax = vmax.max(b.velocity.length() + a + (b.rate * b.reach).abs());
     }
     let h = (params.box_max - params.box_min).length();
     let v = vmax

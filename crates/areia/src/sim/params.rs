@@ -62,6 +62,10 @@ pub struct SimParams<D: Dim> {
     /// Inserters: regions that add particles at a rate.
     #[serde(default)]
     pub inserters: Vec<crate::insert::Inserter<D::Vector>>,
+    /// Rigid bodies of frozen particles with a prescribed motion (a
+    /// particle's [`crate::particles::Particles::body`] indexes them).
+    #[serde(default)]
+    pub bodies: Vec<crate::rigid::RigidMotion<D::Vector>>,
     /// Contact search.
     pub search: SearchKind,
     /// Verlet skin (m): the pair list holds pairs closer than
@@ -93,6 +97,7 @@ impl<D: Dim> SimParams<D> {
             walls: Vec::new(),
             outlets: Vec::new(),
             inserters: Vec::new(),
+            bodies: Vec::new(),
             search: SearchKind::CellGrid { cell_size: None },
             skin: 0.0,
             overlap_limit: 0.5,

@@ -119,6 +119,25 @@ pub enum StepError {
         /// Suggested Δt (s): t_c / 50.
         suggested_dt: f64,
     },
+    /// A particle of a moving rigid body left the box through a face that
+    /// is not periodic (its prescribed motion carries it out).
+    #[error(
+        "at step {step} (t = {time:.6e} s) particle id {id} of rigid body {body} left the box at \
+         {pos:?}: its prescribed motion carries it out; enlarge the box, make that axis \
+         periodic, or shorten the motion or the run"
+    )]
+    BodyLeftBox {
+        /// Step number.
+        step: u64,
+        /// Time (s).
+        time: f64,
+        /// Id of the particle.
+        id: u64,
+        /// The body's index.
+        body: u32,
+        /// Where it is (m; x, y, z).
+        pos: [f64; 3],
+    },
 }
 
 /// What one step did.

@@ -695,6 +695,8 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         areia::wall::Shape::Cylinder { inside: true, .. } => "cylinder (inside)",
         areia::wall::Shape::Cylinder { inside: false, .. } => "cylinder (outside)",
         areia::wall::Shape::Facet { .. } => "mesh facet",
+        areia::wall::Shape::Disc { inner, .. } if inner > 0.0 => "annulus",
+        areia::wall::Shape::Disc { .. } => "disc",
     };
     println!("analytic walls   {}", prm.walls.len());
     for (k, w) in prm.walls.iter().enumerate() {
@@ -742,6 +744,18 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     }
     if !prm.outlets.is_empty() {
         println!("outlets          {}", prm.outlets.len());
+    }
+    for (k, b) in prm.bodies.iter().enumerate() {
+        let n = s.particles.body.iter().filter(|&&x| x == k as u32).count();
+        println!(
+            "body {k}           {n} frozen particles moving as a rigid body: velocity {:?} m/s, oscillation {:?} m at {} Hz, {} rad/s about {:?} through {:?}",
+            b.velocity.to_array3(),
+            b.amplitude.to_array3(),
+            b.frequency,
+            b.rate,
+            b.axis.to_array3(),
+            b.centre.to_array3()
+        );
     }
     for (k, i) in prm.inserters.iter().enumerate() {
         println!(

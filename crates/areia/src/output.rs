@@ -750,6 +750,8 @@ pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Wall<V>], box_min: V, box_max:
         let n = w.normal.to_array3();
         let c = match w.shape {
             crate::wall::Shape::Flat => (centre - w.normal * w.distance(centre)).to_array3(),
+            // an annulus about its own point
+            crate::wall::Shape::Disc { .. } => w.point.to_array3(),
             // the axis' point nearest the box centre
             crate::wall::Shape::Cylinder { .. } => {
                 (w.point + w.normal * (centre - w.point).dot(w.normal)).to_array3()
@@ -795,6 +797,32 @@ pub fn walls_vtp<V: Vector>(walls: &[crate::wall::Wall<V>], box_min: V, box_max:
             ]
         };
         let base = pts.len() as i64;
+        if let crate::wall::Shape::Disc { inner, outer } = w.shape {
+            // an annulus of 128 quads (a disc: 128 triangles to its centre)
+            const K: i64 = 128;
+            let t1 = norm(cross(n, a));
+            let t2 = cross(n, t1);
+            let ring = |r: f64| {
+                (0..K).map(move |k| {
+                    let phi = std::f64::consts::TAU * k as f64 / K as f64;
+                    at(r * phi.cos(), r * phi.sin(), t1, t2)
+                })
+            };
+            pts.extend(ring(outer));
+            if inner > 0.0 {
+                pts.extend(ring(inner));
+                polys.extend((0..K).map(|k| {
+                    let k1 = (k + 1) % K;
+                    vec![base + k, base + k1, base + K + k1, base + K + k]
+                }));
+                tag.extend([k as i32; 2 * K as usize]);
+            } else {
+                pts.push(c);
+                polys.extend((0..K).map(|k| vec![base + k, base + (k + 1) % K, base + K]));
+                tag.extend([k as i32; K as usize + 1]);
+            }
+            continue;
+        }
         if let crate::wall::Shape::Cylinder { radius, .. } = w.shape {
             // a circle of 128 chords (2D), a tube of 128 quads as long as
             // the box diagonal (3D)

@@ -459,6 +459,26 @@ pub fn scene<D: Dim>(
                     lines.push([v[k], v[(k + 1) % 3]]);
                 }
             }
+            // disc walls: their rims (128 chords each)
+            if let crate::wall::Shape::Disc { inner, outer } = w.shape {
+                let n = w.normal;
+                let mut e = D::Vector::ZERO;
+                e.set(usize::from(n.get(0).abs() > 0.9), 1.0);
+                let t1 = e - n * e.dot(n);
+                let t1 = t1 * (1.0 / t1.length());
+                let t2 = D::Vector::ang_cross(D::Vector::ang_along(n, 1.0), t1);
+                for r in [inner, outer].into_iter().filter(|&r| r > 0.0) {
+                    let at = |k: usize| {
+                        let a = std::f64::consts::TAU * k as f64 / 128.0;
+                        let x = w.point + t1 * (r * a.cos()) + t2 * (r * a.sin());
+                        let (a, b, _) = project(x.to_array3());
+                        to_px(a, b)
+                    };
+                    for k in 0..128 {
+                        lines.push([at(k), at(k + 1)]);
+                    }
+                }
+            }
         }
         back = lines.len();
         lines.extend(front);

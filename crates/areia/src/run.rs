@@ -906,6 +906,7 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         let kind = match walls[k].shape {
             crate::wall::Shape::Flat => "plane",
             crate::wall::Shape::Cylinder { .. } => "cylinder",
+            crate::wall::Shape::Disc { .. } => "disc",
             crate::wall::Shape::Facet { .. } => "mesh",
         };
         let m = walls[k].mesh();

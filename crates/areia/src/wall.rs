@@ -235,6 +235,20 @@ pub enum Shape {
         /// The particles are inside the cylinder.
         inside: bool,
     },
+    /// A flat disc or annulus (3D): the points of the wall's plane (through
+    /// its point, normal `normal`) whose distance from the point lies
+    /// between `inner` and `outer` (m; `inner` = 0 for a full disc). Two-
+    /// sided, as a facet: a particle touches it from either side, with the
+    /// normal from its nearest point (on the face, or on a rim) to the
+    /// particle's centre, so the rims are contacts too; a silo's flat floor
+    /// with a round orifice, a lid, a turntable of finite size. A particle
+    /// cannot escape through it (its distance is never negative).
+    Disc {
+        /// Inner radius (m), ≥ 0.
+        inner: f64,
+        /// Outer radius (m), > inner.
+        outer: f64,
+    },
     /// A facet of a mesh wall: a triangle (3D) with vertices `a`, `b`,
     /// `c`, or a segment (2D) from `a` to `b` (`c` unused), given
     /// relative to the wall's point (the mesh's reference point, shared by
@@ -507,6 +521,22 @@ impl<V: Vector> Wall<V> {
         })
     }
 
+    /// A flat annulus (3D) about `point` in the plane of normal `normal`
+    /// (normalised here), between the radii `inner` (0: a full disc) and
+    /// `outer` ([`Shape::Disc`]). `None` in 2D (a segment is a polyline),
+    /// for a zero or non-finite normal, or unless `0 ≤ inner < outer`,
+    /// both finite.
+    pub fn disc(point: V, normal: V, inner: f64, outer: f64) -> Option<Self> {
+        if V::DIM != 3 || !(inner >= 0.0 && inner < outer && outer.is_finite()) {
+            return None;
+        }
+        let normal = unit_axis(normal)?;
+        Some(Self {
+            shape: Shape::Disc { inner, outer },
+            ..Self::new(point, normal)?
+        })
+    }
+
     /// Why the wall cannot be simulated, or `Ok`: every number finite, a
     /// flat wall's normal and a 3D cylinder's axis of unit length, a
     /// cylinder's radius positive (what a crafted checkpoint must be
@@ -564,6 +594,15 @@ impl<V: Vector> Wall<V> {
             }
             Shape::Cylinder { .. } if V::DIM == 3 && !unit => {
                 Err("a cylinder whose axis is not a unit vector".into())
+            }
+            Shape::Disc { inner, outer } => {
+                if V::DIM != 3 || !unit || !(inner >= 0.0 && inner < outer && outer.is_finite()) {
+                    Err(format!(
+                        "a disc wall (3D) with radii {inner} to {outer} or a normal that is not a unit vector"
+                    ))
+                } else {
+                    Ok(())
+                }
             }
             Shape::Facet { a, b, c, .. } => {
                 let finite = a.iter().chain(&b).chain(&c).all(|x| x.is_finite());
@@ -803,6 +842,37 @@ impl<V: Vector> Wall<V> {
                 let (s, n, _) = self.facet_nearest(x);
                 (s, n)
             }
+            Shape::Disc { inner, outer } => {
+                // the nearest point: the foot on the plane, its distance
+                // from the centre clamped to [inner, outer]
+                let d = x - self.point;
+                let h = d.dot(self.normal);
+                let r = d - self.normal * h;
+                let rho = r.length();
+                let q = if rho > outer {
+                    r * (outer / rho)
+                } else if rho < inner {
+                    let e = if rho > 0.0 {
+                        r / rho
+                    } else {
+                        // on the axis every rim point is nearest
+                        let mut e = V::ZERO;
+                        e.set(usize::from(self.normal.get(0).abs() > 0.9), 1.0);
+                        let e = e - self.normal * e.dot(self.normal);
+                        e / e.length()
+                    };
+                    e * inner
+                } else {
+                    r
+                };
+                let v = d - q;
+                let s = v.length();
+                if s > 0.0 {
+                    (s, v / s)
+                } else {
+                    (0.0, self.normal)
+                }
+            }
             Shape::Cylinder { radius, inside } => {
                 let d = self.radial(x);
                 let rho = d.length();
@@ -1034,6 +1104,50 @@ mod tests {
                 .is_none()
         );
         assert!(Wall::new(DVec2::ZERO, DVec2::ZERO).is_none());
+    }
+
+    #[test]
+    fn disc_contact_geometry() {
+        // an annulus of radii 1 to 2 about (0, 0, 1), normal z
+        let c = DVec3::new(0.0, 0.0, 1.0);
+        let w = Wall::disc(c, DVec3::new(0.0, 0.0, 3.0), 1.0, 2.0).unwrap();
+        assert!(w.check().is_ok());
+        // over the face: the plane's distance and normal, from either side
+        let (s, n) = w.surface(DVec3::new(1.5, 0.0, 1.25));
+        assert!((s - 0.25).abs() < 1e-15 && (n - DVec3::Z).length() < 1e-15);
+        let (s, n) = w.surface(DVec3::new(0.0, -1.5, 0.5));
+        assert!((s - 0.5).abs() < 1e-15 && (n + DVec3::Z).length() < 1e-15);
+        // beyond the outer rim: from the rim point (2, 0, 1)
+        let (s, n) = w.surface(DVec3::new(2.3, 0.0, 1.4));
+        assert!((s - 0.5).abs() < 1e-15, "{s}");
+        assert!((n - DVec3::new(0.6, 0.0, 0.8)).length() < 1e-15);
+        // in the hole: from the inner rim point (0, 1, 1)
+        let (s, n) = w.surface(DVec3::new(0.0, 0.7, 1.4));
+        assert!((s - 0.5).abs() < 1e-15);
+        assert!((n - DVec3::new(0.0, -0.6, 0.8)).length() < 1e-15);
+        // on the axis every inner rim point is nearest
+        let (s, n) = w.surface(DVec3::new(0.0, 0.0, 1.0));
+        assert!((s - 1.0).abs() < 1e-15 && (n.length() - 1.0).abs() < 1e-15);
+        assert!(n.z.abs() < 1e-15);
+        // a full disc: over its centre, the plane's
+        let d = Wall::disc(c, DVec3::Z, 0.0, 2.0).unwrap();
+        let (s, n) = d.surface(DVec3::new(0.0, 0.0, 1.5));
+        assert!((s - 0.5).abs() < 1e-15 && n == DVec3::Z);
+        // two-sided: nothing escapes through it
+        assert!(w.distance(DVec3::new(1.5, 0.0, 0.0)) > 0.0);
+        // refused: 2D, inverted or infinite radii, a zero normal
+        assert!(Wall::disc(DVec2::ZERO, DVec2::Y, 0.0, 1.0).is_none());
+        assert!(Wall::disc(c, DVec3::Z, 2.0, 1.0).is_none());
+        assert!(Wall::disc(c, DVec3::Z, 0.0, f64::INFINITY).is_none());
+        assert!(Wall::disc(c, DVec3::ZERO, 0.0, 1.0).is_none());
+        let bad = Wall {
+            shape: Shape::Disc {
+                inner: -1.0,
+                outer: 1.0,
+            },
+            ..w
+        };
+        assert!(bad.check().is_err());
     }
 
     #[test]

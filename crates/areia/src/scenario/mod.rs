@@ -431,6 +431,7 @@ const KEYS: &[&str] = &[
     "history",
     "image_width",
     "inertia",
+    "inner_radius",
     "insert",
     "inside",
     "integrator",

@@ -162,6 +162,7 @@ pub(super) struct RawWall {
     pub count: Option<S<i64>>,
     pub spacing: Option<S<f64>>,
     pub radius: Option<S<f64>>,
+    pub inner_radius: Option<S<f64>>,
     pub material: Option<S<String>>,
     pub velocity: Option<S<Vec<f64>>>,
     pub amplitude: Option<S<Vec<f64>>>,

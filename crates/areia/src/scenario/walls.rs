@@ -121,7 +121,15 @@ pub(super) fn walls<D: Dim>(
         let kind = cx.choice(
             &ww.kind,
             &format!("{field}.kind"),
-            &["box", "plane", "cylinder", "particles", "mesh", "polyline"],
+            &[
+                "box",
+                "plane",
+                "cylinder",
+                "disc",
+                "particles",
+                "mesh",
+                "polyline",
+            ],
         )?;
         let meshy = kind == "mesh" || kind == "polyline";
         for (v, name) in [
@@ -210,6 +218,20 @@ pub(super) fn walls<D: Dim>(
                 &format!("{field}.kind"),
                 "a mesh wall is 3D (triangles); in 2D use kind = \"polyline\" with points",
             ));
+        }
+        if kind == "disc" && D::DIM == 2 {
+            return Err(cx.err(
+                ww.kind.span(),
+                &format!("{field}.kind"),
+                "a disc wall is 3D; in 2D a finite wall is a polyline segment (kind = \"polyline\")",
+            ));
+        }
+        if kind != "disc" {
+            cx.absent(
+                &ww.inner_radius,
+                &format!("{field}.inner_radius"),
+                "only disc walls (kind = \"disc\") have an inner radius",
+            )?;
         }
         if kind == "polyline" && D::DIM == 3 {
             return Err(cx.err(
@@ -607,6 +629,66 @@ pub(super) fn walls<D: Dim>(
                 })?;
                 plane.material = material;
                 walls.push(servo(spinning(moved(plane)?))?);
+            }
+            "disc" => {
+                for (v, name, why) in [
+                    (
+                        ww.sides.is_some(),
+                        "sides",
+                        "a disc is given by point, normal and radius",
+                    ),
+                    (
+                        ww.count.is_some(),
+                        "count",
+                        "only particle walls have a count",
+                    ),
+                    (
+                        ww.spacing.is_some(),
+                        "spacing",
+                        "only particle walls have a spacing",
+                    ),
+                ] {
+                    if v {
+                        return Err(cx.err(
+                            w.span(),
+                            &format!("{field}.{name}"),
+                            format!("not allowed here: {why}"),
+                        ));
+                    }
+                }
+                let (Some(p), Some(n), Some(r)) = (&ww.point, &ww.normal, &ww.radius) else {
+                    return Err(cx.err(
+                        w.span(),
+                        &field,
+                        "a disc wall needs `point` (its centre), `normal` and `radius` (and `inner_radius` for an annulus)",
+                    ));
+                };
+                let point = cx.vector(p, &format!("{field}.point"))?;
+                let normal = cx.vector(n, &format!("{field}.normal"))?;
+                let outer = cx.positive(r, &format!("{field}.radius"))?;
+                let inner = match &ww.inner_radius {
+                    Some(x) => {
+                        let v = *x.get_ref();
+                        if !(v >= 0.0 && v < outer) {
+                            return Err(cx.err(
+                                x.span(),
+                                &format!("{field}.inner_radius"),
+                                format!("must lie in [0, radius = {outer}) m, not {v}"),
+                            ));
+                        }
+                        v
+                    }
+                    None => 0.0,
+                };
+                let mut disc = Wall::disc(point, normal, inner, outer).ok_or_else(|| {
+                    cx.err(
+                        n.span(),
+                        &format!("{field}.normal"),
+                        "must be a non-zero vector",
+                    )
+                })?;
+                disc.material = material;
+                walls.push(spinning(moved(disc)?));
             }
             "cylinder" => {
                 for (v, name, why) in [

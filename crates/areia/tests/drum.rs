@@ -315,3 +315,166 @@ mass_model = "sphere"
         assert_eq!(drum, floor, "mu {mu}: drum and floor");
     }
 }
+
+/// The shipped 2D drum at spin `omega` (rad/s) for 3.5 s: samples every
+/// 5 ms over 1.5..3.5 s of the bed's tilt (degrees), the mobile
+/// particles' kinetic energy relative to the drum's rigid rotation, and
+/// the centre of mass' distance from the axis over the drum's radius.
+fn drum_series(omega: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/drum_2d.toml"
+    ))
+    .unwrap()
+    .replace(
+        "angular_velocity = 3.0",
+        &format!("angular_velocity = {omega}"),
+    )
+    .replace("duration = 4.0", "duration = 3.5");
+    let mut sim = sim2(&text);
+    let dt = sim.params().dt;
+    sim.run((1.5 / dt) as u64).unwrap();
+    let (mut angle, mut ke, mut com) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..400 {
+        sim.run((0.005 / dt).round() as u64).unwrap();
+        let p = &sim.particles;
+        let (mut m, mut c, mut k) = (0.0, DVec2::ZERO, 0.0);
+        for i in 0..p.len() {
+            if p.frozen[i] {
+                continue;
+            }
+            // the velocity relative to the drum's rigid rotation
+            let x = p.pos[i];
+            let u = p.vel[i] - DVec2::new(-omega * x.y, omega * x.x);
+            m += p.mass[i];
+            c += x * p.mass[i];
+            k += 0.5 * p.mass[i] * u.length_squared();
+        }
+        com.push((c / m).length() / 0.05);
+        ke.push(k);
+        if let Some(a) = bed_angle(
+            &sim.particles,
+            DVec2::ZERO,
+            DVec2::ZERO,
+            DVec2::new(0.0, -9.81),
+        ) {
+            angle.push(a.to_degrees());
+        }
+    }
+    (angle, ke, com)
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[s.len() / 2]
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The flow regimes of the 2D drum (200 discs, a quarter full) against
+/// the Froude number Fr = ω²R/g (Mellmann 2001): at Fr = 1e-3 the bed
+/// slumps (it turns with the drum at rest relative to it, then
+/// avalanches: its kinetic energy relative to the drum is intermittent,
+/// its tilt swings); at 0.046 it rolls (a steady flowing layer); at 0.51
+/// it cascades (steady, and steeper); at 4.6 it centrifuges (a ring on the
+/// wall turning with the drum: the centre of mass on the axis). Measured:
+/// KE p90/p10 6.9e6, 3.7, 1.3; tilt swing (p90 − p10) 19.8°, 8.6°; median
+/// tilt 27.1° rolling, 34.2° cascading; centre of mass at 0.599, 0.591,
+/// 0.573 and 0.086 R; KE relative to the drum when centrifuged 3.1e-4 of
+/// the rolling bed's.
+#[test]
+fn drum_regimes_follow_the_froude_number() {
+    let runs: Vec<_> = [0.44, 3.0, 10.0, 30.0]
+        .iter()
+        .map(|&omega| {
+            let (a, k, c) = drum_series(omega);
+            let fr = omega * omega * 0.05 / 9.81;
+            let r = (
+                median(&a),
+                quantile(&a, 0.9) - quantile(&a, 0.1),
+                quantile(&k, 0.9) / quantile(&k, 0.1),
+                median(&k),
+                median(&c),
+            );
+            println!(
+                "omega {omega} rad/s, Fr {fr:.2e}: tilt median {:.2} deg, swing {:.2} deg; \
+                 KE p90/p10 {:.3e}, median {:.3e} J; centre of mass {:.3} R",
+                r.0, r.1, r.2, r.3, r.4
+            );
+            r
+        })
+        .collect();
+    let (slump, roll, cascade, ring) = (runs[0], runs[1], runs[2], runs[3]);
+    // slumping: intermittent, the tilt swings between avalanches
+    assert!(slump.2 > 1e3 && slump.1 > 12.0, "slumping: {slump:?}");
+    // rolling and cascading: a steady flow; cascading steeper
+    assert!(roll.2 < 10.0 && cascade.2 < 10.0, "{roll:?} {cascade:?}");
+    assert!(slump.1 > 1.5 * roll.1, "{slump:?} {roll:?}");
+    assert!(cascade.0 > roll.0 + 4.0, "{roll:?} {cascade:?}");
+    // centrifuging: a ring on the wall, at rest relative to the drum
+    assert!(
+        ring.4 < 0.15 && runs[..3].iter().all(|r| r.4 > 0.5),
+        "{runs:?}"
+    );
+    assert!(ring.3 < 1e-3 * roll.3, "{ring:?} {roll:?}");
+}
+
+/// The shipped 3D drum (`scenarios/drum_3d.toml`: 600 frictional spheres
+/// with rolling resistance, radius 5 cm, 32 mm long between flat ends,
+/// 3 rad/s) with friction `mu` and the random source's `seed`: the bed's
+/// mean tilt about the drum's axis over 1.25..2.5 s (degrees) and the
+/// ledger's drift over the drum's work.
+fn drum_3d_angle(mu: f64, seed: u64) -> (f64, f64) {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/drum_3d.toml"
+    ))
+    .unwrap()
+    .replace("friction = 0.5", &format!("friction = {mu}"))
+    .replace("seed = 3", &format!("seed = {seed}"))
+    .replace("duration = 4.0", "duration = 2.5");
+    let mut sim = sim3(&text);
+    let dt = sim.params().dt;
+    let e0 = sim.energies().total();
+    sim.run((1.25 / dt) as u64).unwrap();
+    let mut sum = 0.0;
+    let n = 25;
+    for _ in 0..n {
+        sim.run((0.05 / dt).round() as u64).unwrap();
+        let a = bed_angle(
+            &sim.particles,
+            DVec3::ZERO,
+            DVec3::X,
+            DVec3::new(0.0, 0.0, -9.81),
+        )
+        .unwrap();
+        sum += a.to_degrees();
+    }
+    let e = sim.energies();
+    assert_eq!(sim.escapes().len(), 0);
+    (sum / n as f64, (e.total() - e0) / e.wall_work)
+}
+
+/// The 3D drum tilts its bed to a dynamic angle of repose that rises with
+/// the friction, and a repeat from another packing agrees. Measured
+/// (degrees): μ = 0.5: 28.87, another seed 28.95, μ = 0.2: 18.72; ledger
+/// residuals at most 2.1e-5 of the drum's work.
+#[test]
+fn a_3d_drum_bed_tilts_to_its_angle_of_repose() {
+    let runs = [
+        drum_3d_angle(0.5, 3),
+        drum_3d_angle(0.5, 4),
+        drum_3d_angle(0.2, 3),
+    ];
+    println!("3D drum angles (deg) and ledger residuals: {runs:?}");
+    let a: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    assert!((24.0..34.0).contains(&a[0]), "{a:?}");
+    assert!((a[1] - a[0]).abs() < 1.5, "repeats agree: {a:?}");
+    assert!(a[2] + 5.0 < a[0], "mu 0.2 -> 0.5: {a:?}");
+    assert!(runs.iter().all(|r| r.1.abs() < 6e-5), "{runs:?}");
+}

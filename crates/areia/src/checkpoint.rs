@@ -40,6 +40,9 @@ pub struct Checkpoint<D: Dim> {
     /// The run's settling criterion ([`Setup::settle`]).
     #[serde(default)]
     pub settle: Option<(f64, f64)>,
+    /// The run's stopping criterion ([`Setup::stop_when`]).
+    #[serde(default)]
+    pub stop_when: Option<crate::run::StopWhen>,
     /// The run's totals so far.
     pub tally: crate::run::RunTally,
     /// The simulation's state.
@@ -95,6 +98,7 @@ impl<D: Dim> Checkpoint<D> {
             output_every: setup.output_every,
             files: setup.files.clone(),
             settle: setup.settle,
+            stop_when: setup.stop_when.clone(),
             tally: crate::run::RunTally::default(),
             state,
         }
@@ -239,6 +243,7 @@ impl<D: Dim> Checkpoint<D> {
             warnings: Vec::new(),
             memory: Default::default(),
             settle: self.settle,
+            stop_when: self.stop_when,
             body_forces: Vec::new(),
         };
         (setup, self.state, self.tally)

@@ -15,6 +15,35 @@ use crate::sim::{Escape, EscapeRoute, Sample};
 /// Column names of `diagnostics.csv`, in order (SI units).
 pub const DIAGNOSTICS_HEADER: &str = "step,time,kinetic,potential,elastic,dissipated,total,max_overlap,max_overlap_rel,contacts,particles,escaped,rotational,tangential,rolling,friction,rolling_dissipated,removed,wall_work,inserted";
 
+/// The value of the `diagnostics.csv` column `name` in row `s` (`None`
+/// for a name that is not a column).
+pub fn sample_column(s: &Sample, name: &str) -> Option<f64> {
+    let e = &s.energies;
+    Some(match name {
+        "step" => s.step as f64,
+        "time" => s.time,
+        "kinetic" => e.kinetic,
+        "potential" => e.potential,
+        "elastic" => e.elastic,
+        "dissipated" => e.dissipated,
+        "total" => e.total(),
+        "max_overlap" => s.max_overlap,
+        "max_overlap_rel" => s.max_overlap_rel,
+        "contacts" => s.contacts as f64,
+        "particles" => s.particles as f64,
+        "escaped" => s.escaped as f64,
+        "rotational" => e.rotational,
+        "tangential" => e.tangential,
+        "rolling" => e.rolling,
+        "friction" => e.friction,
+        "rolling_dissipated" => e.rolling_dissipated,
+        "removed" => e.removed,
+        "wall_work" => e.wall_work,
+        "inserted" => e.inserted,
+        _ => return None,
+    })
+}
+
 /// Writes [`Sample`]s as CSV rows. Floats use Rust's shortest round-trip
 /// representation in exponent form (`6.3774e-2`), so the file holds the
 /// exact f64 values.
@@ -172,6 +201,15 @@ pub fn write_escapes<W: Write, V: Vector>(mut w: W, escapes: &[Escape<V>]) -> io
 mod tests {
     use super::*;
     use crate::sim::Energies;
+
+    #[test]
+    fn every_column_has_a_value_by_name() {
+        let s = Sample::default();
+        for name in DIAGNOSTICS_HEADER.split(',') {
+            assert!(sample_column(&s, name).is_some(), "{name}");
+        }
+        assert!(sample_column(&s, "kinetik").is_none());
+    }
 
     #[test]
     fn rows_round_trip_exactly() {

@@ -45,6 +45,42 @@ pub struct RunTally {
 /// and the summary when the run's did.
 pub const OVERLAP_GUARD: f64 = 0.01;
 
+/// A stopping criterion on a measured quantity (`[time] stop_when`): the
+/// run stops at the first diagnostics row where `quantity` is at least
+/// (`above`) or at most `value`. The quantity is a `diagnostics.csv`
+/// column, or the outlets' `discharged_mass` (kg) or `discharged_count`.
+/// The test reads the row alone, so a resumed run stops at the same step.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StopWhen {
+    /// The quantity's name.
+    pub quantity: String,
+    /// `>=` (true) or `<=` (false).
+    pub above: bool,
+    /// The threshold, in the quantity's unit.
+    pub value: f64,
+}
+
+/// The names [`StopWhen`] accepts besides the `diagnostics.csv` columns.
+pub const STOP_EXTRA: [&str; 2] = ["discharged_mass", "discharged_count"];
+
+impl StopWhen {
+    /// The quantity in row `s` of simulation `sim`, if the criterion is
+    /// met there.
+    pub fn met<D: Dim>(&self, s: &Sample, sim: &Simulation<D>) -> Option<f64> {
+        let x = match self.quantity.as_str() {
+            "discharged_mass" => sim.discharged().iter().map(|d| d.1).sum(),
+            "discharged_count" => sim.discharged().iter().map(|d| d.0 as f64).sum(),
+            name => crate::output::sample_column(s, name)?,
+        };
+        let hit = if self.above {
+            x >= self.value
+        } else {
+            x <= self.value
+        };
+        hit.then_some(x)
+    }
+}
+
 /// What a run did.
 #[derive(Clone, Debug)]
 pub struct Summary {
@@ -84,6 +120,9 @@ pub struct Summary {
     /// The run stopped early because it settled: the time (s), the
     /// kinetic-energy level (J) and the time it stayed below it (s).
     pub settled: Option<(f64, f64, f64)>,
+    /// The run stopped early because its `stop_when` criterion was met:
+    /// the time (s) and the quantity's value there.
+    pub stopped: Option<(f64, f64)>,
     /// The coordination at the end ([`crate::measure::coordination`]);
     /// `None` without mobile particles.
     pub coordination: Option<crate::measure::Coordination>,
@@ -95,6 +134,8 @@ pub struct Summary {
     pub interrupted: Option<PathBuf>,
     /// The last diagnostics row.
     pub last: Sample,
+    /// The run's stopping criterion, if any.
+    pub stop_when: Option<StopWhen>,
     /// Notes on the outputs (video file, fallbacks, plot errors).
     pub notes: Vec<String>,
 }
@@ -147,6 +188,17 @@ impl Summary {
             },
             format!("pair-list builds   {}", self.list_builds),
         ];
+        if let (Some((t, x)), Some(w)) = (self.stopped, &self.stop_when) {
+            v.insert(
+                1,
+                format!(
+                    "stopped            at t = {t:.6e} s: {} = {x:e} reached {} {:e}; the run stopped there",
+                    w.quantity,
+                    if w.above { ">=" } else { "<=" },
+                    w.value
+                ),
+            );
+        }
         if let Some((t, level, hold)) = self.settled {
             v.insert(
                 1,
@@ -316,6 +368,7 @@ fn run_loop<D: Dim>(
 ) -> Result<Summary, RunError> {
     let (steps, output_every) = (setup.steps, setup.output_every);
     let setup_settle = setup.settle;
+    let stop_when = setup.stop_when.clone();
     let files = setup.files.clone();
     let resumed = resume.is_some();
     // what a checkpoint needs besides the state
@@ -328,6 +381,7 @@ fn run_loop<D: Dim>(
         warnings: Vec::new(),
         memory: Default::default(),
         settle: setup.settle,
+        stop_when: setup.stop_when.clone(),
         body_forces: Vec::new(),
     };
     let (mut sim, mut tally) = match resume {
@@ -641,6 +695,7 @@ fn run_loop<D: Dim>(
     let mut error = None;
     let mut interrupted = None;
     let mut settled = None;
+    let mut stopped = None;
     let t0 = Instant::now();
     let mut last = sim.peek_sample();
     for k in start_step + 1..=steps {
@@ -677,6 +732,11 @@ fn run_loop<D: Dim>(
                     tally.settled_since = None;
                 }
             }
+            if let (Some(w), true) = (&stop_when, res.is_ok())
+                && let Some(x) = w.met(&s, &sim)
+            {
+                stopped = Some((s.time, x));
+            }
             last = s;
         }
         if let Err(e) = res {
@@ -706,7 +766,7 @@ fn run_loop<D: Dim>(
             interrupted = out.map(checkpoint_path);
             break;
         }
-        if settled.is_some() {
+        if settled.is_some() || stopped.is_some() {
             break;
         }
     }
@@ -758,9 +818,11 @@ fn run_loop<D: Dim>(
         }),
         list_builds: sim.list_builds(),
         settled,
+        stopped,
         error,
         interrupted,
         last,
+        stop_when,
         notes,
     })
 }

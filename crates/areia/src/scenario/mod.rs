@@ -139,6 +139,9 @@ pub struct Setup<D: Dim> {
     /// has stayed below the first number at every diagnostics row for the
     /// second (s): `[time] settle_kinetic`, `settle_time`.
     pub settle: Option<(f64, f64)>,
+    /// Stop once a measured quantity reaches a value: `[time] stop_when`
+    /// ([`crate::run::StopWhen`]).
+    pub stop_when: Option<crate::run::StopWhen>,
     /// User-defined body forces ([`Setup::add_body_force`]), given to every
     /// simulation the setup builds (checkpoints cannot hold them: a resumed
     /// run has only the scenario's fields).
@@ -491,6 +494,7 @@ const KEYS: &[&str] = &[
     "seed",
     "settle_kinetic",
     "settle_time",
+    "stop_when",
     "sides",
     "size_distribution",
     "skin",
@@ -1286,6 +1290,10 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         }
         (None, None) => None,
     };
+    let stop_when = match &tt.stop_when {
+        Some(w) => Some(stop_when(cx, w)?),
+        None => None,
+    };
 
     Ok(Setup {
         params,
@@ -1296,7 +1304,65 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
         warnings,
         memory: memory_estimate,
         settle,
+        stop_when,
         body_forces: Vec::new(),
+    })
+}
+
+/// `[time] stop_when = "<quantity> >= <value>"` (or `<=`): the quantity a
+/// `diagnostics.csv` column or one of [`crate::run::STOP_EXTRA`].
+fn stop_when(cx: &Cx, w: &S<String>) -> R<crate::run::StopWhen> {
+    let field = "time.stop_when";
+    let text = w.get_ref().trim();
+    let (name, op, rest) = match (text.find(">="), text.find("<=")) {
+        (Some(k), None) => (&text[..k], true, &text[k + 2..]),
+        (None, Some(k)) => (&text[..k], false, &text[k + 2..]),
+        _ => {
+            return Err(cx.err(
+                w.span(),
+                field,
+                "write \"<quantity> >= <value>\" or \"<quantity> <= <value>\", e.g. \"discharged_mass >= 0.5\"",
+            ));
+        }
+    };
+    let name = name.trim();
+    let known: Vec<&str> = crate::output::DIAGNOSTICS_HEADER
+        .split(',')
+        .chain(crate::run::STOP_EXTRA)
+        .collect();
+    if !known.contains(&name) {
+        let near = known
+            .iter()
+            .map(|k| (strsim::jaro_winkler(k, name), *k))
+            .fold((0.0, ""), |a, b| if b.0 > a.0 { b } else { a });
+        let hint = if near.0 > 0.8 {
+            format!(" (did you mean `{}`?)", near.1)
+        } else {
+            String::new()
+        };
+        return Err(cx.err(
+            w.span(),
+            field,
+            format!(
+                "unknown quantity `{name}`{hint}: one of {}",
+                known.join(", ")
+            ),
+        ));
+    }
+    let value: f64 = match rest.trim().parse() {
+        Ok(v) if f64::is_finite(v) => v,
+        _ => {
+            return Err(cx.err(
+                w.span(),
+                field,
+                format!("`{}` is not a finite number", rest.trim()),
+            ));
+        }
+    };
+    Ok(crate::run::StopWhen {
+        quantity: name.to_string(),
+        above: op,
+        value,
     })
 }
 

@@ -95,6 +95,7 @@ pub(super) struct RawTime {
     pub integrator: Option<S<String>>,
     pub settle_kinetic: Option<S<f64>>,
     pub settle_time: Option<S<f64>>,
+    pub stop_when: Option<S<String>>,
 }
 
 #[derive(Deserialize)]

@@ -462,10 +462,7 @@ pub fn scene<D: Dim>(
             // disc walls: their rims (128 chords each)
             if let crate::wall::Shape::Disc { inner, outer } = w.shape {
                 let n = w.normal;
-                let mut e = D::Vector::ZERO;
-                e.set(usize::from(n.get(0).abs() > 0.9), 1.0);
-                let t1 = e - n * e.dot(n);
-                let t1 = t1 * (1.0 / t1.length());
+                let t1 = crate::wall::across(n);
                 let t2 = D::Vector::ang_cross(D::Vector::ang_along(n, 1.0), t1);
                 for r in [inner, outer].into_iter().filter(|&r| r > 0.0) {
                     let at = |k: usize| {

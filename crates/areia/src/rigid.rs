@@ -63,6 +63,12 @@ impl<V: Vector> RigidMotion<V> {
         self.velocity + self.amplitude * (w * (w * t).cos())
     }
 
+    /// The axis' point at time `t`, `c₀ + s(t)` (m).
+    #[inline]
+    pub fn axis_at(&self, t: f64) -> V {
+        self.centre + self.shift(t)
+    }
+
     /// The angular velocity (rad/s; about z in 2D).
     #[inline]
     pub fn angular(&self) -> V::Angular {
@@ -86,7 +92,7 @@ impl<V: Vector> RigidMotion<V> {
         if self.rate == 0.0 {
             return u;
         }
-        u + V::ang_cross(self.angular(), x - (self.centre + self.shift(t)))
+        u + V::ang_cross(self.angular(), x - self.axis_at(t))
     }
 
     /// How far any of the body's particles can have moved between the
@@ -160,7 +166,7 @@ mod tests {
         let t = 0.3;
         let x = m.place(x0, t);
         // a quarter of ... 0.6 rad about z through c0 + s(t)
-        let c = m.centre + m.shift(t);
+        let c = m.axis_at(t);
         let expect = c + DVec3::new((0.6f64).cos(), (0.6f64).sin(), 0.0);
         assert!((x - expect).length() < 1e-15, "{x} {expect}");
         // the velocity is the derivative of the placement

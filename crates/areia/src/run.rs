@@ -982,10 +982,7 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         meshes.push((k as u32, kind, *l, walls[k].point));
     }
     let bodies = sim.body_loads();
-    let axis = |b: u32| {
-        let m = &sim.params().bodies[b as usize];
-        m.centre + m.shift(sim.time())
-    };
+    let axis = |b: u32| sim.params().bodies[b as usize].axis_at(sim.time());
     let rows = meshes
         .iter()
         .map(|(k, kind, l, x)| (*k, *kind, l, *x))

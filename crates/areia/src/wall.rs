@@ -103,6 +103,16 @@ fn unit_axis<V: Vector>(axis: V) -> Option<V> {
     (l > 0.0 && l.is_finite()).then(|| axis / l)
 }
 
+/// A unit vector across the unit vector `n` (x, or y when `n` is near x,
+/// with its part along `n` taken out); in 2D with `n` zero, x.
+#[inline]
+pub fn across<V: Vector>(n: V) -> V {
+    let mut e = V::ZERO;
+    e.set(usize::from(n.get(0).abs() > 0.9), 1.0);
+    let e = e - n * e.dot(n);
+    e / e.length()
+}
+
 /// `v` rotated by `angle` (rad) about the unit `axis` through the origin
 /// (Rodrigues' formula; in 2D about z, `axis` unused).
 #[inline]
@@ -530,7 +540,6 @@ impl<V: Vector> Wall<V> {
         if V::DIM != 3 || !(inner >= 0.0 && inner < outer && outer.is_finite()) {
             return None;
         }
-        let normal = unit_axis(normal)?;
         Some(Self {
             shape: Shape::Disc { inner, outer },
             ..Self::new(point, normal)?
@@ -856,10 +865,7 @@ impl<V: Vector> Wall<V> {
                         r / rho
                     } else {
                         // on the axis every rim point is nearest
-                        let mut e = V::ZERO;
-                        e.set(usize::from(self.normal.get(0).abs() > 0.9), 1.0);
-                        let e = e - self.normal * e.dot(self.normal);
-                        e / e.length()
+                        across(self.normal)
                     };
                     e * inner
                 } else {
@@ -880,10 +886,7 @@ impl<V: Vector> Wall<V> {
                     d / rho
                 } else {
                     // any unit vector across the axis
-                    let mut e = V::ZERO;
-                    e.set(usize::from(self.normal.get(0).abs() > 0.9), 1.0);
-                    let e = e - self.normal * e.dot(self.normal);
-                    e / e.length()
+                    across(self.normal)
                 };
                 if inside {
                     (radius - rho, -out)

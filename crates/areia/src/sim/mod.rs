@@ -723,8 +723,7 @@ impl<D: Dim> Simulation<D> {
                         n += 1.0;
                     }
                 }
-                let m = &self.params.bodies[b as usize];
-                let axis = m.centre + m.shift(self.time);
+                let axis = self.params.bodies[b as usize].axis_at(self.time);
                 l.torque += (sum * (1.0 / n) - axis).cross(l.force);
                 (b, l)
             })
@@ -2109,8 +2108,10 @@ const RANGES_PER_THREAD: usize = 8;
 /// Shortest contact duration expected (s): the head-on collision
 /// ([`NormalLaw::collision`]) of the lightest mobile pair and of the
 /// lightest mobile particle with a wall, under every law of the table, at
-/// a speed scale `max(max |v|, √(2 |g| H), 1e-3 m/s)` (|v| of the mobile particles and of the moving bodies' fastest points: `|u| + 2π f |a| + |ω| reach`) with H the box
-/// diagonal. Infinite when there is no mobile particle.
+/// a speed scale `max(max |v|, √(2 |g| H), 1e-3 m/s)` with H the box
+/// diagonal, |v| of the mobile particles and of the moving bodies' fastest
+/// points (`|u| + 2π f |a| + |ω| reach`). Infinite when there is no mobile
+/// particle.
 pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) -> f64 {
     let mut m_min = f64::INFINITY;
     let mut r_min = f64::INFINITY;

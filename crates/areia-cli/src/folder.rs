@@ -16,6 +16,8 @@ pub fn is_areia_file(name: &str) -> bool {
         "walls.csv",
         "outlets.csv",
         "stress.csv",
+        "stress_mean.csv",
+        "fields_mean.vti",
         "walls.vtp",
         "summary.txt",
         "manifest.toml",

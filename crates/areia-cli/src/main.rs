@@ -100,6 +100,20 @@ enum Command {
         #[arg(long)]
         width: Option<u32>,
     },
+    /// Time-average a run's binned outputs over a window: stress.csv gives
+    /// stress_mean.csv (per slab: the mean of every column and its
+    /// batch-means standard error), the fields_<step>.vti files give
+    /// fields_mean.vti.
+    Average {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// Start of the window (s; default: the first row).
+        #[arg(long)]
+        from: Option<f64>,
+        /// End of the window (s; default: the last row).
+        #[arg(long)]
+        to: Option<f64>,
+    },
     /// Validate a scenario and print derived quantities and warnings.
     Check {
         /// The scenario file (TOML).
@@ -205,6 +219,20 @@ fn main() -> ExitCode {
             color_by,
             width,
         }) => render_cmd(&dir, formats, &video, color_by, width),
+        Some(Command::Average { dir, from, to }) => {
+            match areia::average::average_dir(&dir, from, to) {
+                Ok(done) => {
+                    for n in done.notes {
+                        println!("{n}");
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Some(Command::Check { scenario, sets }) => match load_file_with(&scenario, &sets) {
             Ok((AnyScenario::D2(s), _)) => check(&s),
             Ok((AnyScenario::D3(s), _)) => check(&s),

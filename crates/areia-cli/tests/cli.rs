@@ -707,6 +707,112 @@ fn render_without_snapshots_says_why() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// `areia average DIR --from T0 --to T1` writes stress_mean.csv (the
+/// mean of each stress.csv column per slab over the window, checked here
+/// against the rows themselves) and fields_mean.vti (the mean of the
+/// fields files in the window, checked point by point); a run without
+/// either output, an empty window and a window past the run are refused
+/// with exit 2 and what to do, and a forced rerun removes the means.
+#[test]
+fn average_writes_the_window_means() {
+    let d = tmp("average");
+    let sc = d.join("s.toml");
+    let text = SMALL.replace(
+        "[output]\nevery = 100",
+        "[output]\nevery = 100\nstress_bins = 4\nformats = [\"fields\"]\nfields_width = 0.02\nfiles_every = 500",
+    );
+    std::fs::write(&sc, &text).unwrap();
+    let out = d.join("out");
+    let run = |toml: &Path| {
+        areia()
+            .args([
+                "run",
+                toml.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "-q",
+                "--force",
+            ])
+            .output()
+            .unwrap()
+    };
+    assert!(run(&sc).status.success());
+    let o = areia()
+        .args([
+            "average",
+            out.to_str().unwrap(),
+            "--from",
+            "0.0045",
+            "--to",
+            "0.0155",
+        ])
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(msg.contains("stress_mean.csv: 11 rows per slab"), "{msg}");
+    assert!(msg.contains("fields_mean.vti: mean of 3 files"), "{msg}");
+    // the mean of slab 2's solid fraction over steps 500..=1500
+    let rows = std::fs::read_to_string(out.join("stress.csv")).unwrap();
+    let xs: Vec<f64> = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[2] == "2" && (500..=1500).contains(&c[0].parse::<u64>().unwrap()))
+        .map(|c| c[6].parse().unwrap())
+        .collect();
+    assert_eq!(xs.len(), 11);
+    let mean = xs.iter().sum::<f64>() / 11.0;
+    let means = std::fs::read_to_string(out.join("stress_mean.csv")).unwrap();
+    let head: Vec<&str> = means.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "solid_fraction").unwrap();
+    let slab2: Vec<&str> = means.lines().nth(3).unwrap().split(',').collect();
+    assert_eq!(slab2[0], "2");
+    let got: f64 = slab2[col].parse().unwrap();
+    assert!(
+        (got - mean).abs() <= 1e-15 * mean.abs().max(1.0),
+        "{got} {mean}"
+    );
+    // the fields' mean is the mean of the three files, point by point
+    let read = |name: &str| {
+        areia::average::read_fields_vti(&std::fs::read(out.join(name)).unwrap()).unwrap()
+    };
+    let fs: Vec<_> = [500, 1000, 1500]
+        .iter()
+        .map(|s| read(&format!("fields_{s:08}.vti")))
+        .collect();
+    let m = read("fields_mean.vti");
+    assert_eq!(m.grid, fs[0].grid);
+    for k in 0..m.grid.len() {
+        let want = (fs[0].density[k] + fs[1].density[k] + fs[2].density[k]) / 3.0;
+        assert!((m.density[k] - want).abs() <= 1e-12 * want.abs().max(1.0));
+        let want = (fs[0].contact[k][1][1] + fs[1].contact[k][1][1] + fs[2].contact[k][1][1]) / 3.0;
+        assert!((m.contact[k][1][1] - want).abs() <= 1e-12 * want.abs().max(1.0));
+    }
+    // refused: past the run, an empty window, a run with neither output
+    let refused = |args: &[&str], want: &str| {
+        let o = areia()
+            .arg("average")
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(want), "{err}");
+    };
+    refused(&["--from", "5"], "no row with a time in");
+    refused(
+        &["--from", "0.01", "--to", "0.005"],
+        "--from must not exceed --to",
+    );
+    let plain = d.join("plain.toml");
+    std::fs::write(&plain, SMALL).unwrap();
+    assert!(run(&plain).status.success());
+    assert!(!out.join("stress_mean.csv").exists() && !out.join("fields_mean.vti").exists());
+    refused(&[], "nothing to average");
+}
+
 /// Says that a check was skipped where the test summary shows it: written
 /// to the process's stderr directly, which the test harness does not
 /// capture (it captures `println!`/`eprintln!` of passing tests only).

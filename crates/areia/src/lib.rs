@@ -29,6 +29,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod average;
 pub mod body;
 pub mod cg;
 pub mod checkpoint;

@@ -179,6 +179,13 @@ impl<V: Vector> Turn<V> {
 /// while `u_max` is far below the grains' elastic wave speed. The wall
 /// never leaves the box: its point is held inside `[box_min, box_max]`.
 ///
+/// With a `pressure` p the target is p times the wall's current area,
+/// recomputed at every step from where the walls are
+/// ([`servo_area`]): the cross-section of the cell between the walls
+/// that face each other across the other axes. Servo walls on several
+/// sides then hold a pressure while the cell shrinks (an isotropic or
+/// true triaxial compression, YADE's `TriaxialStressController`).
+///
 /// The load leaves out the normal dashpot's share, which vanishes at rest
 /// (so the held load is the total load once the packing is still) but
 /// answers the wall's own velocity within the step: fed back, it makes
@@ -196,6 +203,11 @@ pub struct Servo {
     pub gain: f64,
     /// The load `F` measured at the end of the last step (N).
     pub load: f64,
+    /// A pressure `p` (Pa; N/m in 2D) instead of a fixed load: the
+    /// target is then `p` times the wall's current area ([`servo_area`]),
+    /// set after every step. `None`: the target is fixed.
+    #[serde(default)]
+    pub pressure: Option<f64>,
 }
 
 impl Servo {
@@ -215,15 +227,47 @@ impl Servo {
             && positive(self.gain)
             && self.max_speed >= 0.0
             && self.max_speed.is_finite()
-            && self.load.is_finite();
+            && self.load.is_finite()
+            && self.pressure.is_none_or(positive);
         if !valid {
             return Err(format!(
-                "a servo wall with target {} N, max_speed {} m/s, gain {}, load {} N",
-                self.target, self.max_speed, self.gain, self.load
+                "a servo wall with target {} N, max_speed {} m/s, gain {}, load {} N, pressure {:?} Pa",
+                self.target, self.max_speed, self.gain, self.load, self.pressure
             ));
         }
         Ok(())
     }
+}
+
+/// The axis a unit normal lies along (its component there is ±1), if any.
+pub fn normal_axis<V: Vector>(n: V) -> Option<usize> {
+    (0..V::DIM).find(|&a| n.get(a).abs() == 1.0)
+}
+
+/// The current area (m²; a length in 2D) of a servo wall whose normal
+/// lies along `axis`: the product, over the other axes `a`, of the span
+/// between the innermost flat walls facing each other across `a` — the
+/// largest point coordinate of the walls with inward normal `+e_a` and
+/// the smallest of those with `−e_a` — or the box's faces where there is
+/// no such wall. For a cell of axis-aligned walls (a box, servo sides)
+/// this is the cross-section the particles fill; for walls at the box's
+/// faces it is the box's cross-section exactly.
+pub fn servo_area<V: Vector>(walls: &[Wall<V>], axis: usize, box_min: V, box_max: V) -> f64 {
+    (0..V::DIM)
+        .filter(|&a| a != axis)
+        .map(|a| {
+            let (mut lo, mut hi) = (box_min.get(a), box_max.get(a));
+            for w in walls.iter().filter(|w| w.shape == Shape::Flat) {
+                let (n, x) = (w.normal.get(a), w.point.get(a));
+                if n == 1.0 {
+                    lo = lo.max(x);
+                } else if n == -1.0 {
+                    hi = hi.min(x);
+                }
+            }
+            (hi - lo).max(0.0)
+        })
+        .product()
 }
 
 /// The shape of a [`Wall`].
@@ -575,6 +619,9 @@ impl<V: Vector> Wall<V> {
             {
                 return Err("a servo wall that is not a flat wall at rest otherwise".into());
             }
+            if s.pressure.is_some() && normal_axis(self.normal).is_none() {
+                return Err("a servo wall holding a pressure needs a normal along an axis".into());
+            }
         }
         if let Some(t) = &self.turn {
             let axis_ok = V::DIM == 2 || (t.axis.length() - 1.0).abs() < 1e-9;
@@ -697,8 +744,23 @@ impl<V: Vector> Wall<V> {
             max_speed,
             gain,
             load: 0.0,
+            pressure: None,
         });
         self
+    }
+
+    /// The wall held by a servo at the pressure `pressure` (Pa; N/m in
+    /// 2D) over its current area ([`servo_area`]), with speed limit
+    /// `max_speed` (m/s) and gain `gain`. Its normal must lie along an
+    /// axis. The target starts as the pressure over the box's
+    /// cross-section `box_area` (m²; m in 2D) and follows the walls from
+    /// the first measurement on ([`crate::sim::Simulation::new`] makes it).
+    pub fn servo_pressure(self, pressure: f64, box_area: f64, max_speed: f64, gain: f64) -> Self {
+        let mut w = self.servo(pressure * box_area, max_speed, gain);
+        if let Some(s) = &mut w.servo {
+            s.pressure = Some(pressure);
+        }
+        w
     }
 
     /// The wall moving with `motion` from its current point at t = 0.

@@ -2,7 +2,9 @@
 //! (scenarios/compression_2d.toml) moves down until the discs push on it
 //! with the target load and holds it; the packing's stress tensor, from
 //! its contacts and velocities, then equals the stresses the walls
-//! carry; the energy ledger closes against the lid's work.
+//! carry; the energy ledger closes against the lid's work. Servo walls
+//! holding a pressure over their current area keep it while the cell
+//! shrinks: an isotropic compression in 2D, a true triaxial one in 3D.
 
 use areia::math::D2;
 use areia::measure::slab_stress;
@@ -147,4 +149,225 @@ fn the_stress_tensor_equals_the_wall_stress() {
     assert!(e_xx < 3e-6, "{e_xx}");
     assert!(e_b < 3e-5, "{e_b}");
     assert!(e_floor < 3e-6, "{e_floor}");
+}
+
+/// An isotropic compression: the box's right and top sides are servo
+/// walls holding 200 N/m each, without gravity, so that the cell shrinks
+/// in both directions. A pressure is held over the wall's current area,
+/// the span between the walls across the other axis, which here shrinks
+/// by a quarter: a target fixed over the box's width would be off by as
+/// much. Measured from 0.2 s (sampled every 1000 steps to 0.3 s): each
+/// servo wall's elastic load is the pressure times the other wall's
+/// current span within 2.7e-5 (bound 6e-5); at 0.3 s σ_xx and σ_yy are
+/// the pressure within 5.4e-7 and 2.1e-7, and σ_xy (7 % of it: the
+/// walls' centres of pressure do not line up) the boundary's within
+/// 3.5e-7 of the pressure (bounds 2e-6).
+#[test]
+fn servo_walls_hold_a_pressure_while_the_cell_shrinks() {
+    let text = r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+[time]
+dt = 1e-6
+duration = 0.3
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+friction = 0.3
+[contact.wall]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+[[walls]]
+kind = "box"
+sides = ["x_min", "y_min"]
+[[walls]]
+kind = "box"
+sides = ["x_max", "y_max"]
+pressure = 200.0
+max_speed = 0.3
+gain = 2.0
+[[particles]]
+source = "random"
+region_min = [0.0025, 0.0025]
+region_max = [0.0975, 0.0975]
+count = 350
+radius_range = [0.0018, 0.0022]
+density = 2500.0
+mass_model = "sphere"
+seed = 4
+"#;
+    let AnyScenario::D2(s) = load_str(text, "isotropic.toml", std::path::Path::new(".")).unwrap()
+    else {
+        panic!("2D expected")
+    };
+    let mut sim = s.simulation().unwrap();
+    let p = 200.0;
+    let walls = |sim: &Simulation<D2>| {
+        let w = &sim.params().walls;
+        // x_min, y_min, then x_max, y_max
+        (w[0].point.x, w[1].point.y, w[2], w[3])
+    };
+    let steps = |t: f64| (t / 1e-6f64).round() as u64;
+    sim.run(steps(0.2)).unwrap();
+    let mut worst: f64 = 0.0;
+    while sim.step_count() < steps(0.3) {
+        sim.run(1000).unwrap();
+        let (x0, y0, right, top) = walls(&sim);
+        let (width, height) = (right.point.x - x0, top.point.y - y0);
+        for (w, span) in [(right, height), (top, width)] {
+            let s = w.servo.unwrap();
+            assert!((s.target - p * span).abs() <= 1e-12 * s.target, "target");
+            worst = worst.max((s.load - p * span).abs() / (p * span));
+        }
+    }
+    let (x0, y0, right, top) = walls(&sim);
+    let (width, height) = (right.point.x - x0, top.point.y - y0);
+    // the cell shrank by a quarter each way
+    assert!(width < 0.08 && height < 0.08, "{width} {height}");
+    let prm = sim.params();
+    let box_area = (prm.box_max.x - prm.box_min.x) * (prm.box_max.y - prm.box_min.y);
+    let slab = slab_stress(&sim, 1, 1).unwrap().remove(0);
+    let st = slab
+        .total()
+        .map(|row| row.map(|x| x * box_area / (width * height)));
+    // the smooth walls carry no shear, but their centres of pressure need
+    // not line up: σ_xy is the boundary's −(1/A) Σ f_x y_c, not zero
+    let mut b = [[0.0; 2]; 2];
+    for c in sim.contacts() {
+        if let areia::sim::Touching::Wall(_) = c.b {
+            let (f, x) = (c.force.to_array(), c.point.to_array());
+            for (row, fa) in b.iter_mut().zip(f) {
+                for (v, xb) in row.iter_mut().zip(x) {
+                    *v -= fa * xb / (width * height);
+                }
+            }
+        }
+    }
+    let (exx, eyy, exy) = (
+        (st[0][0] - p).abs() / p,
+        (st[1][1] - p).abs() / p,
+        (st[0][1] - b[0][1]).abs() / p,
+    );
+    eprintln!(
+        "cell {width:.5} x {height:.5} m; loads within {worst:.2e} of p times the span; \
+         sigma_xx {:.4} sigma_yy {:.4} sigma_xy {:.3} (boundary {:.3}) ({exx:.1e} {eyy:.1e} {exy:.1e})",
+        st[0][0], st[1][1], st[0][1], b[0][1]
+    );
+    assert!(worst < 6e-5, "{worst}");
+    assert!(exx < 2e-6 && eyy < 2e-6 && exy < 2e-6, "{exx} {eyy} {exy}");
+}
+
+/// A true triaxial compression in 3D: three servo walls (the box's
+/// x_max, y_max and z_max sides) hold 15, 12.5 and 10 kPa against the
+/// three fixed sides, without gravity (μ = 0.5: at these ratios the
+/// packing does not yield, at 3 : 2 : 1 with μ = 0.3 it flows without
+/// end); each wall's area is the product of the two other spans, which
+/// change as the other walls move: the cell shrinks from 40 mm to 26–27
+/// mm, its cross-sections to 44 % of the box's. Measured from 0.25 s to
+/// 0.3 s: each elastic load within 3.1e-4 of its pressure times its
+/// current area (bound 6e-4); at 0.3 s the packing's stresses along the
+/// axes are the three pressures within 1.2e-4 (bound 3e-4).
+#[test]
+fn a_true_triaxial_cell_holds_three_pressures() {
+    let text = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.04, 0.04, 0.04]
+[time]
+dt = 1e-6
+duration = 0.3
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+friction = 0.5
+[contact.wall]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+[[walls]]
+kind = "box"
+sides = ["x_min", "y_min", "z_min"]
+[[walls]]
+kind = "box"
+sides = ["x_max"]
+pressure = 15000.0
+max_speed = 0.1
+gain = 2.0
+[[walls]]
+kind = "box"
+sides = ["y_max"]
+pressure = 12500.0
+max_speed = 0.1
+gain = 2.0
+[[walls]]
+kind = "box"
+sides = ["z_max"]
+pressure = 10000.0
+max_speed = 0.1
+gain = 2.0
+[[particles]]
+source = "random"
+region_min = [0.002, 0.002, 0.002]
+region_max = [0.038, 0.038, 0.038]
+count = 300
+radius_range = [0.0018, 0.0022]
+density = 2500.0
+seed = 5
+"#;
+    let AnyScenario::D3(s) = load_str(text, "triaxial.toml", std::path::Path::new(".")).unwrap()
+    else {
+        panic!("3D expected")
+    };
+    let mut sim = s.simulation().unwrap();
+    let pressures = [15000.0, 12500.0, 10000.0];
+    // walls: x_min, y_min, z_min, then x_max, y_max, z_max
+    let spans = |sim: &Simulation<areia::math::D3>| -> [f64; 3] {
+        let w = &sim.params().walls;
+        [
+            w[3].point.x - w[0].point.x,
+            w[4].point.y - w[1].point.y,
+            w[5].point.z - w[2].point.z,
+        ]
+    };
+    let steps = |t: f64| (t / 1e-6f64).round() as u64;
+    sim.run(steps(0.25)).unwrap();
+    let mut worst: f64 = 0.0;
+    while sim.step_count() < steps(0.3) {
+        sim.run(1000).unwrap();
+        let l = spans(&sim);
+        for a in 0..3 {
+            let area = l[(a + 1) % 3] * l[(a + 2) % 3];
+            let s = sim.params().walls[3 + a].servo.unwrap();
+            worst = worst.max((s.load - pressures[a] * area).abs() / (pressures[a] * area));
+        }
+    }
+    let l = spans(&sim);
+    // a target over the box's cross-section would be off by half
+    assert!(l.iter().all(|&x| x < 0.03), "the cell shrank: {l:?}");
+    let prm = sim.params();
+    let box_vol: f64 = (0..3).map(|a| prm.box_max[a] - prm.box_min[a]).product();
+    let slab = slab_stress(&sim, 2, 1).unwrap().remove(0);
+    let st = slab
+        .total()
+        .map(|row| row.map(|x| x * box_vol / (l[0] * l[1] * l[2])));
+    let e = (0..3)
+        .map(|a| (st[a][a] - pressures[a]).abs() / pressures[a])
+        .fold(0.0, f64::max);
+    eprintln!(
+        "cell {:.5} x {:.5} x {:.5} m; loads within {worst:.2e} of p times the area; \
+         principal stresses {:.2} {:.2} {:.2} ({e:.1e})",
+        l[0], l[1], l[2], st[0][0], st[1][1], st[2][2]
+    );
+    assert!(worst < 6e-4, "{worst}");
+    assert!(e < 3e-4, "{e}");
 }

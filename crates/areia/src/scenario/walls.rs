@@ -363,24 +363,25 @@ pub(super) fn walls<D: Dim>(
                 Some(g) => cx.positive(g, &format!("{field}.gain"))?,
                 None => 1.0,
             };
-            let target = match (&ww.force, &ww.pressure) {
-                (Some(f), _) => cx.positive(f, &format!("{field}.force"))?,
+            let (target, pressure) = match (&ww.force, &ww.pressure) {
+                (Some(f), _) => (cx.positive(f, &format!("{field}.force"))?, None),
                 (None, Some(pr)) => {
                     let x = cx.positive(pr, &format!("{field}.pressure"))?;
-                    // the area of the box's cross-section across an
-                    // axis-aligned normal
-                    let Some(axis) = (0..D::DIM).find(|&a| p.normal.get(a).abs() == 1.0) else {
+                    // the target starts over the box's cross-section
+                    // across an axis-aligned normal, then follows the
+                    // walls' current area (wall::servo_area)
+                    let Some(axis) = crate::wall::normal_axis(p.normal) else {
                         return Err(cx.err(
                             pr.span(),
                             &format!("{field}.pressure"),
-                            "a pressure needs a wall normal along an axis (the area is the box's cross-section); give `force` in N instead",
+                            "a pressure needs a wall normal along an axis (the area is the cell's cross-section across it); give `force` in N instead",
                         ));
                     };
                     let area: f64 = (0..D::DIM)
                         .filter(|&a| a != axis)
                         .map(|a| box_max.get(a) - box_min.get(a))
                         .product();
-                    x * area
+                    (x * area, Some((x, area)))
                 }
                 (None, None) => unreachable!("servoed"),
             };
@@ -391,7 +392,10 @@ pub(super) fn walls<D: Dim>(
                     "the servo's target times its speed limit overflows",
                 ));
             }
-            Ok(p.servo(target, max_speed, gain))
+            Ok(match pressure {
+                Some((x, area)) => p.servo_pressure(x, area, max_speed, gain),
+                None => p.servo(target, max_speed, gain),
+            })
         };
         // a moving wall's travel over the run must be a finite distance
         let moved = |p: Wall<D::Vector>| -> R<Wall<D::Vector>> {

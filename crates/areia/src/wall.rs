@@ -231,8 +231,14 @@ impl Servo {
             && self.pressure.is_none_or(positive);
         if !valid {
             return Err(format!(
-                "a servo wall with target {} N, max_speed {} m/s, gain {}, load {} N, pressure {:?} Pa",
-                self.target, self.max_speed, self.gain, self.load, self.pressure
+                "a servo wall with target {} N, max_speed {} m/s, gain {}, load {} N{}",
+                self.target,
+                self.max_speed,
+                self.gain,
+                self.load,
+                self.pressure
+                    .map(|p| format!(", pressure {p} Pa"))
+                    .unwrap_or_default()
             ));
         }
         Ok(())

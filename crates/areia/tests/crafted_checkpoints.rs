@@ -194,7 +194,7 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
         "wall 1: a cylinder of radius -1",
     );
     // servo walls: one the state lacks, one the state puts outside the
-    // box, one with a NaN target
+    // box, one with a negative target
     let servo = json!({"target": 5.0, "max_speed": 0.1, "gain": 1.0, "load": 0.0});
     refused(
         &edit(&|v| v["params"]["walls"][3]["servo"] = servo.clone()),
@@ -214,6 +214,14 @@ fn crafted_checkpoints_are_refused_with_the_reason() {
     refused(
         &edit(&|v| with_servo(v, json!([0.1, 0.15]), -5.0)),
         "servo wall 0: a servo wall with target -5 N",
+    );
+    // a pressure that is not a positive number
+    refused(
+        &edit(&|v| {
+            with_servo(v, json!([0.1, 0.15]), 5.0);
+            v["state"]["servo_walls"][0]["servo"]["pressure"] = json!(-200.0);
+        }),
+        "servo wall 0: a servo wall with target 5 N, max_speed 0.1 m/s, gain 1, load 0 N, pressure -200 Pa",
     );
     // an inserter whose events come every 0 steps
     refused(

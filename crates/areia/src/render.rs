@@ -1135,7 +1135,8 @@ pub fn load_plots(dir: &Path) -> Result<bool, String> {
         |f| num(f, 4),
         |f| format!("outlet {}", f.get(2).unwrap_or(&"?")),
     );
-    if walls.is_empty() && outlets.is_empty() {
+    let stress = box_stress(&dir.join("stress.csv"));
+    if walls.is_empty() && outlets.is_empty() && stress.is_empty() {
         return Ok(false);
     }
     let peak = |s: &(String, Vec<f64>, Vec<f64>)| {
@@ -1152,23 +1153,77 @@ pub fn load_plots(dir: &Path) -> Result<bool, String> {
         dejavu::sans::regular(),
     );
     let base = dir.join("loads");
+    let height = 350
+        * [&walls, &outlets, &stress]
+            .iter()
+            .filter(|s| !s.is_empty())
+            .count() as u32;
+    let height = height.max(700);
     draw_loads(
-        plotters::prelude::BitMapBackend::new(&base.with_extension("png"), (900, 700)),
+        plotters::prelude::BitMapBackend::new(&base.with_extension("png"), (900, height)),
         &walls,
         &outlets,
+        &stress,
     )?;
     draw_loads(
-        plotters::prelude::SVGBackend::new(&base.with_extension("svg"), (900, 700)),
+        plotters::prelude::SVGBackend::new(&base.with_extension("svg"), (900, height)),
         &walls,
         &outlets,
+        &stress,
     )?;
     Ok(true)
+}
+
+/// The packing's mean stress against time from `stress.csv`: per row, the
+/// mean over its slabs (equal slabs across the box: the box's mean
+/// stress) of the normal components σ_aa = c_aa + k_aa (Pa; N/m in 2D,
+/// positive in compression), one series per axis (z left out in 2D,
+/// where it is zero); empty without the file.
+fn box_stress(path: &Path) -> Series {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    // stress.csv's columns of c_xx, c_yy, c_zz and k_xx, k_yy, k_zz
+    const C: [usize; 3] = [10, 14, 18];
+    const K: [usize; 3] = [19, 20, 21];
+    let mut rows: Vec<(u64, f64, [f64; 3], usize)> = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| f.get(k).and_then(|x| x.parse::<f64>().ok());
+        let (Some(step), Some(t)) = (f.first().and_then(|x| x.parse::<u64>().ok()), num(1)) else {
+            continue;
+        };
+        let Some(sigma) = (0..3)
+            .map(|a| Some(num(C[a])? + num(K[a])?))
+            .collect::<Option<Vec<f64>>>()
+        else {
+            continue;
+        };
+        if rows.last().is_none_or(|r| r.0 != step) {
+            rows.push((step, t, [0.0; 3], 0));
+        }
+        let r = rows.last_mut().expect("pushed");
+        (0..3).for_each(|a| r.2[a] += sigma[a]);
+        r.3 += 1;
+    }
+    let names = ["σ_xx", "σ_yy", "σ_zz"];
+    (0..3)
+        .filter(|&a| rows.iter().any(|r| r.2[a] != 0.0))
+        .map(|a| {
+            (
+                format!("{} (mean over the box)", names[a]),
+                rows.iter().map(|r| r.1).collect(),
+                rows.iter().map(|r| r.2[a] / r.3 as f64).collect(),
+            )
+        })
+        .collect()
 }
 
 fn draw_loads<B: plotters::prelude::DrawingBackend>(
     backend: B,
     walls: &Series,
     outlets: &Series,
+    stress: &Series,
 ) -> Result<(), String> {
     use plotters::prelude::*;
     let e = |x: DrawingAreaErrorKind<B::ErrorType>| x.to_string();
@@ -1177,6 +1232,12 @@ fn draw_loads<B: plotters::prelude::DrawingBackend>(
     let sets: Vec<_> = [
         (walls, "force on each wall (magnitude)", "N", false),
         (outlets, "mass discharged through each outlet", "kg", true),
+        (
+            stress,
+            "stress of the packing (stress.csv)",
+            "Pa (N/m in 2D)",
+            false,
+        ),
     ]
     .into_iter()
     .filter(|s| !s.0.is_empty())
@@ -1976,6 +2037,36 @@ mod tests {
             std::fs::read_to_string(dir.join("loads.svg"))
                 .unwrap()
                 .contains("kg/s")
+        );
+        // stress.csv alone: the box's mean stress, per axis (2D: no z)
+        let _ = std::fs::remove_file(dir.join("walls.csv"));
+        let _ = std::fs::remove_file(dir.join("outlets.csv"));
+        let head = "step,time,slab,lo,hi,particles,solid_fraction,vx,vy,vz,cxx,cxy,cxz,cyx,cyy,cyz,czx,czy,czz,kxx,kyy,kzz,kxy,kxz,kyz";
+        let row = |step: u64, slab: u32, cxx: f64, cyy: f64| {
+            format!(
+                "{step},{}e-3,{slab},0,1,3,0.5,0,0,0,{cxx},0,0,0,{cyy},0,0,0,0,1,1,0,0,0,0\n",
+                step
+            )
+        };
+        let text = format!(
+            "{head}\n{}{}{}{}",
+            row(0, 0, 1.0, 3.0),
+            row(0, 1, 3.0, 5.0),
+            row(10, 0, 2.0, 4.0),
+            row(10, 1, 4.0, 6.0)
+        );
+        std::fs::write(dir.join("stress.csv"), text).unwrap();
+        let s = box_stress(&dir.join("stress.csv"));
+        assert_eq!(s.len(), 2, "no z series in 2D");
+        assert_eq!(s[0].1, vec![0.0, 1e-2]);
+        // (1 + 3)/2 + kxx 1, then (2 + 4)/2 + 1; yy: 4 + 1, 5 + 1
+        assert_eq!(s[0].2, vec![3.0, 4.0]);
+        assert_eq!(s[1].2, vec![5.0, 6.0]);
+        assert!(load_plots(&dir).unwrap());
+        assert!(
+            std::fs::read_to_string(dir.join("loads.svg"))
+                .unwrap()
+                .contains("stress of the packing")
         );
         let _ = std::fs::remove_dir_all(&dir);
     }

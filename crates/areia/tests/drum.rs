@@ -426,11 +426,11 @@ fn drum_regimes_follow_the_froude_number() {
 
 /// The shipped 3D drum (`scenarios/drum_3d.toml`: 600 frictional spheres
 /// with rolling resistance, radius 5 cm, 32 mm long between flat ends,
-/// 3 rad/s) with friction `mu` and the random source's `seed`: the bed's
-/// mean tilt about the drum's axis over 1.25..2.5 s (degrees) and the
-/// ledger's drift over the drum's work.
-fn drum_3d_angle(mu: f64, seed: u64) -> (f64, f64) {
-    let text = std::fs::read_to_string(concat!(
+/// 3 rad/s) with friction `mu`, the random source's `seed` and the
+/// `(from, to)` text edits: the bed's mean tilt about the drum's axis
+/// over 1.25..2.5 s (degrees) and the ledger's drift over the drum's work.
+fn drum_3d_angle(mu: f64, seed: u64, edits: &[(&str, &str)]) -> (f64, f64) {
+    let mut text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenarios/drum_3d.toml"
     ))
@@ -438,6 +438,10 @@ fn drum_3d_angle(mu: f64, seed: u64) -> (f64, f64) {
     .replace("friction = 0.5", &format!("friction = {mu}"))
     .replace("seed = 3", &format!("seed = {seed}"))
     .replace("duration = 4.0", "duration = 2.5");
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
     let mut sim = sim3(&text);
     let dt = sim.params().dt;
     let e0 = sim.energies().total();
@@ -461,20 +465,34 @@ fn drum_3d_angle(mu: f64, seed: u64) -> (f64, f64) {
 }
 
 /// The 3D drum tilts its bed to a dynamic angle of repose that rises with
-/// the friction, and a repeat from another packing agrees. Measured
-/// (degrees): μ = 0.5: 28.87, another seed 28.95, μ = 0.2: 18.72; ledger
-/// residuals at most 2.1e-5 of the drum's work.
+/// the friction, the rolling friction and the Froude number, and a
+/// repeat from another packing agrees. Measured (degrees): μ = 0.5:
+/// 28.87, another seed 28.95, μ = 0.2: 18.72, μ_r = 0.3: 30.99, at
+/// 9 rad/s (Froude 0.41) 31.58; ledger residuals at most
+/// 2.1e-5 of the drum's work.
 #[test]
 fn a_3d_drum_bed_tilts_to_its_angle_of_repose() {
     let runs = [
-        drum_3d_angle(0.5, 3),
-        drum_3d_angle(0.5, 4),
-        drum_3d_angle(0.2, 3),
+        drum_3d_angle(0.5, 3, &[]),
+        drum_3d_angle(0.5, 4, &[]),
+        drum_3d_angle(0.2, 3, &[]),
+        drum_3d_angle(
+            0.5,
+            3,
+            &[("rolling_friction = 0.1", "rolling_friction = 0.3")],
+        ),
+        drum_3d_angle(
+            0.5,
+            3,
+            &[("angular_velocity = 3.0", "angular_velocity = 9.0")],
+        ),
     ];
     println!("3D drum angles (deg) and ledger residuals: {runs:?}");
     let a: Vec<f64> = runs.iter().map(|r| r.0).collect();
     assert!((24.0..34.0).contains(&a[0]), "{a:?}");
     assert!((a[1] - a[0]).abs() < 1.5, "repeats agree: {a:?}");
     assert!(a[2] + 5.0 < a[0], "mu 0.2 -> 0.5: {a:?}");
+    assert!(a[3] > a[0] + 1.5, "mu_roll 0.1 -> 0.3: {a:?}");
+    assert!(a[4] > a[0] + 1.5, "3 -> 9 rad/s: {a:?}");
     assert!(runs.iter().all(|r| r.1.abs() < 6e-5), "{runs:?}");
 }

@@ -74,6 +74,23 @@ fn a_servo_lid_holds_its_target_load() {
     assert!(e.wall_work > 0.0 && drift < 2e-4, "{drift}");
 }
 
+/// The boundary's stress `−(1/A) Σ f ⊗ x_c` over the wall contacts
+/// (force on the particle, foot `x_c`) of a 2D packing of area `area`.
+fn boundary_stress(sim: &Simulation<D2>, area: f64) -> [[f64; 2]; 2] {
+    let mut b = [[0.0; 2]; 2];
+    for c in sim.contacts() {
+        if let areia::sim::Touching::Wall(_) = c.b {
+            let (f, x) = (c.force.to_array(), c.point.to_array());
+            for (row, fa) in b.iter_mut().zip(f) {
+                for (v, xb) in row.iter_mut().zip(x) {
+                    *v -= fa * xb / area;
+                }
+            }
+        }
+    }
+    b
+}
+
 /// In equilibrium the mean stress of the packing between the walls,
 /// `(1/A) Σ f ⊗ l` over the contacts (the walls' included, branch to the
 /// foot) plus the kinetic part, equals the walls' tractions: σ_yy the
@@ -108,18 +125,7 @@ fn the_stress_tensor_equals_the_wall_stress() {
     let e_yy = (s[1][1] - syy).abs() / syy;
     let e_xx = (s[0][0] - sxx).abs() / sxx;
     let e_floor = (floor - top).abs() / top;
-    // the boundary's tensor
-    let mut b = [[0.0; 2]; 2];
-    for c in sim.contacts() {
-        if let areia::sim::Touching::Wall(_) = c.b {
-            let (f, x) = (c.force.to_array(), c.point.to_array());
-            for (row, fa) in b.iter_mut().zip(f) {
-                for (v, xb) in row.iter_mut().zip(x) {
-                    *v -= fa * xb / area;
-                }
-            }
-        }
-    }
+    let b = boundary_stress(&sim, area);
     let e_b = (0..2)
         .flat_map(|i| (0..2).map(move |j| (i, j)))
         .map(|(i, j)| (s[i][j] - b[i][j]).abs() / syy)
@@ -238,17 +244,7 @@ seed = 4
         .map(|row| row.map(|x| x * box_area / (width * height)));
     // the smooth walls carry no shear, but their centres of pressure need
     // not line up: σ_xy is the boundary's −(1/A) Σ f_x y_c, not zero
-    let mut b = [[0.0; 2]; 2];
-    for c in sim.contacts() {
-        if let areia::sim::Touching::Wall(_) = c.b {
-            let (f, x) = (c.force.to_array(), c.point.to_array());
-            for (row, fa) in b.iter_mut().zip(f) {
-                for (v, xb) in row.iter_mut().zip(x) {
-                    *v -= fa * xb / (width * height);
-                }
-            }
-        }
-    }
+    let b = boundary_stress(&sim, width * height);
     let (exx, eyy, exy) = (
         (st[0][0] - p).abs() / p,
         (st[1][1] - p).abs() / p,

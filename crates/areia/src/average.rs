@@ -53,9 +53,18 @@ pub fn average_dir(dir: &Path, from: Option<f64>, to: Option<f64>) -> Result<Ave
         from.unwrap_or(f64::NEG_INFINITY),
         to.unwrap_or(f64::INFINITY),
     );
-    if lo.is_nan() || hi.is_nan() || lo > hi {
+    if lo.is_nan() || hi.is_nan() {
+        return Err("the window's ends must be numbers (s), not NaN".into());
+    }
+    if lo > hi {
         return Err(format!(
             "the window [{lo}, {hi}] is empty: --from must not exceed --to"
+        ));
+    }
+    if !dir.is_dir() {
+        return Err(format!(
+            "{}: no such folder (give the run's output folder)",
+            dir.display()
         ));
     }
     let stress = dir.join("stress.csv");
@@ -72,10 +81,16 @@ pub fn average_dir(dir: &Path, from: Option<f64>, to: Option<f64>) -> Result<Ave
         notes: Vec::new(),
     };
     if stress.exists() {
-        let text =
-            std::fs::read_to_string(&stress).map_err(|e| format!("{}: {e}", stress.display()))?;
-        let (out, rows) =
-            stress_mean(&text, lo, hi).map_err(|e| format!("{}:{e}", stress.display()))?;
+        let open = || std::fs::File::open(&stress).map(std::io::BufReader::new);
+        let (out, rows) = stress_mean_from(open, lo, hi).map_err(|e| {
+            // a line number follows the path as `path:line: ...`
+            let sep = if e.starts_with(|c: char| c.is_ascii_digit()) {
+                ":"
+            } else {
+                ": "
+            };
+            format!("{}{sep}{e}", stress.display())
+        })?;
         let path = dir.join("stress_mean.csv");
         crate::output::write_atomic(&path, out.as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?;
@@ -135,127 +150,179 @@ pub fn average_dir(dir: &Path, from: Option<f64>, to: Option<f64>) -> Result<Ave
     Ok(done)
 }
 
-/// One slab of one `stress.csv` row: (slab, lo, hi, the values after `hi`).
-type SlabRow = (usize, f64, f64, Vec<f64>);
-
-/// `stress_mean.csv` from the text of `stress.csv`: per slab, the mean and
-/// batch-means standard error of each column after `hi` over the rows with
-/// `lo <= time <= hi`, and how many rows that was. Errors start with the
-/// line number.
+/// `stress_mean.csv` from the text of `stress.csv` ([`stress_mean_from`]).
 pub fn stress_mean(text: &str, t_lo: f64, t_hi: f64) -> Result<(String, usize), String> {
-    let mut lines = text.lines().enumerate();
-    let header: Vec<&str> = match lines.next() {
-        Some((_, h)) => h.split(',').collect(),
-        None => return Err("1: empty file, expected the stress.csv header".into()),
-    };
-    let lead = ["step", "time", "slab", "lo", "hi"];
-    if header.len() <= lead.len() || header[..lead.len()] != lead {
-        return Err(format!(
-            "1: header: expected a stress.csv header starting {}, got `{}`",
-            lead.join(","),
-            header.join(",")
-        ));
-    }
-    let names = &header[lead.len()..];
-    // rows in the window, per step, in file order: (time, slabs)
-    let mut rows: Vec<(f64, Vec<SlabRow>)> = Vec::new();
-    let mut last_step: Option<u64> = None;
-    let mut seen = (f64::INFINITY, f64::NEG_INFINITY);
-    for (n, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != header.len() {
+    stress_mean_from(|| Ok(text.as_bytes()), t_lo, t_hi)
+}
+
+/// The quantity names of a `stress.csv` header, the steps in the window,
+/// their first and last times, and the span of all the file's times.
+type Found = (Vec<String>, usize, (f64, f64), (f64, f64));
+
+/// A visitor of the rows in the window: (step index in the window, slab,
+/// lo, hi, the values after `hi`).
+type RowFn<'a> = dyn FnMut(usize, usize, f64, f64, &[f64]) + 'a;
+
+/// Per slab of `stress_mean_from`: bounds, rows, sums, and per batch the
+/// rows and sums.
+struct Acc {
+    lo: f64,
+    hi: f64,
+    rows: usize,
+    sum: Vec<f64>,
+    batch_rows: Vec<usize>,
+    batch_sum: Vec<f64>,
+}
+
+/// `stress_mean.csv` from `stress.csv`, read twice from `open` (once to
+/// count the steps in the window, once to add them up), so that memory
+/// does not grow with the run's length: per slab, the mean and
+/// batch-means standard error of each column after `hi` over the rows
+/// with `t_lo <= time <= t_hi`, and how many steps that was. Errors start
+/// with the line number.
+pub fn stress_mean_from<R: std::io::BufRead>(
+    open: impl Fn() -> std::io::Result<R>,
+    t_lo: f64,
+    t_hi: f64,
+) -> Result<(String, usize), String> {
+    // one pass over the file: calls `row(step index in the window, slab,
+    // lo, hi, values)` for every row in the window
+    let pass = |row: &mut RowFn| -> Result<Found, String> {
+        let lead = ["step", "time", "slab", "lo", "hi"];
+        let mut lines = open().map_err(|e| format!("1: {e}"))?.lines();
+        let header: Vec<String> = match lines.next() {
+            Some(Ok(h)) => h.split(',').map(str::to_string).collect(),
+            Some(Err(e)) => return Err(format!("1: {e}")),
+            None => return Err("1: empty file, expected the stress.csv header".into()),
+        };
+        if header.len() <= lead.len() || header[..lead.len()] != lead {
             return Err(format!(
-                "{}: {} fields, the header has {}",
-                n + 1,
-                cells.len(),
-                header.len()
+                "1: header: expected a stress.csv header starting {}, got `{}`",
+                lead.join(","),
+                header.join(",")
             ));
         }
-        let num = |k: usize| -> Result<f64, String> {
-            cells[k].parse::<f64>().map_err(|_| {
-                format!(
-                    "{}: field `{}`: not a number: `{}`",
-                    n + 1,
-                    header[k],
-                    cells[k]
-                )
-            })
-        };
-        let step: u64 = cells[0]
-            .parse()
-            .map_err(|_| format!("{}: field `step`: not a step number: `{}`", n + 1, cells[0]))?;
-        let slab: usize = cells[2]
-            .parse()
-            .map_err(|_| format!("{}: field `slab`: not a slab index: `{}`", n + 1, cells[2]))?;
-        let t = num(1)?;
-        seen = (seen.0.min(t), seen.1.max(t));
-        if !(t >= t_lo && t <= t_hi) {
-            continue;
+        let (mut steps, mut last_step) = (0usize, None::<u64>);
+        let mut window = (f64::NAN, f64::NAN);
+        let mut seen = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut values = Vec::with_capacity(header.len());
+        for (n, line) in lines.enumerate() {
+            let n = n + 2;
+            let line = line.map_err(|e| format!("{n}: {e}"))?;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let cells: Vec<&str> = line.split(',').collect();
+            if cells.len() != header.len() {
+                return Err(format!(
+                    "{n}: {} fields, the header has {}",
+                    cells.len(),
+                    header.len()
+                ));
+            }
+            let num = |k: usize| -> Result<f64, String> {
+                cells[k].parse::<f64>().map_err(|_| {
+                    format!("{n}: field `{}`: not a number: `{}`", header[k], cells[k])
+                })
+            };
+            let step: u64 = cells[0]
+                .parse()
+                .map_err(|_| format!("{n}: field `step`: not a step number: `{}`", cells[0]))?;
+            let slab: usize = cells[2]
+                .parse()
+                .map_err(|_| format!("{n}: field `slab`: not a slab index: `{}`", cells[2]))?;
+            let t = num(1)?;
+            seen = (seen.0.min(t), seen.1.max(t));
+            if !(t >= t_lo && t <= t_hi) {
+                continue;
+            }
+            if slab >= 10_000 {
+                return Err(format!(
+                    "{n}: field `slab`: {slab}, beyond the 10000 slabs a run writes"
+                ));
+            }
+            values.clear();
+            for k in lead.len()..cells.len() {
+                values.push(num(k)?);
+            }
+            if last_step != Some(step) {
+                last_step = Some(step);
+                steps += 1;
+                if steps == 1 {
+                    window.0 = t;
+                }
+                window.1 = t;
+            }
+            row(steps - 1, slab, num(3)?, num(4)?, &values);
         }
-        let values = (lead.len()..cells.len())
-            .map(num)
-            .collect::<Result<Vec<_>, _>>()?;
-        if last_step != Some(step) {
-            rows.push((t, Vec::new()));
-            last_step = Some(step);
-        }
-        let row = &mut rows.last_mut().expect("pushed").1;
-        row.push((slab, num(3)?, num(4)?, values));
-    }
-    if rows.is_empty() {
+        Ok((header[lead.len()..].to_vec(), steps, window, seen))
+    };
+    let (names, steps, (first, last), seen) = pass(&mut |_, _, _, _, _| {})?;
+    if steps == 0 {
         let span = if seen.0 <= seen.1 {
             format!("the rows run from t = {:e} to {:e} s", seen.0, seen.1)
         } else {
             "the file has no rows".to_string()
         };
         return Err(format!(
-            "{}: no row with a time in [{t_lo:e}, {t_hi:e}] s; {span}",
-            text.lines().count().max(1)
+            "no row with a time in [{t_lo:e}, {t_hi:e}] s; {span}"
         ));
     }
-    let slabs = rows.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
-    let (first, last) = (rows[0].0, rows[rows.len() - 1].0);
-    let batches = BATCHES.min(rows.len());
+    let q = names.len();
+    let b = BATCHES.min(steps);
+    // batch i holds the steps from floor(i steps / b) on
+    let batch_of = |k: usize| (0..b).rev().find(|&i| i * steps / b <= k).unwrap_or(0);
+    let mut acc: Vec<Option<Acc>> = Vec::new();
+    pass(&mut |k, slab, lo, hi, values| {
+        if slab >= acc.len() {
+            acc.resize_with(slab + 1, || None);
+        }
+        let a = acc[slab].get_or_insert_with(|| Acc {
+            lo,
+            hi,
+            rows: 0,
+            sum: vec![0.0; q],
+            batch_rows: vec![0; b],
+            batch_sum: vec![0.0; q * b],
+        });
+        let i = batch_of(k);
+        a.rows += 1;
+        a.batch_rows[i] += 1;
+        for (j, v) in values.iter().enumerate() {
+            a.sum[j] += v;
+            a.batch_sum[i * q + j] += v;
+        }
+    })?;
     let mut out = String::from(MEAN_LEAD);
-    for q in names {
-        out.push_str(&format!(",{q},{q}_err"));
+    for n in &names {
+        out.push_str(&format!(",{n},{n}_err"));
     }
     out.push('\n');
-    for k in 0..slabs {
-        // this slab's values per row, then per batch of consecutive rows
-        let series: Vec<&SlabRow> = rows
-            .iter()
-            .filter_map(|(_, r)| r.iter().find(|s| s.0 == k))
-            .collect();
-        let Some(&&(_, slo, shi, _)) = series.first() else {
-            continue;
-        };
-        let m = series.len();
-        let b = batches.min(m);
-        out.push_str(&format!("{k},{slo:e},{shi:e},{m},{first:e},{last:e}"));
-        for q in 0..names.len() {
-            let x: Vec<f64> = series.iter().map(|s| s.3[q]).collect();
-            let mean = x.iter().sum::<f64>() / m as f64;
-            let err = if b < 2 {
+    for (k, a) in acc.iter().enumerate() {
+        let Some(a) = a else { continue };
+        out.push_str(&format!(
+            "{k},{:e},{:e},{},{first:e},{last:e}",
+            a.lo, a.hi, a.rows
+        ));
+        let full: Vec<usize> = (0..b).filter(|&i| a.batch_rows[i] > 0).collect();
+        for j in 0..q {
+            let mean = a.sum[j] / a.rows as f64;
+            let err = if full.len() < 2 {
                 f64::NAN
             } else {
-                let bm: Vec<f64> = (0..b)
-                    .map(|i| {
-                        let part = &x[i * m / b..(i + 1) * m / b];
-                        part.iter().sum::<f64>() / part.len() as f64
-                    })
+                let bm: Vec<f64> = full
+                    .iter()
+                    .map(|&i| a.batch_sum[i * q + j] / a.batch_rows[i] as f64)
                     .collect();
-                let bmean = bm.iter().sum::<f64>() / b as f64;
-                (bm.iter().map(|v| (v - bmean).powi(2)).sum::<f64>() / (b * (b - 1)) as f64).sqrt()
+                let nb = bm.len() as f64;
+                let bmean = bm.iter().sum::<f64>() / nb;
+                (bm.iter().map(|v| (v - bmean).powi(2)).sum::<f64>() / (nb * (nb - 1.0))).sqrt()
             };
             out.push_str(&format!(",{mean:e},{err:e}"));
         }
         out.push('\n');
     }
-    Ok((out, rows.len()))
+    Ok((out, steps))
 }
 
 /// The `(time, file)` entries of a `.pvd` collection written by
@@ -471,6 +538,8 @@ mod tests {
         assert!(e.starts_with("2: 6 fields"), "{e}");
         let e = err(&format!("{HEAD}\n1,5.0,0,0,1,3,0.1\n"));
         assert!(e.contains("no row with a time in"), "{e}");
+        let e = err(&format!("{HEAD}\n1,0.5,99999999999,0,1,3,0.1\n"));
+        assert!(e.starts_with("2: field `slab`"), "{e}");
     }
 
     #[test]

@@ -811,6 +811,17 @@ fn average_writes_the_window_means() {
     assert!(run(&plain).status.success());
     assert!(!out.join("stress_mean.csv").exists() && !out.join("fields_mean.vti").exists());
     refused(&[], "nothing to average");
+    // a file or a missing path instead of the run's folder
+    let o = areia().arg("average").arg(&sc).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a folder"));
+    let o = areia()
+        .arg("average")
+        .arg(d.join("nowhere"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no such folder"));
 }
 
 /// Says that a check was skipped where the test summary shows it: written

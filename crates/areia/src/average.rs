@@ -62,8 +62,13 @@ pub fn average_dir(dir: &Path, from: Option<f64>, to: Option<f64>) -> Result<Ave
         ));
     }
     if !dir.is_dir() {
+        let what = if dir.exists() {
+            "not a folder"
+        } else {
+            "no such folder"
+        };
         return Err(format!(
-            "{}: no such folder (give the run's output folder)",
+            "{}: {what} (give the run's output folder)",
             dir.display()
         ));
     }

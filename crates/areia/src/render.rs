@@ -1183,18 +1183,30 @@ fn box_stress(path: &Path) -> Series {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };
-    // stress.csv's columns of c_xx, c_yy, c_zz and k_xx, k_yy, k_zz
-    const C: [usize; 3] = [10, 14, 18];
-    const K: [usize; 3] = [19, 20, 21];
+    // the columns of c_xx, c_yy, c_zz and k_xx, k_yy, k_zz, by name
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name);
+    let (Some(cx), Some(cy), Some(cz), Some(kx), Some(ky), Some(kz)) = (
+        col("cxx"),
+        col("cyy"),
+        col("czz"),
+        col("kxx"),
+        col("kyy"),
+        col("kzz"),
+    ) else {
+        return Vec::new();
+    };
+    let (c, k) = ([cx, cy, cz], [kx, ky, kz]);
     let mut rows: Vec<(u64, f64, [f64; 3], usize)> = Vec::new();
-    for line in text.lines().skip(1) {
+    for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let num = |k: usize| f.get(k).and_then(|x| x.parse::<f64>().ok());
         let (Some(step), Some(t)) = (f.first().and_then(|x| x.parse::<u64>().ok()), num(1)) else {
             continue;
         };
         let Some(sigma) = (0..3)
-            .map(|a| Some(num(C[a])? + num(K[a])?))
+            .map(|a| Some(num(c[a])? + num(k[a])?))
             .collect::<Option<Vec<f64>>>()
         else {
             continue;

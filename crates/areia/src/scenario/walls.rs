@@ -377,10 +377,8 @@ pub(super) fn walls<D: Dim>(
                             "a pressure needs a wall normal along an axis (the area is the cell's cross-section across it); give `force` in N instead",
                         ));
                     };
-                    let area: f64 = (0..D::DIM)
-                        .filter(|&a| a != axis)
-                        .map(|a| box_max.get(a) - box_min.get(a))
-                        .product();
+                    let none: &[crate::wall::Wall<D::Vector>] = &[];
+                    let area = crate::wall::servo_area(none, axis, box_min, box_max);
                     (x * area, Some((x, area)))
                 }
                 (None, None) => unreachable!("servoed"),

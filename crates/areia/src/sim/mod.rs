@@ -994,16 +994,14 @@ impl<D: Dim> Simulation<D> {
         }
         let loads = self.with_contact_state(granular::wall_normal_loads);
         let (lo, hi) = (self.params.box_min, self.params.box_max);
-        // a pressure's target follows the walls' current area
-        let targets: Vec<Option<f64>> = (self.params.walls.iter())
-            .map(|w| {
-                let p = w.servo?.pressure?;
-                let axis = crate::wall::normal_axis(w.normal)?;
-                Some(p * crate::wall::servo_area(&self.params.walls, axis, lo, hi))
-            })
-            .collect();
-        for ((w, load), target) in self.params.walls.iter_mut().zip(loads).zip(targets) {
-            if let Some(s) = &mut w.servo {
+        for (k, load) in loads.into_iter().enumerate() {
+            let walls = &self.params.walls;
+            // a pressure's target follows the walls' current area
+            let target = walls[k].servo.and_then(|s| {
+                let axis = crate::wall::normal_axis(walls[k].normal)?;
+                Some(s.pressure? * crate::wall::servo_area(walls, axis, lo, hi))
+            });
+            if let Some(s) = &mut self.params.walls[k].servo {
                 s.load = load;
                 if let Some(t) = target {
                     s.target = t;

@@ -48,6 +48,7 @@ pub mod rigid;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod simd;
 pub mod sizes;
 pub mod wall;
 

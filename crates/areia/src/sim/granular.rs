@@ -302,6 +302,9 @@ pub(super) struct Granular<'a, V: Vector> {
     pub wall_steps: &'a [(V, V)],
     /// the moving rigid bodies of frozen particles (`None`: none)
     pub bodies: Option<&'a Bodies<'a, V>>,
+    /// take the AVX2 copy of the pass where the CPU has it
+    /// ([`crate::simd`]; the same bits either way)
+    pub avx2: bool,
 }
 
 /// What the pass reads of the moving rigid bodies.
@@ -765,7 +768,10 @@ impl<V: Vector> Granular<'_, V> {
         ))
     }
 
-    /// [`Self::range_with`] in the shape of the laws.
+    /// [`Self::range_with`] in the shape of the laws. Without moving rigid
+    /// bodies it takes the AVX2 copy where the CPU has it and
+    /// [`Self::avx2`] asks for it ([`crate::simd`]: the same bits either
+    /// way).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn range<A: MotionAccess<V>, H: HistAccess<V>>(
         &self,
@@ -778,6 +784,11 @@ impl<V: Vector> Granular<'_, V> {
         walls: &mut HistMut<'_, V>,
         tallies: &mut [Tally],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.bodies.is_none() && self.avx2 && crate::simd::avx2() {
+            // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
+            return unsafe { self.range_avx2(shape, lo, hi, acc, mot, hist, walls, tallies) };
+        }
         if self.bodies.is_some() {
             // moving rigid bodies: one copy, every law in its general form
             // (the copies without bodies stay as they are)
@@ -795,10 +806,38 @@ impl<V: Vector> Granular<'_, V> {
         }
     }
 
+    /// The copies of [`Self::range_with`] without rigid bodies compiled
+    /// with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn range_avx2<A: MotionAccess<V>, H: HistAccess<V>>(
+        &self,
+        shape: u8,
+        lo: usize,
+        hi: usize,
+        acc: Acc<'_, V>,
+        mot: &mut A,
+        hist: &mut H,
+        walls: &mut HistMut<'_, V>,
+        tallies: &mut [Tally],
+    ) {
+        match shape {
+            SHAPE_LINEAR => {
+                self.range_with::<A, H, SHAPE_LINEAR, false>(lo, hi, acc, mot, hist, walls, tallies)
+            }
+            SHAPE_HERTZ => {
+                self.range_with::<A, H, SHAPE_HERTZ, false>(lo, hi, acc, mot, hist, walls, tallies)
+            }
+            _ => self.range_with::<A, H, SHAPE_ANY, false>(lo, hi, acc, mot, hist, walls, tallies),
+        }
+    }
+
     /// The pass over particles `lo..hi`; `acc` holds the range's
     /// accumulators, `walls` the histories of the range's wall candidates
     /// (from the range's first candidate on), `tallies` one entry per block.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn range_with<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8, const BODIES: bool>(
         &self,
         lo: usize,

@@ -117,6 +117,9 @@ pub struct Simulation<D: Dim> {
     /// the general pass takes every pair through its full contact record
     /// (tests compare it with the lean path, bit for bit)
     general_pass: bool,
+    /// the scatter passes take their AVX2 copies where the CPU has them
+    /// ([`crate::simd`]; tests compare the two, bit for bit)
+    avx2_pass: bool,
     /// history of the listed pairs (granular kernel), by list slot
     hist: HistArrays<D::Vector>,
     /// scratch: the new pair histories of the parallel pass
@@ -212,6 +215,7 @@ impl<D: Dim> Simulation<D> {
             aux: Aux::default(),
             kernel: Kernel::Granular,
             general_pass: false,
+            avx2_pass: true,
             hist: HistArrays::default(),
             hist_next: HistArrays::default(),
             wall_hist: HistArrays::default(),
@@ -1813,6 +1817,7 @@ impl<D: Dim> Simulation<D> {
             disp: &self.aux.disp,
             next,
             x_prev: &self.aux.x_prev,
+            avx2: self.avx2_pass,
         };
         let damped = [self.params.particle_law(), self.params.wall_law()]
             .iter()
@@ -1958,6 +1963,7 @@ impl<D: Dim> Simulation<D> {
                 .iter()
                 .any(|l| l.tangential.keep_open_history),
             general: self.general_pass,
+            avx2: self.avx2_pass,
             wall_steps: &self.wall_steps,
             bodies: (!self.params.bodies.is_empty()).then_some(&bodies),
         };
@@ -2195,6 +2201,17 @@ mod tests {
     /// returns both final states (positions, velocities, spins, the
     /// histories and the ledger) as bits.
     fn lean_and_general(text: &str, steps: u64) -> [Vec<u64>; 2] {
+        passes_compared(text, steps, |sim, general| sim.set_general(general))
+    }
+
+    /// Runs `text` for `steps` twice, `set(sim, false)` and `set(sim,
+    /// true)` applied before each, and returns both final states as bits
+    /// ([`lean_and_general`]).
+    fn passes_compared(
+        text: &str,
+        steps: u64,
+        set: impl Fn(&mut dyn PassSwitches, bool),
+    ) -> [Vec<u64>; 2] {
         fn bits<D: Dim>(sim: &Simulation<D>) -> Vec<u64> {
             let p = &sim.particles;
             let mut out = Vec::new();
@@ -2212,17 +2229,37 @@ mod tests {
             out.push(sim.contact_count as u64);
             out
         }
-        fn go<D: Dim>(setup: &crate::scenario::Setup<D>, steps: u64, general: bool) -> Vec<u64> {
+        fn go<D: Dim>(
+            setup: &crate::scenario::Setup<D>,
+            steps: u64,
+            set: &dyn Fn(&mut dyn PassSwitches, bool),
+            on: bool,
+        ) -> Vec<u64> {
             let mut sim = setup.simulation().unwrap();
-            sim.general_pass = general;
+            set(&mut sim, on);
             sim.run(steps).unwrap();
             assert!(sim.contact_count > 0, "the test has contacts");
             bits(&sim)
         }
         use crate::scenario::AnyScenario;
         match crate::scenario::load_str(text, "lean.toml", std::path::Path::new(".")).unwrap() {
-            AnyScenario::D2(s) => [go(&s, steps, false), go(&s, steps, true)],
-            AnyScenario::D3(s) => [go(&s, steps, false), go(&s, steps, true)],
+            AnyScenario::D2(s) => [go(&s, steps, &set, false), go(&s, steps, &set, true)],
+            AnyScenario::D3(s) => [go(&s, steps, &set, false), go(&s, steps, &set, true)],
+        }
+    }
+
+    /// The switches between copies of the passes that the tests flip.
+    trait PassSwitches {
+        fn set_general(&mut self, on: bool);
+        fn set_avx2(&mut self, on: bool);
+    }
+
+    impl<D: Dim> PassSwitches for Simulation<D> {
+        fn set_general(&mut self, on: bool) {
+            self.general_pass = on;
+        }
+        fn set_avx2(&mut self, on: bool) {
+            self.avx2_pass = on;
         }
     }
 
@@ -2386,6 +2423,28 @@ seed = 4
             assert!(
                 lean == general,
                 "{name}: the lean pass differs from the general one"
+            );
+            if crate::simd::avx2() {
+                // the lean and the general pass on their baseline copies
+                for general in [false, true] {
+                    let [plain, wide] = passes_compared(text, steps, |sim, on| {
+                        sim.set_general(general);
+                        sim.set_avx2(on);
+                    });
+                    assert!(
+                        plain == wide && wide == lean,
+                        "{name} (general {general}): the AVX2 copy differs from the baseline"
+                    );
+                }
+            }
+        }
+        if !crate::simd::avx2() {
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIPPED ({}): no AVX2 on this CPU (or AREIA_NO_AVX2 set): the AVX2 copies \
+                 of the passes were not compared with the baseline",
+                module_path!()
             );
         }
     }

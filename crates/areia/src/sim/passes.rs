@@ -152,6 +152,9 @@ pub(super) struct Scatter<'a, V, L> {
     pub next: Next,
     /// Positions of the previous step (central difference).
     pub x_prev: &'a [V],
+    /// Take the AVX2 copy of the pass where the CPU has it
+    /// ([`crate::simd`]; the same bits either way).
+    pub avx2: bool,
 }
 
 /// The force of one pair on its first particle, with its dashpot part.
@@ -204,6 +207,9 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
     /// for the dashpot forces (zero on entry and on exit), used only when
     /// `DAMPED` (a law has a dashpot or a clamp); `tallies` has one entry per
     /// tally block of the range.
+    /// A velocity-Verlet step takes the AVX2 copy where the CPU has it
+    /// and [`Self::avx2`] asks for it ([`crate::simd`]: the same bits
+    /// either way).
     pub(super) fn range<A: VelAccess<V>, const DAMPED: bool>(
         &self,
         lo: usize,
@@ -216,6 +222,11 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         // the usual step, velocity Verlet, gets its own copy of the loop;
         // so do lists without frozen particles (no wall law to select)
         let verlet = self.vv && self.kick.is_some() && self.next == Next::Verlet;
+        #[cfg(target_arch = "x86_64")]
+        if verlet && self.avx2 && crate::simd::avx2() {
+            // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
+            return unsafe { self.range_avx2::<A, DAMPED>(lo, hi, f, fd, vel, tallies) };
+        }
         match (verlet, self.list.has_frozen_pairs()) {
             (true, false) => self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies),
             (true, true) => self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies),
@@ -226,10 +237,31 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         }
     }
 
+    /// The velocity-Verlet copies of [`Self::range_with`] compiled with
+    /// AVX2 (the other integrators stay on the baseline copies).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn range_avx2<A: VelAccess<V>, const DAMPED: bool>(
+        &self,
+        lo: usize,
+        hi: usize,
+        f: &mut [V],
+        fd: &mut [V],
+        vel: &mut A,
+        tallies: &mut [Tally],
+    ) {
+        if self.list.has_frozen_pairs() {
+            self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies)
+        } else {
+            self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies)
+        }
+    }
+
     /// [`Self::range`]; `VERLET`: a velocity-Verlet step (closing kick,
     /// displacement `v Δt`, the next step velocity Verlet too); `FROZEN`:
     /// some listed pair has a frozen particle.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn range_with<A: VelAccess<V>, const DAMPED: bool, const VERLET: bool, const FROZEN: bool>(
         &self,
         lo: usize,
@@ -715,6 +747,7 @@ mod tests {
             disp: &disp,
             next: Next::Verlet,
             x_prev: &x_prev,
+            avx2: true,
         };
         let central = Scatter {
             kick: None,
@@ -761,6 +794,13 @@ mod tests {
             for cuts in [&[3][..], &[1, 2], &[1, 3, 5], &[5]] {
                 assert!(run(s, cuts) == one, "cut at blocks {cuts:?}");
             }
+            // the baseline copy of the loop gives the AVX2 copy's bits
+            let plain = Scatter { avx2: false, ..*s };
+            assert!(run(&plain, &[]) == one, "AVX2 and baseline differ");
+            assert!(
+                run(&plain, &[1, 3, 5]) == one,
+                "AVX2 and baseline differ (cut)"
+            );
         }
         assert!(
             run(&verlet, &[]) != run(&central, &[]),

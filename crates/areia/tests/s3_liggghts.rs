@@ -73,8 +73,10 @@ fn s3_follows_liggghts_until_chaos_separates_them() {
             "step {step:5}: KE rel {d_ke:.1e}, rotational rel {d_rot:.1e}; one-ulp run (rotational) {d_ulp:.1e}"
         );
         // the fall and the first impacts on the floor (contacts from step
-        // ~1100): measured at most 2.6e-16 (KE) and 5.6e-15 (rotational)
-        // up to step 1500, 4.1e-14 at 1900
+        // ~1100): measured at most 2.6e-16 (KE) and 5.0e-15 (rotational)
+        // up to step 1500, 1.8e-15 and 2.4e-14 up to 1900 (round-off: a
+        // change in the order of a contact's operations moves these
+        // within a factor of a few)
         if step <= 1500 {
             assert!(
                 d_ke < 2e-15 && d_rot < 5e-14,

@@ -355,6 +355,9 @@ pub(crate) struct Compiled {
     k: f64,
     /// Hertz: the dashpot goes with ξ^{1/4}
     quarter: bool,
+    /// Hertz with `k_v ξ^{1/4} = kvs √(k_r m_eff) ξ^{1/4}` alone (LAMMPS
+    /// `hertz/material`, LIGGGHTS): computed as `kvs √(k m_eff √(R* ξ))`
+    root_damped: bool,
     /// `k_v = kv0 + kvm m_eff + kvs √(k_r m_eff)`
     kv0: f64,
     kvm: f64,
@@ -417,6 +420,7 @@ impl Compiled {
             shape,
             k,
             quarter: n.alpha == 0.25,
+            root_damped: n.alpha == 0.25 && kv0 == 0.0 && kvm == 0.0 && kvs != 0.0,
             kv0,
             kvm,
             kvs,
@@ -469,13 +473,21 @@ fn normal_force<const SHAPE: u8>(
             // k_r xi^{3/2} = k xi sqrt(R* xi)
             let sr = (r_eff * xi).sqrt();
             let f_el = -c.k * xi * sr;
-            let k_r = c.k * r_eff.sqrt();
-            let mut k_v = c.kv0 + c.kvm * m_eff;
-            if c.kvs != 0.0 {
-                k_v += c.kvs * (k_r * m_eff).sqrt();
-            }
-            let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
-            let mut f_n = f_el - k_v * xa * xi_dot;
+            // the dashpot's k_v ξ^α
+            let kv_xa = if c.root_damped {
+                // k_v ξ^{1/4} = c √(k √R* m*) ξ^{1/4} = c √(k m* √(R* ξ)):
+                // one square root instead of three
+                c.kvs * (c.k * m_eff * sr).sqrt()
+            } else {
+                let k_r = c.k * r_eff.sqrt();
+                let mut k_v = c.kv0 + c.kvm * m_eff;
+                if c.kvs != 0.0 {
+                    k_v += c.kvs * (k_r * m_eff).sqrt();
+                }
+                let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
+                k_v * xa
+            };
+            let mut f_n = f_el - kv_xa * xi_dot;
             if f_n > c.cap {
                 f_n = c.cap;
             }

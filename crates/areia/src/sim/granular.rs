@@ -807,6 +807,24 @@ impl<V: Vector> Granular<'_, V> {
             return self
                 .range_with::<A, H, SHAPE_ANY, true>(lo, hi, acc, mot, hist, walls, tallies);
         }
+        self.range_shape(shape, lo, hi, acc, mot, hist, walls, tallies)
+    }
+
+    /// The copy of [`Self::range_with`] without rigid bodies for the shape
+    /// of the laws.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn range_shape<A: MotionAccess<V>, H: HistAccess<V>>(
+        &self,
+        shape: u8,
+        lo: usize,
+        hi: usize,
+        acc: Acc<'_, V>,
+        mot: &mut A,
+        hist: &mut H,
+        walls: &mut HistMut<'_, V>,
+        tallies: &mut [Tally],
+    ) {
         match shape {
             SHAPE_LINEAR => {
                 self.range_with::<A, H, SHAPE_LINEAR, false>(lo, hi, acc, mot, hist, walls, tallies)
@@ -834,15 +852,7 @@ impl<V: Vector> Granular<'_, V> {
         walls: &mut HistMut<'_, V>,
         tallies: &mut [Tally],
     ) {
-        match shape {
-            SHAPE_LINEAR => {
-                self.range_with::<A, H, SHAPE_LINEAR, false>(lo, hi, acc, mot, hist, walls, tallies)
-            }
-            SHAPE_HERTZ => {
-                self.range_with::<A, H, SHAPE_HERTZ, false>(lo, hi, acc, mot, hist, walls, tallies)
-            }
-            _ => self.range_with::<A, H, SHAPE_ANY, false>(lo, hi, acc, mot, hist, walls, tallies),
-        }
+        self.range_shape(shape, lo, hi, acc, mot, hist, walls, tallies)
     }
 
     /// The pass over particles `lo..hi`; `acc` holds the range's

@@ -227,13 +227,31 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
             // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
             return unsafe { self.range_avx2::<A, DAMPED>(lo, hi, f, fd, vel, tallies) };
         }
-        match (verlet, self.list.has_frozen_pairs()) {
-            (true, false) => self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies),
-            (true, true) => self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies),
-            (false, false) => {
-                self.range_with::<A, DAMPED, false, false>(lo, hi, f, fd, vel, tallies)
-            }
-            (false, true) => self.range_with::<A, DAMPED, false, true>(lo, hi, f, fd, vel, tallies),
+        if verlet {
+            self.range_verlet::<A, DAMPED>(lo, hi, f, fd, vel, tallies)
+        } else if self.list.has_frozen_pairs() {
+            self.range_with::<A, DAMPED, false, true>(lo, hi, f, fd, vel, tallies)
+        } else {
+            self.range_with::<A, DAMPED, false, false>(lo, hi, f, fd, vel, tallies)
+        }
+    }
+
+    /// The velocity-Verlet copies of [`Self::range_with`], with and
+    /// without frozen pairs.
+    #[inline(always)]
+    fn range_verlet<A: VelAccess<V>, const DAMPED: bool>(
+        &self,
+        lo: usize,
+        hi: usize,
+        f: &mut [V],
+        fd: &mut [V],
+        vel: &mut A,
+        tallies: &mut [Tally],
+    ) {
+        if self.list.has_frozen_pairs() {
+            self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies)
+        } else {
+            self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies)
         }
     }
 
@@ -250,11 +268,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         vel: &mut A,
         tallies: &mut [Tally],
     ) {
-        if self.list.has_frozen_pairs() {
-            self.range_with::<A, DAMPED, true, true>(lo, hi, f, fd, vel, tallies)
-        } else {
-            self.range_with::<A, DAMPED, true, false>(lo, hi, f, fd, vel, tallies)
-        }
+        self.range_verlet::<A, DAMPED>(lo, hi, f, fd, vel, tallies)
     }
 
     /// [`Self::range`]; `VERLET`: a velocity-Verlet step (closing kick,

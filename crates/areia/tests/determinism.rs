@@ -106,6 +106,7 @@ fn chute_on(
     threads: usize,
     rolling: bool,
     belt: bool,
+    keep_open: bool,
 ) -> (
     Vec<Sample>,
     Particles<D3>,
@@ -119,9 +120,12 @@ fn chute_on(
         .unwrap();
     pool.install(|| {
         let (nx, ny, nz) = (40, 20, 12);
+        let mut tangential = TangentialLaw::linear(2.0 / 7.0 * 2e5, 0.5);
+        // LIGGGHTS's rule: a pair apart keeps its spring while listed
+        tangential.keep_open_history = keep_open;
         let law = ContactLaw {
             normal: NormalLaw::linear(2e5, Damping::MassScaled(50.0)),
-            tangential: TangentialLaw::linear(2.0 / 7.0 * 2e5, 0.5),
+            tangential,
             rolling: if rolling {
                 RollingLaw::Sds {
                     k: 2e4,
@@ -207,7 +211,18 @@ fn chute_on(
 #[test]
 fn frictional_periodic_runs_are_bitwise_identical_on_any_thread_count() {
     for rolling in [true, false] {
-        chutes_agree(rolling, false);
+        chutes_agree(rolling, false, false);
+    }
+}
+
+/// With LIGGGHTS's history rule (`convention = "liggghts"`: a pair that
+/// separates keeps its spring until a list build finds it apart), on the
+/// general and on the lean path: a range that double-buffers the histories
+/// must carry the kept springs of its pairs apart into the new array.
+#[test]
+fn springs_kept_while_listed_are_bitwise_identical_on_any_thread_count() {
+    for rolling in [true, false] {
+        chutes_agree(rolling, false, true);
     }
 }
 
@@ -217,11 +232,11 @@ fn frictional_periodic_runs_are_bitwise_identical_on_any_thread_count() {
 /// the base does work.
 #[test]
 fn a_chute_on_a_moving_base_is_bitwise_identical_on_any_thread_count() {
-    chutes_agree(false, true);
+    chutes_agree(false, true, false);
 }
 
-fn chutes_agree(rolling: bool, belt: bool) {
-    let (a, pa, ha) = chute_on(1, rolling, belt);
+fn chutes_agree(rolling: bool, belt: bool, keep_open: bool) {
+    let (a, pa, ha) = chute_on(1, rolling, belt, keep_open);
     if belt {
         assert!(a.last().unwrap().energies.wall_work != 0.0);
     }
@@ -234,7 +249,7 @@ fn chutes_agree(rolling: bool, belt: bool) {
         ha.pairs.len()
     );
     for threads in [2, 3] {
-        let (b, pb, hb) = chute_on(threads, rolling, belt);
+        let (b, pb, hb) = chute_on(threads, rolling, belt, keep_open);
         assert_eq!(a.len(), b.len());
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(

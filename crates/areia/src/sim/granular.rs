@@ -196,6 +196,9 @@ pub(super) trait HistAccess<V: Vector> {
     fn get_t(&self, k: usize) -> V;
     /// Sets the tangential spring alone.
     fn put_t(&mut self, k: usize, t: V);
+    /// Pair `k` keeps its tangential spring (a pair apart under LIGGGHTS's
+    /// rule): nothing to do in place, a copy into the new array otherwise.
+    fn keep_t(&mut self, k: usize);
 }
 
 /// One range: in place.
@@ -218,6 +221,8 @@ impl<V: Vector> HistAccess<V> for HistInPlace<'_, V> {
     fn put_t(&mut self, k: usize, t: V) {
         self.0.t[k - self.0.k0] = t;
     }
+    #[inline(always)]
+    fn keep_t(&mut self, _: usize) {}
 }
 
 /// One of several ranges: reads the old histories, writes its own apart.
@@ -242,6 +247,10 @@ impl<V: Vector> HistAccess<V> for HistSplit<'_, V> {
     #[inline(always)]
     fn put_t(&mut self, k: usize, t: V) {
         self.out.t[k - self.out.k0] = t;
+    }
+    #[inline(always)]
+    fn keep_t(&mut self, k: usize) {
+        self.out.t[k - self.out.k0] = self.read.t[k];
     }
 }
 
@@ -1354,8 +1363,12 @@ impl<V: Vector> Granular<'_, V> {
         let inv_sum = self.inv_mass[i] + self.inv_mass[j];
         let write = self.update && !INCOMING;
         if d2 >= rsum * rsum || inv_sum == 0.0 {
-            if write && !self.keep_open {
-                hist.put_t(k, V::ZERO);
+            if write {
+                if self.keep_open {
+                    hist.keep_t(k);
+                } else {
+                    hist.put_t(k, V::ZERO);
+                }
             }
             return;
         }

@@ -805,16 +805,16 @@ impl<V: Vector> Granular<'_, V> {
         walls: &mut HistMut<'_, V>,
         tallies: &mut [Tally],
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if self.bodies.is_none() && self.avx2 && crate::simd::avx2() {
-            // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
-            return unsafe { self.range_avx2(shape, lo, hi, acc, mot, hist, walls, tallies) };
-        }
         if self.bodies.is_some() {
             // moving rigid bodies: one copy, every law in its general form
             // (the copies without bodies stay as they are)
             return self
                 .range_with::<A, H, SHAPE_ANY, true>(lo, hi, acc, mot, hist, walls, tallies);
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 && crate::simd::avx2() {
+            // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
+            return unsafe { self.range_avx2(shape, lo, hi, acc, mot, hist, walls, tallies) };
         }
         self.range_shape(shape, lo, hi, acc, mot, hist, walls, tallies)
     }

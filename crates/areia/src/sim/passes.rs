@@ -207,6 +207,7 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
     /// for the dashpot forces (zero on entry and on exit), used only when
     /// `DAMPED` (a law has a dashpot or a clamp); `tallies` has one entry per
     /// tally block of the range.
+    ///
     /// A velocity-Verlet step takes the AVX2 copy where the CPU has it
     /// and [`Self::avx2`] asks for it ([`crate::simd`]: the same bits
     /// either way).

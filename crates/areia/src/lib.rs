@@ -34,6 +34,7 @@ pub mod body;
 pub mod cg;
 pub mod checkpoint;
 pub mod contact;
+pub mod domain;
 pub mod insert;
 pub mod integrate;
 pub mod math;

@@ -421,22 +421,31 @@ impl<D: Dim> CellGrid<D> {
         self.frozen_generation = None;
     }
 
-    /// The particle slots sorted by cell (flat index, then slot), mobile
-    /// particles first, frozen ones after them: applied with
+    /// The particle slots sorted by cell (flat index, then particle id),
+    /// mobile particles first, frozen ones after them: applied with
     /// [`Particles::permute`], it puts particles that are close in space
     /// close in memory.
+    ///
+    /// The order is a function of the positions and ids alone, not of the
+    /// slots the particles held before: any subset of the particles (a
+    /// subdomain with its ghosts) sorted on the same grid comes out in the
+    /// order the whole set has, restricted to it, so each particle meets
+    /// its contacts in the same order and its force sum has the same bits.
     pub fn spatial_order(&self, p: &Particles<D>) -> Vec<u32> {
         // frozen particles last (in cell order): they never move, so later
         // sorts leave them in place, and the force passes can stop at the
         // last mobile particle
-        let mut keyed: Vec<(bool, usize, u32)> = p
+        let mut keyed: Vec<(bool, usize, u64, u32)> = p
             .pos
             .iter()
             .enumerate()
-            .map(|(i, x)| (p.frozen[i], self.flat(self.cell_coords(*x)), i as u32))
+            .map(|(i, x)| {
+                let cell = self.flat(self.cell_coords(*x));
+                (p.frozen[i], cell, p.id[i], i as u32)
+            })
             .collect();
         keyed.sort_unstable();
-        keyed.into_iter().map(|(_, _, i)| i).collect()
+        keyed.into_iter().map(|(.., i)| i).collect()
     }
 
     /// Rebuilds the cell lists and writes every pair closer than
@@ -587,6 +596,53 @@ mod tests {
             p.push(ParticleInit::new(x, r, 1.0));
         }
         p
+    }
+
+    /// The cell sort depends on positions and ids only: the same particles
+    /// in another slot order, or a subset of them, come out in the same
+    /// (restricted) order of ids.
+    fn spatial_order_is_a_function_of_position_and_id<D: Dim>() {
+        let mut p = Particles::<D>::new();
+        // a 7 x 5 block of particles with two per cell and ids out of cell order
+        for k in 0..35 {
+            let mut x = D::Vector::splat(0.3);
+            x.set(0, 0.25 + 0.5 * ((k * 3) % 7) as f64);
+            x.set(1, 0.25 + 0.5 * ((k * 2) % 5) as f64);
+            p.push(ParticleInit::new(x, 0.1, 1.0));
+        }
+        p.set_frozen(4, true);
+        let mut max = D::Vector::splat(1.0);
+        max.set(0, 3.5);
+        max.set(1, 2.5);
+        let g = CellGrid::<D>::new(D::Vector::ZERO, max, 1.0).unwrap();
+        let ids = |p: &Particles<D>, order: &[u32]| -> Vec<u64> {
+            order.iter().map(|&i| p.id[i as usize]).collect()
+        };
+        let whole = ids(&p, &g.spatial_order(&p));
+        // the frozen particle last, the cells in order, ties by id
+        assert_eq!(*whole.last().unwrap(), 4);
+        // the same particles reversed in memory
+        let rev: Vec<u32> = (0..p.len() as u32).rev().collect();
+        let mut q = p.clone();
+        q.permute(&rev);
+        assert_eq!(ids(&q, &g.spatial_order(&q)), whole);
+        // a subset: every third particle
+        let keep: Vec<bool> = (0..q.len()).map(|i| i % 3 == 0).collect();
+        q.retain(&keep);
+        let sub = ids(&q, &g.spatial_order(&q));
+        let kept: std::collections::HashSet<u64> = q.id.iter().copied().collect();
+        let restricted: Vec<u64> = whole.into_iter().filter(|i| kept.contains(i)).collect();
+        assert_eq!(sub, restricted);
+    }
+
+    #[test]
+    fn spatial_order_is_a_function_of_position_and_id_2d() {
+        spatial_order_is_a_function_of_position_and_id::<D2>();
+    }
+
+    #[test]
+    fn spatial_order_is_a_function_of_position_and_id_3d() {
+        spatial_order_is_a_function_of_position_and_id::<D3>();
     }
 
     fn chain_has_all_links<D: Dim>() {

@@ -154,6 +154,17 @@ macro_rules! fields {
                 $( op.apply(&mut self.$name); )*
             }
 
+            /// Appends the particle in slot `i` of `other`, every field
+            /// copied (its id too: `other` must not share ids with `self`);
+            /// the id counter stays beyond it. A domain decomposition
+            /// ([`crate::domain`]) builds each subdomain's particles so.
+            pub fn push_from(&mut self, other: &Self, i: usize) {
+                $( self.$name.push(other.$name.get(i).copied().unwrap_or_default()); )*
+                self.generation += 1;
+                self.mobile += usize::from(!other.frozen[i]);
+                self.next_id = self.next_id.max(other.id[i] + 1);
+            }
+
             /// The lengths of the fields, in table order (all equal in a
             /// consistent set).
             pub fn field_lens(&self) -> Vec<(&'static str, usize)> {
@@ -217,6 +228,19 @@ impl<D: Dim> Particles<D> {
     /// move), so that caches of slot indices know when to rebuild.
     pub fn generation(&self) -> u64 {
         self.generation
+    }
+
+    /// Raises the id counter to at least `next` (ids handed out elsewhere:
+    /// another subdomain's).
+    pub fn reserve_ids(&mut self, next: u64) {
+        self.next_id = self.next_id.max(next);
+    }
+
+    /// Makes this set's generation newer than `previous`, the generation
+    /// of a set it replaces, so that caches of the old slots know they are
+    /// stale.
+    pub fn succeed(&mut self, previous: u64) {
+        self.generation = self.generation.max(previous + 1);
     }
 
     /// Marks the slots as changed (after a [`Particles::visit`] that moved

@@ -102,6 +102,31 @@ enum Kernel {
     Granular,
 }
 
+/// True when the particles and walls use the report's two materials (0 for
+/// mobile particles, 1 for frozen ones and walls): one of the conditions of
+/// the frictionless pass.
+pub(crate) fn legacy_materials<D: Dim>(params: &SimParams<D>, p: &Particles<D>) -> bool {
+    params.laws.materials() == 2
+        && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
+        && params.walls.iter().all(|w| w.material == 1)
+}
+
+/// What the first part of a step ([`Simulation::step_begin`]) leaves for
+/// the rest of it.
+pub(crate) struct HalfStep<V: Vector> {
+    fresh: bool,
+    work_old: [f64; 3],
+    springs_old: [f64; 2],
+    wall_old: f64,
+    verlet: bool,
+    /// the pair list is stale (this subdomain's particles)
+    pub(crate) stale: bool,
+    /// a particle may have escaped or entered an outlet
+    flagged: bool,
+    /// the histories by ids, gathered before the escapes were removed
+    pub(crate) store: Option<ContactStore<V>>,
+}
+
 /// A DEM simulation in `D` dimensions.
 pub struct Simulation<D: Dim> {
     /// The particles.
@@ -179,6 +204,10 @@ pub struct Simulation<D: Dim> {
     omega_next: Vec<D::Angular>,
     /// scratch: per tally block sums of the scatter pass
     tallies: Vec<Tally>,
+    /// the materials condition of the pass choice, fixed for the whole
+    /// system when this is one subdomain of it ([`crate::domain`]), so
+    /// that every subdomain takes the pass the whole would
+    legacy_pin: Option<bool>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -186,9 +215,21 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
+        Self::new_pinned(params, particles, None)
+    }
+
+    /// [`Self::new`], with the materials condition of the pass choice given
+    /// (`legacy`: see [`Self::legacy_materials`]) rather than read off
+    /// these particles: one subdomain of a decomposed system.
+    pub(crate) fn new_pinned(
+        params: SimParams<D>,
+        particles: Particles<D>,
+        legacy: Option<bool>,
+    ) -> Result<Self, SetupError> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
+        sim.legacy_pin = legacy;
         sim.move_walls(false);
         sim.move_bodies()
             .map_err(|e| SetupError::BadState(e.to_string()))?;
@@ -250,6 +291,7 @@ impl<D: Dim> Simulation<D> {
             vel_next: Vec::new(),
             omega_next: Vec::new(),
             tallies: Vec::new(),
+            legacy_pin: None,
         }
     }
 
@@ -869,6 +911,21 @@ impl<D: Dim> Simulation<D> {
 
     /// Advances by one time step.
     pub fn step(&mut self) -> Result<StepReport, StepError> {
+        let mut half = self.step_begin()?;
+        let stale = half.stale;
+        let escaped = self.step_escapes(&mut half, stale);
+        let rebuild = half.stale || escaped > 0;
+        let store = half.store.take();
+        self.step_end(half, rebuild, store.as_ref(), escaped)
+    }
+
+    /// The first part of a step: the integrator's first half and the
+    /// advance pass (particles moved, forces reset to the body forces), and
+    /// whether the pair list is stale. A decomposed run
+    /// ([`crate::domain`]) combines the staleness of every subdomain before
+    /// [`Self::step_escapes`], so that all rebuild at the steps the whole
+    /// system would.
+    pub(crate) fn step_begin(&mut self) -> Result<HalfStep<D::Vector>, StepError> {
         let dt = self.params.dt;
         let integrator = self.params.integrator;
         // velocity Verlet moves the particles inside the advance pass, and
@@ -932,30 +989,61 @@ impl<D: Dim> Simulation<D> {
             return Err(self.non_finite());
         }
         let generation = self.particles.generation();
-        let mut stale = self.list.changed(&self.particles.pos, generation)
+        let stale = self.list.changed(&self.particles.pos, generation)
             || moved_too_far(advanced.max_sq, self.params.skin)
             || self.walls_moved_too_far(advanced.max_sq)
             || self.bodies_moved_too_far(advanced.max_sq);
+        // outlets: one pass over the particles when there are any
+        let discharging = !self.params.outlets.is_empty() && self.any_in_outlet();
+        Ok(HalfStep {
+            fresh,
+            work_old,
+            springs_old,
+            wall_old,
+            verlet,
+            stale,
+            flagged: advanced.escaped || discharging,
+            store: None,
+        })
+    }
+
+    /// The escapes of a step begun with [`Self::step_begin`]: when a
+    /// particle was flagged or the list is `stale` (every particle is then
+    /// tested), the histories are gathered by ids (`half.store`) before
+    /// slots move, and the escaped particles are removed. Returns how many.
+    pub(crate) fn step_escapes(&mut self, half: &mut HalfStep<D::Vector>, stale: bool) -> usize {
         // the advance pass tests only each particle's candidate walls: a
         // particle can cross another one only by moving farther than the
         // skin allows, which makes the list stale, and then all are tested
-        let mut escaped = 0;
-        let mut store = None;
-        // outlets: one pass over the particles when there are any
-        let discharging = !self.params.outlets.is_empty() && self.any_in_outlet();
-        if advanced.escaped || stale || discharging {
+        if half.flagged || stale {
             // the histories by id, before slots move
-            store = Some(self.stash());
-            escaped = self.remove_escaped();
+            half.store = Some(self.stash());
+            self.remove_escaped()
+        } else {
+            0
         }
-        stale |= escaped > 0;
-        if stale {
-            self.rebuild_list(store.as_ref());
+    }
+
+    /// The rest of a step: the list rebuilt when `rebuild` (with the
+    /// histories of `store`, by ids), the scatter pass (forces, the
+    /// integrator's closing half), the ledger, the overlap check, insertion
+    /// and the servos' loads.
+    pub(crate) fn step_end(
+        &mut self,
+        half: HalfStep<D::Vector>,
+        rebuild: bool,
+        store: Option<&ContactStore<D::Vector>>,
+        escaped: usize,
+    ) -> Result<StepReport, StepError> {
+        let dt = self.params.dt;
+        if rebuild {
+            self.rebuild_list(store);
         }
         // velocity Verlet's closing half-kick happens inside the scatter pass
-        let work_new = self.scatter(verlet.then_some(0.5 * dt), true);
-        if !fresh {
-            self.wall_work += 0.5 * (wall_old + self.wall_work_new);
+        let work_new = self.scatter(half.verlet.then_some(0.5 * dt), true);
+        let (work_old, springs_old) = (half.work_old, half.springs_old);
+        if !half.fresh {
+            self.wall_work += 0.5 * (half.wall_old + self.wall_work_new);
             self.dissipated[0] -= 0.5 * (work_old[0] + work_new[0]);
             self.dissipated[1] -=
                 0.5 * (work_old[1] + work_new[1]) + (self.springs[0] - springs_old[0]);
@@ -1331,13 +1419,17 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Which scatter pass the particles and laws take.
+    /// True when the particles and walls use the report's two materials
+    /// (0 for mobile particles, 1 for frozen ones and walls): one of the
+    /// conditions of the frictionless pass.
+    fn legacy_materials(&self) -> bool {
+        legacy_materials(&self.params, &self.particles)
+    }
+
     fn choose_kernel(&self) -> Kernel {
         let prm = &self.params;
         let laws = &prm.laws;
-        let p = &self.particles;
-        let legacy_materials = laws.materials() == 2
-            && (0..p.len()).all(|i| p.material[i] == u16::from(p.frozen[i]))
-            && prm.walls.iter().all(|w| w.material == 1);
+        let legacy_materials = self.legacy_pin.unwrap_or_else(|| self.legacy_materials());
         let moving = prm
             .walls
             .iter()
@@ -1556,6 +1648,37 @@ impl<D: Dim> Simulation<D> {
             Some(s) => self.unstash(s),
             None => self.unstash(&ContactStore::new()),
         }
+    }
+
+    /// Replaces the particles between [`Self::step_escapes`] and
+    /// [`Self::step_end`] (which must then rebuild the list): a subdomain
+    /// after the particles crossed between subdomains. Velocity Verlet
+    /// only, whose per-particle arrays between steps are scratch.
+    pub(crate) fn replace_particles(&mut self, mut p: Particles<D>) {
+        debug_assert_eq!(self.params.integrator, Integrator::VelocityVerlet);
+        p.succeed(self.particles.generation());
+        p.touch();
+        self.particles = p;
+        self.aux = Aux::default();
+        let rot = self.kernel == Kernel::Granular;
+        self.resize_aux(self.particles.len(), true, rot);
+    }
+
+    /// Moves particles that left through a periodic face back into the box
+    /// (as a list build does first).
+    pub(crate) fn wrap_positions(&mut self) {
+        self.wrap();
+    }
+
+    /// The escapes logged so far, for a decomposed run to take those of
+    /// its own particles.
+    pub(crate) fn escapes_mut(&mut self) -> &mut Vec<Escape<D::Vector>> {
+        &mut self.escapes
+    }
+
+    /// The contact histories by ids, as a list build takes them.
+    pub(crate) fn stash_for_rebuild(&self) -> ContactStore<D::Vector> {
+        self.stash()
     }
 
     /// The current contact histories, keyed by particle ids, for a list

@@ -77,6 +77,9 @@ pub enum SetupError {
     /// A state read from a checkpoint is inconsistent.
     #[error("inconsistent state: {0}")]
     BadState(String),
+    /// The system cannot be cut into subdomains as asked.
+    #[error("domain decomposition: {0}")]
+    Decomposition(String),
 }
 
 /// Why a step failed. The state is left as it was after the failing step.

@@ -1,0 +1,308 @@
+//! A system cut into subdomains gives the undivided system's particle
+//! states bit for bit (`areia::domain`): the report's block drop (no skin,
+//! a list build and an exchange at every step), the same with a skin and
+//! walls of frozen particles, a spray escaping through the box, the
+//! frictional periodic chute with rolling and twisting resistance, and the
+//! Hertz bed under LIGGGHTS's history rule; on grids of 2 to 9 subdomains
+//! cut along one, two and three axes. Every comparison checks that
+//! particles did change owner during the run, and that no contact history
+//! seen by two subdomains differed between them.
+
+use std::path::Path;
+
+use areia::domain::Decomposed;
+use areia::prelude::*;
+use areia::scenario::{AnyScenario, load_str};
+
+fn scenario(name: &str, edits: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(name),
+    )
+    .unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name} has {from:?}");
+        text = text.replace(from, to);
+    }
+    text
+}
+
+fn bits<V: Vector>(v: V) -> Vec<u64> {
+    (0..V::DIM).map(|a| v.get(a).to_bits()).collect()
+}
+
+/// Steps the whole system and its decompositions side by side, comparing
+/// every owned particle's position, velocity and ω bit for bit every
+/// `every` steps, and the escapes at the end.
+fn compare<D: Dim>(
+    params: &SimParams<D>,
+    particles: &Particles<D>,
+    grids: &[[usize; 3]],
+    steps: u64,
+    every: u64,
+) -> Vec<(u64, usize)>
+where
+    D::Angular: std::fmt::Debug,
+{
+    let mut whole = Simulation::new(params.clone(), particles.clone()).unwrap();
+    let mut parts: Vec<Decomposed<D>> = grids
+        .iter()
+        .map(|&c| Decomposed::new(params.clone(), particles.clone(), Some(c), 0).unwrap())
+        .collect();
+    let same = |whole: &Simulation<D>, d: &Decomposed<D>, step: u64| {
+        let mut w = whole.particles.clone();
+        let order: Vec<u32> = {
+            let mut o: Vec<u32> = (0..w.len() as u32).collect();
+            o.sort_by_key(|&i| w.id[i as usize]);
+            o
+        };
+        w.permute(&order);
+        let p = d.particles();
+        assert_eq!(
+            p.id,
+            w.id,
+            "grid {:?}, step {step}: the same particles",
+            d.grid().counts()
+        );
+        for i in 0..p.len() {
+            let what = |f: &str| {
+                format!(
+                    "grid {:?}, step {step}, particle {}: {f}",
+                    d.grid().counts(),
+                    p.id[i]
+                )
+            };
+            assert_eq!(bits(p.pos[i]), bits(w.pos[i]), "{}", what("position"));
+            assert_eq!(bits(p.vel[i]), bits(w.vel[i]), "{}", what("velocity"));
+            assert_eq!(p.omega[i], w.omega[i], "{}", what("angular velocity"));
+            assert_eq!(bits(p.force[i]), bits(w.force[i]), "{}", what("force"));
+        }
+    };
+    for d in &parts {
+        same(&whole, d, 0);
+    }
+    for k in 1..=steps {
+        whole.step().unwrap();
+        for d in &mut parts {
+            d.step().unwrap();
+        }
+        if k % every == 0 || k == steps {
+            for d in &parts {
+                same(&whole, d, k);
+            }
+        }
+    }
+    let mut escapes: Vec<(u64, u64)> = whole.escapes().iter().map(|e| (e.step, e.id)).collect();
+    escapes.sort_unstable();
+    let mut summary = Vec::new();
+    for d in &parts {
+        let got: Vec<(u64, u64)> = d.escapes().iter().map(|e| (e.step, e.id)).collect();
+        assert_eq!(
+            got,
+            escapes,
+            "grid {:?}: the same escapes",
+            d.grid().counts()
+        );
+        assert!(
+            d.crossings() > 0,
+            "grid {:?}: particles crossed between subdomains",
+            d.grid().counts()
+        );
+        assert_eq!(d.history_conflicts(), 0, "grid {:?}", d.grid().counts());
+        summary.push((d.crossings(), escapes.len()));
+    }
+    assert!(
+        whole.list_builds() > 1,
+        "the list was rebuilt during the run"
+    );
+    summary
+}
+
+fn setup2(text: &str) -> areia::scenario::Setup<D2> {
+    let AnyScenario::D2(s) = load_str(text, "domain", Path::new(".")).unwrap() else {
+        panic!("2D")
+    };
+    s
+}
+
+fn setup3(text: &str) -> areia::scenario::Setup<D3> {
+    let AnyScenario::D3(s) = load_str(text, "domain", Path::new(".")).unwrap() else {
+        panic!("3D")
+    };
+    s
+}
+
+#[test]
+fn the_block_drop_cut_into_subdomains_is_the_whole_bit_for_bit() {
+    // S1 thrown at the floor: contacts from step ~600, an exchange at
+    // every step (no skin)
+    let text = scenario(
+        "s1_block2d.toml",
+        &[
+            (
+                "mass_model = \"sphere\"",
+                "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
+            ),
+            ("[body_forces]", "[search]\nskin = 0.0\n\n[body_forces]"),
+        ],
+    );
+    let s = setup2(&text);
+    assert_eq!(s.params.skin, 0.0);
+    compare(
+        &s.params,
+        &s.particles,
+        &[[2, 1, 1], [1, 2, 1], [2, 2, 1], [3, 3, 1]],
+        1500,
+        250,
+    );
+}
+
+#[test]
+fn a_skin_and_walls_of_frozen_particles() {
+    let text = scenario(
+        "s1_block2d.toml",
+        &[
+            ("kind = \"box\"", "kind = \"particles\"\ncount = 80"),
+            ("origin = [0.04, 0.01]", "origin = [0.04, 0.02]"),
+            (
+                "mass_model = \"sphere\"",
+                "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
+            ),
+            ("[body_forces]", "[search]\nskin = 0.001\n\n[body_forces]"),
+        ],
+    );
+    let s = setup2(&text);
+    assert!(s.particles.len() > s.particles.mobile_count());
+    compare(&s.params, &s.particles, &[[2, 2, 1], [4, 1, 1]], 2000, 250);
+}
+
+#[test]
+fn a_spray_escaping_through_the_box() {
+    // no walls: the block flies out through the right face and the floor
+    let text = scenario(
+        "s1_block2d.toml",
+        &[
+            ("[[walls]]\nkind = \"box\"\n", ""),
+            (
+                "mass_model = \"sphere\"",
+                "mass_model = \"sphere\"\nvelocity = [6.0, -2.0]",
+            ),
+            ("[body_forces]", "[search]\nskin = 0.0005\n\n[body_forces]"),
+        ],
+    );
+    let s = setup2(&text);
+    let summary = compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2500, 500);
+    assert!(summary[0].1 > 100, "most of the block escaped: {summary:?}");
+}
+
+#[test]
+fn the_frictional_periodic_chute_with_rolling_and_twisting() {
+    // S2's physics on a 10 x 6 base, three layers thrown along the base
+    // and agitated, so that spheres cross the cuts and the periodic faces,
+    // with rolling and twisting resistance
+    let text = scenario(
+        "s2_chute3d.toml",
+        &[
+            ("max = [40.0, 20.0, 60.0]", "max = [10.0, 6.0, 5.5]"),
+            ("counts = [40, 20, 1]", "counts = [10, 6, 1]"),
+            ("counts = [40, 20, 40]", "counts = [10, 6, 3]"),
+            (
+                "velocity_jitter = 0.1",
+                "velocity_jitter = 1.0\nvelocity = [4.0, 2.0, 1.0]",
+            ),
+            (
+                "friction = 0.5",
+                "friction = 0.5\nrolling = \"sds\"\nrolling_friction = 0.1\nk_roll = 2e4\n\
+                 gamma_roll = 1.0\ntwisting = \"marshall\"",
+            ),
+        ],
+    );
+    let s = setup3(&text);
+    compare(
+        &s.params,
+        &s.particles,
+        &[[2, 1, 1], [3, 2, 1], [1, 3, 1], [2, 1, 2]],
+        3000,
+        500,
+    );
+}
+
+#[test]
+fn the_hertz_bed_under_liggghts_history_rule() {
+    // S3's physics, 800 spheres poured from random positions
+    let text = scenario(
+        "s3_hertz_bed.toml",
+        &[
+            ("count = 10000", "count = 800"),
+            ("max = [0.125, 0.125, 0.2]", "max = [0.05, 0.05, 0.2]"),
+            (
+                "region_max = [0.1228, 0.1228, 0.08193187351298638]",
+                "region_max = [0.0478, 0.0478, 0.08]",
+            ),
+        ],
+    );
+    let s = setup3(&text);
+    compare(&s.params, &s.particles, &[[1, 1, 4], [2, 2, 3]], 3000, 500);
+}
+
+#[test]
+fn the_grid_is_chosen_by_least_cut_area() {
+    use areia::domain::Grid;
+    use glam::{DVec2, DVec3};
+    let g = Grid::choose(DVec2::ZERO, DVec2::new(4.0, 1.0), 4, [false; 3]).unwrap();
+    // a long box is cut across its length
+    assert_eq!(g.counts(), &[4, 1]);
+    let g = Grid::choose(DVec2::ZERO, DVec2::new(1.0, 1.0), 4, [false; 3]).unwrap();
+    assert_eq!(g.counts(), &[2, 2]);
+    let g = Grid::choose(DVec3::ZERO, DVec3::new(1.0, 1.0, 1.0), 8, [false; 3]).unwrap();
+    assert_eq!(g.counts(), &[2, 2, 2]);
+    // a periodic axis has one face more to cut
+    let g = Grid::choose(
+        DVec3::ZERO,
+        DVec3::new(1.0, 1.0, 1.0),
+        2,
+        [true, false, false],
+    )
+    .unwrap();
+    assert_eq!(g.counts(), &[1, 2, 1]);
+    let g = Grid::choose(DVec3::ZERO, DVec3::new(1.0, 1.0, 1.0), 3, [false; 3]).unwrap();
+    assert_eq!(g.counts(), &[3, 1, 1]);
+    assert_eq!(g.len(), 3);
+}
+
+#[test]
+fn every_point_has_one_owner_whose_box_holds_it() {
+    use areia::domain::Grid;
+    use glam::DVec3;
+    let (lo, hi) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(2.0, 0.7, 3.1));
+    let g = Grid::new(lo, hi, [3, 2, 4], [true, false, false]).unwrap();
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..5000 {
+        let x = lo + (hi - lo) * DVec3::new(next(), next(), next());
+        let r = g.owner(x);
+        let (a, b) = g.subdomain(r);
+        assert!(x.cmpge(a).all() && x.cmple(b).all(), "{x} in {a}..{b}");
+        assert!(g.reaches(r, x, 0.0));
+        // a point across the periodic face wraps to the same owner
+        assert_eq!(g.owner(x + DVec3::new(3.0, 0.0, 0.0)), r);
+        // its neighbours within 0.1 reach at most the subdomains that are
+        // within 0.1 of it
+        let y = x + DVec3::new(0.05, -0.05, 0.08);
+        if y.y >= lo.y && y.z <= hi.z {
+            assert!(g.reaches(g.owner(y), x, 0.1));
+        }
+    }
+    // outside the box: the nearest subdomain along each axis
+    assert_eq!(
+        g.owner(DVec3::new(0.0, -5.0, 99.0)),
+        g.owner(DVec3::new(0.0, 0.0, 3.0999))
+    );
+    assert_eq!(g.owner(DVec3::splat(f64::NAN)), 0);
+}

@@ -10,7 +10,7 @@
 
 use std::path::Path;
 
-use areia::domain::Decomposed;
+use areia::domain::run_in_threads;
 use areia::prelude::*;
 use areia::scenario::{AnyScenario, load_str};
 
@@ -32,90 +32,52 @@ fn bits<V: Vector>(v: V) -> Vec<u64> {
     (0..V::DIM).map(|a| v.get(a).to_bits()).collect()
 }
 
-/// Steps the whole system and its decompositions side by side, comparing
-/// every owned particle's position, velocity and ω bit for bit every
-/// `every` steps, and the escapes at the end.
+/// Runs the whole system and its decompositions (one thread per
+/// subdomain), and compares every particle's position, velocity, ω and
+/// force bit for bit at the end, and the escapes. Returns per grid the
+/// crossings and the escapes.
 fn compare<D: Dim>(
     params: &SimParams<D>,
     particles: &Particles<D>,
     grids: &[[usize; 3]],
     steps: u64,
-    every: u64,
 ) -> Vec<(u64, usize)>
 where
     D::Angular: std::fmt::Debug,
 {
     let mut whole = Simulation::new(params.clone(), particles.clone()).unwrap();
-    let mut parts: Vec<Decomposed<D>> = grids
-        .iter()
-        .map(|&c| Decomposed::new(params.clone(), particles.clone(), Some(c), 0).unwrap())
-        .collect();
-    let same = |whole: &Simulation<D>, d: &Decomposed<D>, step: u64| {
-        let mut w = whole.particles.clone();
-        let order: Vec<u32> = {
-            let mut o: Vec<u32> = (0..w.len() as u32).collect();
-            o.sort_by_key(|&i| w.id[i as usize]);
-            o
-        };
-        w.permute(&order);
-        let p = d.particles();
-        assert_eq!(
-            p.id,
-            w.id,
-            "grid {:?}, step {step}: the same particles",
-            d.grid().counts()
-        );
+    whole.run(steps).unwrap();
+    assert!(
+        whole.list_builds() > 1,
+        "the list was rebuilt during the run"
+    );
+    let mut w = whole.particles.clone();
+    let mut order: Vec<u32> = (0..w.len() as u32).collect();
+    order.sort_by_key(|&i| w.id[i as usize]);
+    w.permute(&order);
+    let mut escapes: Vec<(u64, u64)> = whole.escapes().iter().map(|e| (e.step, e.id)).collect();
+    escapes.sort_unstable();
+    let mut summary = Vec::new();
+    for &counts in grids {
+        let d = run_in_threads(params, particles, counts, steps).unwrap();
+        let p = &d.particles;
+        assert_eq!(p.id, w.id, "grid {counts:?}: the same particles");
         for i in 0..p.len() {
-            let what = |f: &str| {
-                format!(
-                    "grid {:?}, step {step}, particle {}: {f}",
-                    d.grid().counts(),
-                    p.id[i]
-                )
-            };
+            let what = |f: &str| format!("grid {counts:?}, particle {}: {f}", p.id[i]);
             assert_eq!(bits(p.pos[i]), bits(w.pos[i]), "{}", what("position"));
             assert_eq!(bits(p.vel[i]), bits(w.vel[i]), "{}", what("velocity"));
             assert_eq!(p.omega[i], w.omega[i], "{}", what("angular velocity"));
             assert_eq!(bits(p.force[i]), bits(w.force[i]), "{}", what("force"));
         }
-    };
-    for d in &parts {
-        same(&whole, d, 0);
-    }
-    for k in 1..=steps {
-        whole.step().unwrap();
-        for d in &mut parts {
-            d.step().unwrap();
-        }
-        if k % every == 0 || k == steps {
-            for d in &parts {
-                same(&whole, d, k);
-            }
-        }
-    }
-    let mut escapes: Vec<(u64, u64)> = whole.escapes().iter().map(|e| (e.step, e.id)).collect();
-    escapes.sort_unstable();
-    let mut summary = Vec::new();
-    for d in &parts {
-        let got: Vec<(u64, u64)> = d.escapes().iter().map(|e| (e.step, e.id)).collect();
-        assert_eq!(
-            got,
-            escapes,
-            "grid {:?}: the same escapes",
-            d.grid().counts()
-        );
+        let got: Vec<(u64, u64)> = d.escapes.iter().map(|e| (e.step, e.id)).collect();
+        assert_eq!(got, escapes, "grid {counts:?}: the same escapes");
         assert!(
-            d.crossings() > 0,
-            "grid {:?}: particles crossed between subdomains",
-            d.grid().counts()
+            d.crossings > 0,
+            "grid {counts:?}: particles crossed between subdomains"
         );
-        assert_eq!(d.history_conflicts(), 0, "grid {:?}", d.grid().counts());
-        summary.push((d.crossings(), escapes.len()));
+        assert_eq!(d.conflicts, 0, "grid {counts:?}: no history differed");
+        summary.push((d.crossings, escapes.len()));
     }
-    assert!(
-        whole.list_builds() > 1,
-        "the list was rebuilt during the run"
-    );
     summary
 }
 
@@ -154,7 +116,6 @@ fn the_block_drop_cut_into_subdomains_is_the_whole_bit_for_bit() {
         &s.particles,
         &[[2, 1, 1], [1, 2, 1], [2, 2, 1], [3, 3, 1]],
         1500,
-        250,
     );
 }
 
@@ -174,7 +135,7 @@ fn a_skin_and_walls_of_frozen_particles() {
     );
     let s = setup2(&text);
     assert!(s.particles.len() > s.particles.mobile_count());
-    compare(&s.params, &s.particles, &[[2, 2, 1], [4, 1, 1]], 2000, 250);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [4, 1, 1]], 2000);
 }
 
 #[test]
@@ -192,7 +153,7 @@ fn a_spray_escaping_through_the_box() {
         ],
     );
     let s = setup2(&text);
-    let summary = compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2500, 500);
+    let summary = compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2500);
     assert!(summary[0].1 > 100, "most of the block escaped: {summary:?}");
 }
 
@@ -224,7 +185,6 @@ fn the_frictional_periodic_chute_with_rolling_and_twisting() {
         &s.particles,
         &[[2, 1, 1], [3, 2, 1], [1, 3, 1], [2, 1, 2]],
         3000,
-        500,
     );
 }
 
@@ -243,7 +203,7 @@ fn the_hertz_bed_under_liggghts_history_rule() {
         ],
     );
     let s = setup3(&text);
-    compare(&s.params, &s.particles, &[[1, 1, 4], [2, 2, 3]], 3000, 500);
+    compare(&s.params, &s.particles, &[[1, 1, 4], [2, 2, 3]], 3000);
 }
 
 #[test]

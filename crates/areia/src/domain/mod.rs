@@ -1,0 +1,956 @@
+//! Domain decomposition: the box cut into a grid of subdomains, each
+//! owning the particles whose centres lie in it and holding ghost copies
+//! of the particles within reach of its faces, as LAMMPS's `comm` does.
+//!
+//! Each subdomain is one [`Rank`]: a [`Simulation`] of its particles and
+//! ghosts, stepped in lockstep with the others through a [`Comm`]: MPI
+//! processes (`MpiComm`, cargo feature `mpi`) or threads of one process
+//! ([`ThreadComm`], [`run_in_threads`]: the tests).
+//!
+//! **Why the results do not depend on the cut.** A particle's force is the
+//! sum of its contacts' forces in the order the pair list meets them, and
+//! the list follows the slot order, which a list build sets by cell and
+//! then id ([`crate::neighbor::CellGrid::spatial_order`]): a function of
+//! the positions and ids alone, on a grid that every subdomain shares
+//! (the whole box, one cell size). A subdomain with its ghosts holds every
+//! partner its own particles can have (the ghost layer is `2 R_max + skin`
+//! thick), sorted as the whole system would sort them, so each owned
+//! particle meets the same contacts in the same order and its force has
+//! the same bits. Ghosts take their owners' state after every step
+//! (position, velocity, ω, force, torque), so their next advance is their
+//! owners'. The list is rebuilt at the steps the whole system would
+//! rebuild it (any subdomain stale, or any escape), and only then do
+//! particles change owners, carrying every field and their contact
+//! histories (keyed by ids, [`ContactStore`]). A pair seen by two
+//! subdomains is computed in both from the same inputs, so its history is
+//! the same in both ([`Rank::history_conflicts`] counts any that differ;
+//! the tests require none).
+//!
+//! Supported: velocity Verlet, the cell grid, every contact law, analytic
+//! and frozen-particle walls (at rest or moving), escapes and outlets,
+//! periodic axes (cut or not). Not yet: inserters, rigid bodies, servo
+//! walls, the other integrators (their per-particle history would have to
+//! travel too), and the ledger terms summed inside the force pass (elastic
+//! and spring energies, dissipation), which count a pair seen by two
+//! subdomains twice: the gathered particles give the kinetic, rotational
+//! and potential energy.
+
+use rustc_hash::{FxHashMap, FxHashSet};
+
+use crate::contact::store::ContactStore;
+use crate::integrate::Integrator;
+use crate::math::{Angular, Dim, Vector};
+use crate::particles::Particles;
+use crate::sim::{Escape, SearchKind, SetupError, SimParams, Simulation, StepReport};
+
+#[cfg(feature = "mpi")]
+mod mpi_comm;
+#[cfg(feature = "mpi")]
+pub use mpi_comm::MpiComm;
+
+/// The collective operations the subdomains step with; every rank calls
+/// each in the same order.
+pub trait Comm {
+    /// This subdomain's rank, `0..size`.
+    fn rank(&self) -> usize;
+    /// Number of subdomains.
+    fn size(&self) -> usize;
+    /// True on every rank when `x` is true on any.
+    fn any(&self, x: bool) -> bool;
+    /// Sends `out[d]` to rank `d` (every rank sends every rank a buffer,
+    /// maybe empty) and returns what each rank sent this one, by rank.
+    fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
+    /// [`Comm::exchange`] of numbers (the ghosts' states every step).
+    fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>>;
+}
+
+/// A [`Comm`] between threads of one process: `size` of them made
+/// together by [`ThreadComm::group`], each moved to its thread.
+pub struct ThreadComm {
+    rank: usize,
+    shared: std::sync::Arc<ThreadShared>,
+}
+
+struct ThreadShared {
+    size: usize,
+    barrier: std::sync::Barrier,
+    /// `[from][to]` buffers of the current exchange
+    bytes: std::sync::Mutex<Vec<Vec<Vec<u8>>>>,
+    numbers: std::sync::Mutex<Vec<Vec<Vec<f64>>>>,
+    flags: std::sync::Mutex<Vec<bool>>,
+}
+
+impl ThreadComm {
+    /// `size` communicators, of ranks `0..size`.
+    pub fn group(size: usize) -> Vec<ThreadComm> {
+        let shared = std::sync::Arc::new(ThreadShared {
+            size,
+            barrier: std::sync::Barrier::new(size),
+            bytes: std::sync::Mutex::new(vec![Vec::new(); size]),
+            numbers: std::sync::Mutex::new(vec![Vec::new(); size]),
+            flags: std::sync::Mutex::new(vec![false; size]),
+        });
+        (0..size)
+            .map(|rank| ThreadComm {
+                rank,
+                shared: shared.clone(),
+            })
+            .collect()
+    }
+
+    fn swap<T: Clone>(
+        &self,
+        m: &std::sync::Mutex<Vec<Vec<Vec<T>>>>,
+        out: Vec<Vec<T>>,
+    ) -> Vec<Vec<T>> {
+        let sh = &self.shared;
+        m.lock().expect("no thread panicked")[self.rank] = out;
+        sh.barrier.wait();
+        let got = {
+            let all = m.lock().expect("no thread panicked");
+            all.iter().map(|row| row[self.rank].clone()).collect()
+        };
+        sh.barrier.wait();
+        got
+    }
+}
+
+impl Comm for ThreadComm {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.shared.size
+    }
+    fn any(&self, x: bool) -> bool {
+        let sh = &self.shared;
+        sh.flags.lock().expect("no thread panicked")[self.rank] = x;
+        sh.barrier.wait();
+        let y = sh
+            .flags
+            .lock()
+            .expect("no thread panicked")
+            .iter()
+            .any(|&f| f);
+        sh.barrier.wait();
+        y
+    }
+    fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+        self.swap(&self.shared.bytes, out)
+    }
+    fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        self.swap(&self.shared.numbers, out)
+    }
+}
+
+/// A grid of `counts[0] × counts[1] (× counts[2])` subdomains of equal
+/// size over the box; subdomain `(k₀, k₁, k₂)` has rank
+/// `k₀ + c₀ (k₁ + c₁ k₂)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid<V: Vector> {
+    counts: [usize; 3],
+    lo: V,
+    hi: V,
+    periodic: [bool; 3],
+}
+
+impl<V: Vector> Grid<V> {
+    /// The grid of `counts` subdomains (one entry per axis of the
+    /// dimension, the rest ignored) over the box `[lo, hi]`.
+    pub fn new(lo: V, hi: V, counts: [usize; 3], periodic: [bool; 3]) -> Result<Self, SetupError> {
+        let dim = V::DIM;
+        let mut c = [1; 3];
+        for a in 0..dim {
+            if counts[a] == 0 {
+                return Err(SetupError::Decomposition(format!(
+                    "subdomain counts {:?}: every count must be at least 1",
+                    &counts[..dim]
+                )));
+            }
+            c[a] = counts[a];
+        }
+        Ok(Self {
+            counts: c,
+            lo,
+            hi,
+            periodic,
+        })
+    }
+
+    /// The grid of `n` subdomains whose faces between subdomains (and
+    /// across periodic faces) have the least total area, as LAMMPS's
+    /// `processors *` chooses; among equal areas, more cuts along the
+    /// earlier axes.
+    pub fn choose(lo: V, hi: V, n: usize, periodic: [bool; 3]) -> Result<Self, SetupError> {
+        if n == 0 {
+            return Err(SetupError::Decomposition("no subdomains".into()));
+        }
+        let dim = V::DIM;
+        let len: Vec<f64> = (0..dim).map(|a| hi.get(a) - lo.get(a)).collect();
+        let mut best: Option<(f64, [usize; 3])> = None;
+        for c0 in (1..=n).filter(|c| n % c == 0) {
+            let rest = n / c0;
+            for c1 in (1..=rest).filter(|c| rest % c == 0) {
+                let c2 = rest / c1;
+                if dim == 2 && c2 != 1 {
+                    continue;
+                }
+                let c = [c0, c1, c2];
+                let area: f64 = (0..dim)
+                    .map(|a| {
+                        let faces = if periodic[a] && c[a] > 1 {
+                            c[a]
+                        } else {
+                            c[a] - 1
+                        };
+                        let face: f64 = (0..dim).filter(|&b| b != a).map(|b| len[b]).product();
+                        faces as f64 * face
+                    })
+                    .sum();
+                // among equal areas, the most cuts on the earliest axis
+                let better = best.is_none_or(|(b, bc)| {
+                    area < b * (1.0 - 1e-12) || (area <= b * (1.0 + 1e-12) && c > bc)
+                });
+                if better {
+                    best = Some((area, c));
+                }
+            }
+        }
+        let (_, c) = best.expect("n has the factorisation n x 1 x 1");
+        Self::new(lo, hi, c, periodic)
+    }
+
+    /// The subdomain counts per axis.
+    pub fn counts(&self) -> &[usize] {
+        &self.counts[..V::DIM]
+    }
+
+    /// Number of subdomains.
+    pub fn len(&self) -> usize {
+        self.counts.iter().product()
+    }
+
+    /// True when the grid has no subdomain (never: counts are at least 1).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    fn coords(&self, rank: usize) -> [usize; 3] {
+        let [c0, c1, _] = self.counts;
+        [rank % c0, (rank / c0) % c1, rank / (c0 * c1)]
+    }
+
+    /// The bounds of subdomain `rank` along axis `a`: `lo + L k / c` to
+    /// `lo + L (k + 1) / c`.
+    fn bounds(&self, rank: usize, a: usize) -> (f64, f64) {
+        let k = self.coords(rank)[a];
+        let c = self.counts[a] as f64;
+        let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
+        (lo + l * (k as f64 / c), lo + l * ((k + 1) as f64 / c))
+    }
+
+    /// The box of subdomain `rank` (m).
+    pub fn subdomain(&self, rank: usize) -> (V, V) {
+        let (mut lo, mut hi) = (self.lo, self.hi);
+        for a in 0..V::DIM {
+            let (l, h) = self.bounds(rank, a);
+            lo.set(a, l);
+            hi.set(a, h);
+        }
+        (lo, hi)
+    }
+
+    /// The subdomain that owns a particle centred at `x`: along a periodic
+    /// axis `x` is first wrapped into the box; outside the box (or not a
+    /// number) the nearest subdomain along each axis.
+    pub fn owner(&self, x: V) -> usize {
+        let mut rank = 0;
+        let mut stride = 1;
+        for a in 0..V::DIM {
+            let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
+            let mut t = (x.get(a) - lo) / l;
+            if self.periodic[a] {
+                t = t.rem_euclid(1.0);
+            }
+            let c = self.counts[a];
+            let k = (t * c as f64).floor();
+            let k = if k >= 1.0 { (k as usize).min(c - 1) } else { 0 };
+            rank += k * stride;
+            stride *= c;
+        }
+        rank
+    }
+
+    /// True when `x` lies within `w` of subdomain `rank` (through the
+    /// periodic faces too): a particle there is a ghost of that subdomain.
+    pub fn reaches(&self, rank: usize, x: V, w: f64) -> bool {
+        (0..V::DIM).all(|a| {
+            let (lo, hi) = self.bounds(rank, a);
+            let inside = |y: f64| y >= lo - w && y <= hi + w;
+            let y = x.get(a);
+            if self.periodic[a] {
+                let l = self.hi.get(a) - self.lo.get(a);
+                inside(y) || inside(y - l) || inside(y + l)
+            } else {
+                inside(y)
+            }
+        })
+    }
+}
+
+/// What one subdomain sends another at a list build: particles (every
+/// field), which of them the receiver owns (the others are its ghosts),
+/// and the contact histories of the pairs and wall contacts they are part
+/// of.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
+pub struct Parcel<D: Dim> {
+    /// The particles.
+    pub particles: Particles<D>,
+    /// Per particle: the receiver owns it.
+    pub owned: Vec<bool>,
+    /// The histories of their contacts, by ids.
+    pub store: ContactStore<D::Vector>,
+}
+
+impl<D: Dim> Default for Parcel<D> {
+    fn default() -> Self {
+        Self {
+            particles: Particles::new(),
+            owned: Vec::new(),
+            store: ContactStore::new(),
+        }
+    }
+}
+
+/// One subdomain's particles as assembled from the parcels it received.
+struct Assembled<D: Dim> {
+    particles: Particles<D>,
+    owned: FxHashSet<u64>,
+    /// the histories (the first copy of each)
+    store: ContactStore<D::Vector>,
+    /// copies that differed from the first
+    conflicts: u64,
+}
+
+/// One subdomain of a decomposed system: its [`Simulation`] (owned
+/// particles and ghosts), stepped in lockstep with the other ranks of its
+/// [`Comm`]; together they give the undivided system's particle states,
+/// bit for bit (see the module docs for why, and for what is not
+/// supported yet).
+pub struct Rank<D: Dim, C: Comm> {
+    comm: C,
+    grid: Grid<D::Vector>,
+    /// the ghost layer's thickness, 2 R_max + skin (m)
+    width: f64,
+    sim: Simulation<D>,
+    /// the ids this subdomain owns (the other particles are ghosts)
+    owned: FxHashSet<u64>,
+    /// per rank: the ids of the owned particles it holds as ghosts, and of
+    /// the ghosts it owns here, in id order
+    send_ids: Vec<Vec<u64>>,
+    recv_ids: Vec<Vec<u64>>,
+    /// the same as slots (after the list build's reorder)
+    send: Vec<Vec<usize>>,
+    recv: Vec<Vec<usize>>,
+    escapes: Vec<Escape<D::Vector>>,
+    crossings: u64,
+    conflicts: u64,
+}
+
+/// Rank `r`'s share of a failure: the lowest failing rank's message.
+fn agree<T, E: std::fmt::Display, C: Comm>(comm: &C, r: Result<T, E>) -> Result<T, String> {
+    let failed = comm.any(r.is_err());
+    if !failed {
+        return r.map_err(|_| unreachable!("no rank failed"));
+    }
+    let text = match &r {
+        Err(e) => format!("subdomain {}: {e}", comm.rank()),
+        Ok(_) => String::new(),
+    };
+    let out = vec![text.into_bytes(); comm.size()];
+    let got = comm.exchange(out);
+    let first = got
+        .into_iter()
+        .find(|m| !m.is_empty())
+        .map(|m| String::from_utf8_lossy(&m).into_owned())
+        .unwrap_or_default();
+    Err(first)
+}
+
+fn encode<T: serde::Serialize>(x: &T) -> Vec<u8> {
+    rmp_serde::to_vec(x).expect("serializable")
+}
+
+fn decode<T: serde::de::DeserializeOwned>(b: &[u8]) -> T {
+    rmp_serde::from_slice(b).expect("written by encode")
+}
+
+impl<D: Dim, C: Comm> Rank<D, C> {
+    /// This rank's subdomain of the system of `params` and `particles`
+    /// (every rank is given the whole system and keeps its part), cut into
+    /// `counts` subdomains per axis (`None`: [`Grid::choose`] for the
+    /// communicator's size).
+    pub fn new(
+        comm: C,
+        mut params: SimParams<D>,
+        particles: Particles<D>,
+        counts: Option<[usize; 3]>,
+    ) -> Result<Self, SetupError> {
+        let unsupported = |what: &str| {
+            Err(SetupError::Decomposition(format!(
+                "a decomposed run does not support {what} yet"
+            )))
+        };
+        if params.integrator != Integrator::VelocityVerlet {
+            return unsupported("integrators other than velocity Verlet");
+        }
+        if !params.inserters.is_empty() {
+            return unsupported("inserters");
+        }
+        if !params.bodies.is_empty() {
+            return unsupported("rigid bodies");
+        }
+        if params.walls.iter().any(|w| w.servo.is_some()) {
+            return unsupported("servo walls");
+        }
+        let cell = match params.search {
+            SearchKind::CellGrid { cell_size } => {
+                cell_size.unwrap_or(2.0 * particles.max_radius() + params.skin)
+            }
+            SearchKind::BruteForce => return unsupported("the brute-force search"),
+        };
+        if params.skin == 0.0 && particles.id.windows(2).any(|w| w[0] > w[1]) {
+            // without a skin the list never reorders the slots: the whole
+            // system keeps its given order, which the subdomains (sorted by
+            // id) reproduce only when it is the id order
+            return unsupported("a zero skin with particles out of id order");
+        }
+        // every subdomain on the whole system's grid
+        params.search = SearchKind::CellGrid {
+            cell_size: Some(cell),
+        };
+        let grid = match counts {
+            Some(c) => Grid::new(params.box_min, params.box_max, c, params.periodic)?,
+            None => Grid::choose(params.box_min, params.box_max, comm.size(), params.periodic)?,
+        };
+        if grid.len() != comm.size() {
+            return Err(SetupError::Decomposition(format!(
+                "{} subdomains ({:?}) for {} processes",
+                grid.len(),
+                grid.counts(),
+                comm.size()
+            )));
+        }
+        let width = 2.0 * particles.max_radius() + params.skin;
+        let legacy = crate::sim::legacy_materials(&params, &particles);
+        // the whole system, as if one sender owned it: this rank's parcel
+        let all: FxHashSet<u64> = particles.id.iter().copied().collect();
+        let (mut parcels, _) = Self::parcels(&grid, width, &particles, &all, &ContactStore::new());
+        let mine = std::mem::take(&mut parcels[comm.rank()]);
+        let a = Self::assemble(vec![mine], particles.next_id());
+        let sim = Simulation::new_pinned(params, a.particles, Some(legacy));
+        let sim = agree(&comm, sim).map_err(SetupError::Decomposition)?;
+        let n = comm.size();
+        let mut rank = Self {
+            comm,
+            grid,
+            width,
+            sim,
+            owned: a.owned,
+            send_ids: vec![Vec::new(); n],
+            recv_ids: vec![Vec::new(); n],
+            send: vec![Vec::new(); n],
+            recv: vec![Vec::new(); n],
+            escapes: Vec::new(),
+            crossings: 0,
+            conflicts: 0,
+        };
+        // which of its particles each rank holds as ghosts (the parcels of
+        // the whole system: every rank computed them all)
+        for (d, parcel) in parcels.iter().enumerate() {
+            if d == rank.comm.rank() {
+                continue;
+            }
+            for (i, &id) in parcel.particles.id.iter().enumerate() {
+                if !parcel.owned[i] && rank.owned.contains(&id) {
+                    rank.send_ids[d].push(id);
+                }
+            }
+            rank.send_ids[d].sort_unstable();
+        }
+        // the parcels are by destination here: a particle's owner is the
+        // rank whose parcel holds it as owned
+        let mut owners = FxHashMap::default();
+        for (d, parcel) in parcels.iter().enumerate() {
+            for (i, &id) in parcel.particles.id.iter().enumerate() {
+                if parcel.owned[i] {
+                    owners.insert(id, d);
+                }
+            }
+        }
+        owners.extend(rank.owned.iter().map(|&id| (id, rank.comm.rank())));
+        rank.recv_ids = rank.ghost_sources(&owners);
+        rank.collect_escapes();
+        rank.map_slots();
+        rank.refresh_ghosts();
+        Ok(rank)
+    }
+
+    /// The subdomain grid.
+    pub fn grid(&self) -> &Grid<D::Vector> {
+        &self.grid
+    }
+
+    /// This rank's simulation (its owned particles and ghosts).
+    pub fn simulation(&self) -> &Simulation<D> {
+        &self.sim
+    }
+
+    /// Particles that left this subdomain for another at list builds so
+    /// far.
+    pub fn crossings(&self) -> u64 {
+        self.crossings
+    }
+
+    /// Contact histories that two subdomains sent this one with different
+    /// values at list builds (none, if the decomposition is exact).
+    pub fn history_conflicts(&self) -> u64 {
+        self.conflicts
+    }
+
+    /// The particles this subdomain owns and its ghosts.
+    pub fn size(&self) -> (usize, usize) {
+        (
+            self.owned.len(),
+            self.sim.particles.len() - self.owned.len(),
+        )
+    }
+
+    /// The escapes of the particles this subdomain owned, each step's in
+    /// id order.
+    pub fn escapes(&self) -> &[Escape<D::Vector>] {
+        &self.escapes
+    }
+
+    /// The particles this subdomain owns, in id order.
+    pub fn owned_particles(&self) -> Particles<D> {
+        let p = &self.sim.particles;
+        let mut slots: Vec<(u64, usize)> = (0..p.len())
+            .filter(|&i| self.owned.contains(&p.id[i]))
+            .map(|i| (p.id[i], i))
+            .collect();
+        slots.sort_unstable();
+        let mut out = Particles::new();
+        for (_, i) in slots {
+            out.push_from(p, i);
+        }
+        out
+    }
+
+    /// Every rank's owned particles, in id order, on rank 0 (`None` on the
+    /// others); collective.
+    pub fn gather_particles(&self) -> Option<Particles<D>> {
+        let mine = encode(&self.owned_particles());
+        let got = self.to_root(mine)?;
+        let parts: Vec<Particles<D>> = got.iter().map(|b| decode(b)).collect();
+        let mut slots: Vec<(u64, usize, usize)> = Vec::new();
+        for (k, p) in parts.iter().enumerate() {
+            slots.extend(p.id.iter().enumerate().map(|(i, &id)| (id, k, i)));
+        }
+        slots.sort_unstable();
+        let mut out = Particles::new();
+        for (_, k, i) in slots {
+            out.push_from(&parts[k], i);
+        }
+        Some(out)
+    }
+
+    /// Every rank's escapes, by step and then id, on rank 0; collective.
+    pub fn gather_escapes(&self) -> Option<Vec<Escape<D::Vector>>> {
+        let got = self.to_root(encode(&self.escapes))?;
+        let mut all: Vec<Escape<D::Vector>> = got
+            .iter()
+            .flat_map(|b| decode::<Vec<Escape<D::Vector>>>(b))
+            .collect();
+        all.sort_by_key(|e| (e.step, e.id));
+        Some(all)
+    }
+
+    /// The sums over the ranks of the crossings and history conflicts, on
+    /// rank 0; collective.
+    pub fn gather_counts(&self) -> Option<(u64, u64)> {
+        let got = self.to_root(encode(&(self.crossings, self.conflicts)))?;
+        Some(
+            got.iter()
+                .map(|b| decode::<(u64, u64)>(b))
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1)),
+        )
+    }
+
+    /// Sends `mine` to rank 0, which gets every rank's (by rank).
+    fn to_root(&self, mine: Vec<u8>) -> Option<Vec<Vec<u8>>> {
+        let n = self.comm.size();
+        let mut out = vec![Vec::new(); n];
+        out[0] = mine;
+        let got = self.comm.exchange(out);
+        (self.comm.rank() == 0).then_some(got)
+    }
+
+    /// Advances the system by one step (collective: every rank calls it).
+    /// A failure on any rank stops every rank, with the lowest failing
+    /// rank's message.
+    pub fn step(&mut self) -> Result<StepReport, String> {
+        let half = self.sim.step_begin();
+        let mut half = agree(&self.comm, half)?;
+        // the whole system's list is stale when any subdomain's is
+        let stale = self.comm.any(half.stale);
+        let escaped_here = self.sim.step_escapes(&mut half, stale);
+        let escaped = self.collect_escapes();
+        let rebuild = self.comm.any(stale || escaped_here > 0);
+        let store = if rebuild {
+            let store = half
+                .store
+                .take()
+                .unwrap_or_else(|| self.sim.stash_for_rebuild());
+            Some(self.exchange(store))
+        } else {
+            None
+        };
+        let end = self.sim.step_end(half, rebuild, store.as_ref(), 0);
+        agree(&self.comm, end)?;
+        if rebuild {
+            self.map_slots();
+        }
+        self.refresh_ghosts();
+        Ok(StepReport { escaped })
+    }
+
+    /// Runs `n` steps, stopping at the first error.
+    pub fn run(&mut self, n: u64) -> Result<(), String> {
+        for _ in 0..n {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Moves the escapes the simulation logged for particles this rank
+    /// owns into its log (in id order); those of ghosts are dropped (their
+    /// owners log them). Returns how many were added.
+    fn collect_escapes(&mut self) -> usize {
+        let mut new: Vec<Escape<D::Vector>> = self
+            .sim
+            .escapes_mut()
+            .drain(..)
+            .filter(|e| self.owned.contains(&e.id))
+            .collect();
+        new.sort_by_key(|e| e.id);
+        for e in &new {
+            self.owned.remove(&e.id);
+        }
+        let n = new.len();
+        self.escapes.extend(new);
+        n
+    }
+
+    /// The parcels one sender (its particles `p`, of which it owns
+    /// `owned`, and its histories `store`) sends every subdomain: each
+    /// owned particle to its new owner, and as a ghost to every other
+    /// subdomain it reaches. Also returns each owned particle's new owner.
+    fn parcels(
+        grid: &Grid<D::Vector>,
+        width: f64,
+        p: &Particles<D>,
+        owned: &FxHashSet<u64>,
+        store: &ContactStore<D::Vector>,
+    ) -> (Vec<Parcel<D>>, Vec<usize>) {
+        let n = grid.len();
+        let mut out: Vec<Parcel<D>> = (0..n).map(|_| Parcel::default()).collect();
+        let mut owners = Vec::new();
+        for i in 0..p.len() {
+            if !owned.contains(&p.id[i]) {
+                continue;
+            }
+            let x = p.pos[i];
+            let o = grid.owner(x);
+            owners.push(o);
+            for (d, parcel) in out.iter_mut().enumerate() {
+                if d == o || grid.reaches(d, x, width) {
+                    parcel.particles.push_from(p, i);
+                    parcel.owned.push(d == o);
+                }
+            }
+        }
+        if !store.is_empty() {
+            for parcel in &mut out {
+                let ids: FxHashSet<u64> = parcel.particles.id.iter().copied().collect();
+                let s = &mut parcel.store;
+                s.pairs.extend(
+                    store
+                        .pairs
+                        .iter()
+                        .filter(|c| ids.contains(&c.a) || ids.contains(&c.b)),
+                );
+                s.walls
+                    .extend(store.walls.iter().filter(|c| ids.contains(&c.id)));
+            }
+        }
+        (out, owners)
+    }
+
+    /// One subdomain's particles from the parcels it received, in id order
+    /// (the order of the whole system's slots when it has no skin), the
+    /// ids it owns, and the histories (the first copy of each, counting the
+    /// copies that differ from it).
+    fn assemble(mut parcels: Vec<Parcel<D>>, next_id: u64) -> Assembled<D> {
+        let mut slots: Vec<(u64, usize, usize)> = Vec::new();
+        for (k, parcel) in parcels.iter().enumerate() {
+            let ids = &parcel.particles.id;
+            slots.extend(ids.iter().enumerate().map(|(i, &id)| (id, k, i)));
+        }
+        slots.sort_unstable();
+        let mut p = Particles::new();
+        p.reserve_ids(next_id);
+        let mut owned = FxHashSet::default();
+        for &(id, k, i) in &slots {
+            // a particle arrives once, owned or as a ghost (one sender owns it)
+            p.push_from(&parcels[k].particles, i);
+            if parcels[k].owned[i] {
+                owned.insert(id);
+            }
+        }
+        let mut store = ContactStore::new();
+        let mut conflicts = 0;
+        let mut seen_pairs = FxHashMap::default();
+        let mut seen_walls = FxHashMap::default();
+        for parcel in &mut parcels {
+            for c in parcel.store.pairs.drain(..) {
+                match seen_pairs.get(&(c.a, c.b)) {
+                    None => {
+                        seen_pairs.insert((c.a, c.b), c.h);
+                        store.pairs.push(c);
+                    }
+                    Some(h) => conflicts += u64::from(*h != c.h),
+                }
+            }
+            for c in parcel.store.walls.drain(..) {
+                match seen_walls.get(&(c.id, c.wall)) {
+                    None => {
+                        seen_walls.insert((c.id, c.wall), c.h);
+                        store.walls.push(c);
+                    }
+                    Some(h) => conflicts += u64::from(*h != c.h),
+                }
+            }
+        }
+        Assembled {
+            particles: p,
+            owned,
+            store,
+            conflicts,
+        }
+    }
+
+    /// Per source rank, the ids of the ghosts it owns, from the parcels
+    /// received (`owners`: each received particle's sender, by id).
+    fn ghost_sources(&self, owners: &FxHashMap<u64, usize>) -> Vec<Vec<u64>> {
+        let mut recv = vec![Vec::new(); self.comm.size()];
+        let mut ids: Vec<u64> = self.sim.particles.id.clone();
+        ids.sort_unstable();
+        for id in ids {
+            if !self.owned.contains(&id) {
+                recv[owners[&id]].push(id);
+            }
+        }
+        recv
+    }
+
+    /// The exchange of a list build: this rank sends its owned particles
+    /// (wrapped into the box) to their owners and as ghosts to the
+    /// subdomains they reach, with their histories, and takes what the
+    /// others sent it. Returns the histories for its list build.
+    fn exchange(&mut self, store: ContactStore<D::Vector>) -> ContactStore<D::Vector> {
+        let me = self.comm.rank();
+        self.sim.wrap_positions();
+        let (out, owners) = Self::parcels(
+            &self.grid,
+            self.width,
+            &self.sim.particles,
+            &self.owned,
+            &store,
+        );
+        self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
+        // what this rank will send as ghosts from now on, in id order (the
+        // receiver lists its ghosts so)
+        for (d, parcel) in out.iter().enumerate() {
+            let ids = &mut self.send_ids[d];
+            ids.clear();
+            ids.extend(
+                (0..parcel.owned.len())
+                    .filter(|&i| !parcel.owned[i])
+                    .map(|i| parcel.particles.id[i]),
+            );
+            ids.sort_unstable();
+        }
+        let got = self.comm.exchange(out.iter().map(encode).collect());
+        let parcels: Vec<Parcel<D>> = got.iter().map(|b| decode(b)).collect();
+        let owners = parcels_owner(&parcels);
+        let next_id = self.sim.particles.next_id();
+        let a = Self::assemble(parcels, next_id);
+        self.conflicts += a.conflicts;
+        self.sim.replace_particles(a.particles);
+        self.owned = a.owned;
+        self.recv_ids = self.ghost_sources(&owners);
+        a.store
+    }
+
+    /// The slots of the particles sent and received every step (after a
+    /// list build moved the slots).
+    fn map_slots(&mut self) {
+        let p = &self.sim.particles;
+        let slot: FxHashMap<u64, usize> = p.id.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        // a particle that escaped since the ids were listed is gone (a
+        // list build follows at once)
+        let slots = |ids: &[u64]| ids.iter().filter_map(|id| slot.get(id).copied()).collect();
+        self.send = self.send_ids.iter().map(|ids| slots(ids)).collect();
+        self.recv = self.recv_ids.iter().map(|ids| slots(ids)).collect();
+    }
+
+    /// Sends the state of the particles other ranks hold as ghosts
+    /// (position, velocity, ω, force, torque, periodic unwrap) and gives
+    /// this rank's ghosts their owners' state.
+    fn refresh_ghosts(&mut self) {
+        let p = &self.sim.particles;
+        let out: Vec<Vec<f64>> = self
+            .send
+            .iter()
+            .map(|slots| {
+                let mut v = Vec::with_capacity(slots.len() * GHOST_WORDS * 3);
+                for &i in slots {
+                    push_vec(&mut v, p.pos[i]);
+                    push_vec(&mut v, p.vel[i]);
+                    push_ang::<D>(&mut v, p.omega[i]);
+                    push_vec(&mut v, p.force[i]);
+                    push_ang::<D>(&mut v, p.torque[i]);
+                    push_vec(&mut v, p.unwrap[i]);
+                }
+                v
+            })
+            .collect();
+        let got = self.comm.exchange_f64(out);
+        let p = &mut self.sim.particles;
+        for (slots, v) in self.recv.iter().zip(got) {
+            let mut k = 0;
+            for &i in slots {
+                p.pos[i] = take_vec(&v, &mut k);
+                p.vel[i] = take_vec(&v, &mut k);
+                p.omega[i] = take_ang::<D>(&v, &mut k);
+                p.force[i] = take_vec(&v, &mut k);
+                p.torque[i] = take_ang::<D>(&v, &mut k);
+                p.unwrap[i] = take_vec(&v, &mut k);
+            }
+        }
+    }
+}
+
+/// Six quantities per ghost, each of at most three numbers.
+const GHOST_WORDS: usize = 6;
+
+fn push_vec<V: Vector>(v: &mut Vec<f64>, x: V) {
+    v.extend((0..V::DIM).map(|a| x.get(a)));
+}
+
+fn take_vec<V: Vector>(v: &[f64], k: &mut usize) -> V {
+    let mut x = V::ZERO;
+    for a in 0..V::DIM {
+        x.set(a, v[*k + a]);
+    }
+    *k += V::DIM;
+    x
+}
+
+fn push_ang<D: Dim>(v: &mut Vec<f64>, w: D::Angular) {
+    v.extend_from_slice(&w.to_array3());
+}
+
+fn take_ang<D: Dim>(v: &[f64], k: &mut usize) -> D::Angular {
+    let a = [v[*k], v[*k + 1], v[*k + 2]];
+    *k += 3;
+    D::Angular::from_array3(a)
+}
+
+/// Each received particle's sender (its owner), by id.
+fn parcels_owner<D: Dim>(parcels: &[Parcel<D>]) -> FxHashMap<u64, usize> {
+    let mut owner = FxHashMap::default();
+    for (k, parcel) in parcels.iter().enumerate() {
+        for &id in &parcel.particles.id {
+            owner.insert(id, k);
+        }
+    }
+    owner
+}
+
+/// What [`run_in_threads`] gathered at the end of a run.
+pub struct Outcome<D: Dim> {
+    /// Every particle, in id order.
+    pub particles: Particles<D>,
+    /// Every escape, by step and id.
+    pub escapes: Vec<Escape<D::Vector>>,
+    /// Particles that changed subdomain at list builds.
+    pub crossings: u64,
+    /// Contact histories two subdomains held with different values.
+    pub conflicts: u64,
+    /// Per rank: owned particles and ghosts at the end.
+    pub sizes: Vec<(usize, usize)>,
+}
+
+/// Runs the system of `params` and `particles` for `steps` steps cut into
+/// `counts` subdomains, one thread each (this process's thread pool shared
+/// by them), and gathers the result.
+pub fn run_in_threads<D: Dim>(
+    params: &SimParams<D>,
+    particles: &Particles<D>,
+    counts: [usize; 3],
+    steps: u64,
+) -> Result<Outcome<D>, String> {
+    let n: usize = counts[..D::DIM].iter().product();
+    let results: Vec<Result<Option<Outcome<D>>, String>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = ThreadComm::group(n)
+            .into_iter()
+            .map(|comm| {
+                scope.spawn(move || {
+                    let mut rank = Rank::new(comm, params.clone(), particles.clone(), Some(counts))
+                        .map_err(|e| e.to_string())?;
+                    rank.run(steps)?;
+                    let sizes = rank.to_root(encode(&rank.size()));
+                    let p = rank.gather_particles();
+                    let e = rank.gather_escapes();
+                    let c = rank.gather_counts();
+                    Ok(match (p, e, c, sizes) {
+                        (Some(particles), Some(escapes), Some((crossings, conflicts)), Some(s)) => {
+                            Some(Outcome {
+                                particles,
+                                escapes,
+                                crossings,
+                                conflicts,
+                                sizes: s.iter().map(|b| decode(b)).collect(),
+                            })
+                        }
+                        _ => None,
+                    })
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a subdomain thread panicked"))
+            .collect()
+    });
+    let mut root = None;
+    for r in results {
+        if let Some(o) = r? {
+            root = Some(o);
+        }
+    }
+    Ok(root.expect("rank 0 gathers"))
+}

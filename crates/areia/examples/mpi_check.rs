@@ -105,7 +105,7 @@ where
         return ExitCode::SUCCESS;
     };
     debug_assert!(root);
-    let mut whole = Simulation::new(s.params, s.particles).expect("the whole system builds");
+    let mut whole = Simulation::new_by_id(s.params, s.particles).expect("the whole system builds");
     let t = Instant::now();
     whole.run(steps).expect("the whole system runs");
     let took_whole = t.elapsed().as_secs_f64();

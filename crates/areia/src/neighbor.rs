@@ -421,17 +421,22 @@ impl<D: Dim> CellGrid<D> {
         self.frozen_generation = None;
     }
 
-    /// The particle slots sorted by cell (flat index, then particle id),
-    /// mobile particles first, frozen ones after them: applied with
+    /// The particle slots sorted by cell (flat index, then slot), mobile
+    /// particles first, frozen ones after them: applied with
     /// [`Particles::permute`], it puts particles that are close in space
     /// close in memory.
-    ///
-    /// The order is a function of the positions and ids alone, not of the
-    /// slots the particles held before: any subset of the particles (a
-    /// subdomain with its ghosts) sorted on the same grid comes out in the
-    /// order the whole set has, restricted to it, so each particle meets
-    /// its contacts in the same order and its force sum has the same bits.
     pub fn spatial_order(&self, p: &Particles<D>) -> Vec<u32> {
+        self.spatial_order_with(p, false)
+    }
+
+    /// [`CellGrid::spatial_order`] with ties in a cell broken by particle
+    /// id instead of slot (`by_id`). That order is a function of the
+    /// positions and ids alone, not of the slots the particles held
+    /// before: any subset of the particles (a subdomain with its ghosts)
+    /// sorted on the same grid comes out in the order the whole set has,
+    /// restricted to it, so each particle meets its contacts in the same
+    /// order and its force sum has the same bits ([`crate::domain`]).
+    pub fn spatial_order_with(&self, p: &Particles<D>, by_id: bool) -> Vec<u32> {
         // frozen particles last (in cell order): they never move, so later
         // sorts leave them in place, and the force passes can stop at the
         // last mobile particle
@@ -441,7 +446,8 @@ impl<D: Dim> CellGrid<D> {
             .enumerate()
             .map(|(i, x)| {
                 let cell = self.flat(self.cell_coords(*x));
-                (p.frozen[i], cell, p.id[i], i as u32)
+                let tie = if by_id { p.id[i] } else { i as u64 };
+                (p.frozen[i], cell, tie, i as u32)
             })
             .collect();
         keyed.sort_unstable();
@@ -598,9 +604,9 @@ mod tests {
         p
     }
 
-    /// The cell sort depends on positions and ids only: the same particles
-    /// in another slot order, or a subset of them, come out in the same
-    /// (restricted) order of ids.
+    /// The cell sort by id depends on positions and ids only: the same
+    /// particles in another slot order, or a subset of them, come out in
+    /// the same (restricted) order of ids.
     fn spatial_order_is_a_function_of_position_and_id<D: Dim>() {
         let mut p = Particles::<D>::new();
         // a 7 x 5 block of particles with two per cell and ids out of cell order
@@ -618,18 +624,20 @@ mod tests {
         let ids = |p: &Particles<D>, order: &[u32]| -> Vec<u64> {
             order.iter().map(|&i| p.id[i as usize]).collect()
         };
-        let whole = ids(&p, &g.spatial_order(&p));
+        let whole = ids(&p, &g.spatial_order_with(&p, true));
         // the frozen particle last, the cells in order, ties by id
         assert_eq!(*whole.last().unwrap(), 4);
         // the same particles reversed in memory
         let rev: Vec<u32> = (0..p.len() as u32).rev().collect();
         let mut q = p.clone();
         q.permute(&rev);
-        assert_eq!(ids(&q, &g.spatial_order(&q)), whole);
+        assert_eq!(ids(&q, &g.spatial_order_with(&q, true)), whole);
+        // by slot, the reversed particles come out otherwise
+        assert_ne!(ids(&q, &g.spatial_order(&q)), whole);
         // a subset: every third particle
         let keep: Vec<bool> = (0..q.len()).map(|i| i % 3 == 0).collect();
         q.retain(&keep);
-        let sub = ids(&q, &g.spatial_order(&q));
+        let sub = ids(&q, &g.spatial_order_with(&q, true));
         let kept: std::collections::HashSet<u64> = q.id.iter().copied().collect();
         let restricted: Vec<u64> = whole.into_iter().filter(|i| kept.contains(i)).collect();
         assert_eq!(sub, restricted);

@@ -105,17 +105,14 @@ seed = 5
 /// The discharge rates (kg/s) over 0.5..0.7 s and 0.7..0.9 s (the bed
 /// formed, its top still far above the orifice) and the bed's bulk
 /// density (kg/m³) at 0.5 s, 1 to 4 cm above the floor.
-/// The mass flow rate over 0.5..0.7 s and 0.7..0.9 s (kg/s), the static
-/// bed's bulk density (kg/m³), and the grains discharged in each window.
-fn discharge(orifice: f64) -> (f64, f64, f64, [u64; 2]) {
+fn discharge(orifice: f64) -> (f64, f64, f64) {
     let mut sim = silo(orifice);
     let dt = sim.params().dt;
     let mut marks = Vec::new();
     let mut rho_b = 0.0;
     for t in [0.5, 0.7, 0.9] {
         sim.run(((t - sim.time()) / dt).round() as u64).unwrap();
-        let (count, mass) = sim.discharged()[0];
-        marks.push((sim.time(), mass, count));
+        marks.push((sim.time(), sim.discharged()[0].1));
         if t == 0.5 {
             // slabs of 1 cm: the bed between 1 and 4 cm above the floor
             let slabs = slab_stress(&sim, 2, 44).unwrap();
@@ -133,8 +130,7 @@ fn discharge(orifice: f64) -> (f64, f64, f64, [u64; 2]) {
             .all(|e| e.through == EscapeRoute::Outlet(0))
     );
     let rate = |a: usize, b: usize| (marks[b].1 - marks[a].1) / (marks[b].0 - marks[a].0);
-    let grains = [marks[1].2 - marks[0].2, marks[2].2 - marks[1].2];
-    (rate(0, 1), rate(1, 2), rho_b, grains)
+    (rate(0, 1), rate(1, 2), rho_b)
 }
 
 #[test]
@@ -166,25 +162,11 @@ fn a_3d_silo_with_a_mesh_floor_discharges_as_beverloo_says() {
     assert!((1.0..2.0).contains(&k), "k = {k}");
     assert!(resid < 0.02, "the 5/2 law misses an orifice by {resid}");
     // the rate does not depend on the fill height: the two windows
-    // (0.5..0.7 s, 0.7..0.9 s, the bed's top falling) agree within three
-    // standard errors of counting, sqrt(1/n1 + 1/n2) for n1 and n2 grains
-    // discharged (Poisson's, an upper bound for a silo's flow, which is
-    // more regular). Some 100-350 grains leave per window, so the standard
-    // error is 8-13 %: a bound on one realisation's difference (8.2 % at
-    // D = 0.03 before the cell sort's ties went by id, 23 % after, the
-    // same physics to round-off) would be about one standard error and
-    // fail on the next round-off change.
+    // (0.5..0.7 s, 0.7..0.9 s, the bed's top falling) within 8.2 %
     for (d, r) in sizes.iter().zip(&runs) {
-        let [n1, n2] = r.3;
-        let se = (1.0 / n1 as f64 + 1.0 / n2 as f64).sqrt();
-        let diff = (r.0 / r.1 - 1.0).abs();
-        eprintln!(
-            "D {d:.3}: windows differ by {diff:.3}, {:.2} standard errors ({n1}, {n2} grains)",
-            diff / se
-        );
         assert!(
-            diff < 3.0 * se,
-            "D = {d}: {} then {} kg/s ({n1}, {n2} grains)",
+            (r.0 / r.1 - 1.0).abs() < 0.12,
+            "D = {d}: {} then {} kg/s",
             r.0,
             r.1
         );

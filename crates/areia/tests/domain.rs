@@ -45,7 +45,7 @@ fn compare<D: Dim>(
 where
     D::Angular: std::fmt::Debug,
 {
-    let mut whole = Simulation::new(params.clone(), particles.clone()).unwrap();
+    let mut whole = Simulation::new_by_id(params.clone(), particles.clone()).unwrap();
     whole.run(steps).unwrap();
     assert!(
         whole.list_builds() > 1,

@@ -10,9 +10,12 @@
 //! **Why the results do not depend on the cut.** A particle's force is the
 //! sum of its contacts' forces in the order the pair list meets them, and
 //! the list follows the slot order, which a list build sets by cell and
-//! then id ([`crate::neighbor::CellGrid::spatial_order`]): a function of
-//! the positions and ids alone, on a grid that every subdomain shares
-//! (the whole box, one cell size). A subdomain with its ghosts holds every
+//! then id ([`crate::neighbor::CellGrid::spatial_order_with`]): a function
+//! of the positions and ids alone, on a grid that every subdomain shares
+//! (the whole box, one cell size). The undivided run it equals is
+//! [`Simulation::new_by_id`]'s (whose sort breaks ties so); a plain
+//! [`Simulation::new`] breaks them by slot and, after some thousands of
+//! steps of a chaotic flow, follows another realisation. A subdomain with its ghosts holds every
 //! partner its own particles can have (the ghost layer is `2 R_max + skin`
 //! thick), sorted as the whole system would sort them, so each owned
 //! particle meets the same contacts in the same order and its force has
@@ -335,8 +338,8 @@ struct Assembled<D: Dim> {
 
 /// One subdomain of a decomposed system: its [`Simulation`] (owned
 /// particles and ghosts), stepped in lockstep with the other ranks of its
-/// [`Comm`]; together they give the undivided system's particle states,
-/// bit for bit (see the module docs for why, and for what is not
+/// [`Comm`]; together they give the undivided system's particle states
+/// ([`Simulation::new_by_id`]), bit for bit (see the module docs for why, and for what is not
 /// supported yet).
 pub struct Rank<D: Dim, C: Comm> {
     comm: C,
@@ -449,7 +452,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let (mut parcels, _) = Self::parcels(&grid, width, &particles, &all, &ContactStore::new());
         let mine = std::mem::take(&mut parcels[comm.rank()]);
         let a = Self::assemble(vec![mine], particles.next_id());
-        let sim = Simulation::new_pinned(params, a.particles, Some(legacy));
+        let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true);
         let sim = agree(&comm, sim).map_err(SetupError::Decomposition)?;
         let n = comm.size();
         let mut rank = Self {

@@ -208,6 +208,9 @@ pub struct Simulation<D: Dim> {
     /// system when this is one subdomain of it ([`crate::domain`]), so
     /// that every subdomain takes the pass the whole would
     legacy_pin: Option<bool>,
+    /// the cell sort breaks ties by particle id, not by slot (the order a
+    /// decomposed run reproduces: [`Simulation::new_by_id`])
+    id_order: bool,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -215,21 +218,35 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        Self::new_pinned(params, particles, None)
+        Self::new_pinned(params, particles, None, false)
     }
 
-    /// [`Self::new`], with the materials condition of the pass choice given
+    /// [`Self::new`], with the list builds' cell sort breaking ties in a
+    /// cell by particle id rather than by slot
+    /// ([`crate::neighbor::CellGrid::spatial_order_with`]): a function of
+    /// the positions and ids alone, which a run cut into subdomains
+    /// ([`crate::domain`]) reproduces bit for bit. The physics is the same;
+    /// the sums are ordered differently, so a chaotic run follows another
+    /// realisation than [`Self::new`]'s after some thousands of steps.
+    pub fn new_by_id(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
+        Self::new_pinned(params, particles, None, true)
+    }
+
+    /// [`Self::new`] (or [`Self::new_by_id`]), with the materials
+    /// condition of the pass choice given
     /// (`legacy`: see [`Self::legacy_materials`]) rather than read off
     /// these particles: one subdomain of a decomposed system.
     pub(crate) fn new_pinned(
         params: SimParams<D>,
         particles: Particles<D>,
         legacy: Option<bool>,
+        id_order: bool,
     ) -> Result<Self, SetupError> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
         sim.legacy_pin = legacy;
+        sim.id_order = id_order;
         sim.move_walls(false);
         sim.move_bodies()
             .map_err(|e| SetupError::BadState(e.to_string()))?;
@@ -292,6 +309,7 @@ impl<D: Dim> Simulation<D> {
             omega_next: Vec::new(),
             tallies: Vec::new(),
             legacy_pin: None,
+            id_order: false,
         }
     }
 
@@ -1627,7 +1645,7 @@ impl<D: Dim> Simulation<D> {
         if let Search::CellGrid(grid) = &self.search
             && skin > 0.0
         {
-            let order = grid.spatial_order(&self.particles);
+            let order = grid.spatial_order_with(&self.particles, self.id_order);
             if order.iter().enumerate().any(|(i, &k)| k as usize != i) {
                 self.particles.permute(&order);
                 self.aux.visit(&mut Permute(&order));

@@ -612,10 +612,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let escaped = self.collect_escapes();
         let rebuild = self.comm.any(stale || escaped_here > 0);
         let store = if rebuild {
-            let store = half
-                .store
-                .take()
-                .unwrap_or_else(|| self.sim.stash_for_rebuild());
+            let store = half.store.take().unwrap_or_else(|| self.sim.stash());
             Some(self.exchange(store))
         } else {
             None
@@ -774,7 +771,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// others sent it. Returns the histories for its list build.
     fn exchange(&mut self, store: ContactStore<D::Vector>) -> ContactStore<D::Vector> {
         let me = self.comm.rank();
-        self.sim.wrap_positions();
+        self.sim.wrap();
         let (out, owners) = Self::parcels(
             &self.grid,
             self.width,

@@ -234,7 +234,7 @@ impl<D: Dim> Simulation<D> {
 
     /// [`Self::new`] (or [`Self::new_by_id`]), with the materials
     /// condition of the pass choice given
-    /// (`legacy`: see [`Self::legacy_materials`]) rather than read off
+    /// (`legacy`: see [`legacy_materials`]) rather than read off
     /// these particles: one subdomain of a decomposed system.
     pub(crate) fn new_pinned(
         params: SimParams<D>,
@@ -932,7 +932,7 @@ impl<D: Dim> Simulation<D> {
         let mut half = self.step_begin()?;
         let stale = half.stale;
         let escaped = self.step_escapes(&mut half, stale);
-        let rebuild = half.stale || escaped > 0;
+        let rebuild = stale || escaped > 0;
         let store = half.store.take();
         self.step_end(half, rebuild, store.as_ref(), escaped)
     }
@@ -1437,17 +1437,12 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Which scatter pass the particles and laws take.
-    /// True when the particles and walls use the report's two materials
-    /// (0 for mobile particles, 1 for frozen ones and walls): one of the
-    /// conditions of the frictionless pass.
-    fn legacy_materials(&self) -> bool {
-        legacy_materials(&self.params, &self.particles)
-    }
-
     fn choose_kernel(&self) -> Kernel {
         let prm = &self.params;
         let laws = &prm.laws;
-        let legacy_materials = self.legacy_pin.unwrap_or_else(|| self.legacy_materials());
+        let legacy_materials = self
+            .legacy_pin
+            .unwrap_or_else(|| legacy_materials(prm, &self.particles));
         let moving = prm
             .walls
             .iter()
@@ -1465,8 +1460,8 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Moves particles that left through a periodic face back in (their
-    /// `unwrap` records the shift).
-    fn wrap(&mut self) {
+    /// `unwrap` records the shift); a list build does this first.
+    pub(crate) fn wrap(&mut self) {
         let per = self.params.periodicity();
         if !per.any() {
             return;
@@ -1682,26 +1677,15 @@ impl<D: Dim> Simulation<D> {
         self.resize_aux(self.particles.len(), true, rot);
     }
 
-    /// Moves particles that left through a periodic face back into the box
-    /// (as a list build does first).
-    pub(crate) fn wrap_positions(&mut self) {
-        self.wrap();
-    }
-
     /// The escapes logged so far, for a decomposed run to take those of
     /// its own particles.
     pub(crate) fn escapes_mut(&mut self) -> &mut Vec<Escape<D::Vector>> {
         &mut self.escapes
     }
 
-    /// The contact histories by ids, as a list build takes them.
-    pub(crate) fn stash_for_rebuild(&self) -> ContactStore<D::Vector> {
-        self.stash()
-    }
-
     /// The current contact histories, keyed by particle ids, for a list
     /// build (open contacts forgotten, as LIGGGHTS does).
-    fn stash(&self) -> ContactStore<D::Vector> {
+    pub(crate) fn stash(&self) -> ContactStore<D::Vector> {
         self.stash_with(false)
     }
 

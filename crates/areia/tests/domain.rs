@@ -12,6 +12,7 @@ use std::path::Path;
 
 use areia::domain::run_in_threads;
 use areia::prelude::*;
+use areia::sim::Energies;
 use areia::scenario::{AnyScenario, load_str};
 
 fn scenario(name: &str, edits: &[(&str, &str)]) -> String {
@@ -46,7 +47,15 @@ where
     D::Angular: std::fmt::Debug,
 {
     let mut whole = Simulation::new_by_id(params.clone(), particles.clone()).unwrap();
-    whole.run(steps).unwrap();
+    // the diagnostics rows run_in_threads takes
+    let every = (steps / 10).max(1);
+    let mut rows = vec![whole.sample()];
+    for k in 1..=steps {
+        whole.step().unwrap();
+        if k % every == 0 || k == steps {
+            rows.push(whole.sample());
+        }
+    }
     assert!(
         whole.list_builds() > 1,
         "the list was rebuilt during the run"
@@ -76,10 +85,57 @@ where
             "grid {counts:?}: particles crossed between subdomains"
         );
         assert_eq!(d.conflicts, 0, "grid {counts:?}: no history differed");
+        assert_eq!(d.samples.len(), rows.len());
+        let mut worst: f64 = 0.0;
+        for (a, b) in d.samples.iter().zip(&rows) {
+            let at = format!("grid {counts:?}, step {}", b.step);
+            assert_eq!(a.step, b.step);
+            assert_eq!(a.time.to_bits(), b.time.to_bits(), "{at}: time");
+            assert_eq!(a.contacts, b.contacts, "{at}: contacts");
+            assert_eq!(a.particles, b.particles, "{at}: particles");
+            assert_eq!(a.escaped, b.escaped, "{at}: escapes");
+            let o = (a.max_overlap.to_bits(), a.max_overlap_rel.to_bits());
+            let w = (b.max_overlap.to_bits(), b.max_overlap_rel.to_bits());
+            assert_eq!(o, w, "{at}: largest overlaps");
+            let (x, y) = (ledger(&a.energies), ledger(&b.energies));
+            // every term against the row's largest
+            let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (k, (u, v)) in x.iter().zip(&y).enumerate() {
+                worst = worst.max((u - v).abs() / scale);
+                assert!(
+                    (u - v).abs() <= LEDGER_TOL * scale,
+                    "{at}: ledger term {k}: {u:e} summed over subdomains, {v:e} undivided"
+                );
+            }
+        }
+        eprintln!("grid {counts:?}: ledger terms within {worst:.2e} of the row's largest");
         summary.push((d.crossings, escapes.len()));
     }
     summary
 }
+
+/// The ledger's terms, in [`Energies`]' order.
+fn ledger(e: &Energies) -> [f64; 12] {
+    [
+        e.kinetic,
+        e.potential,
+        e.elastic,
+        e.dissipated,
+        e.rotational,
+        e.tangential,
+        e.rolling,
+        e.friction,
+        e.rolling_dissipated,
+        e.removed,
+        e.wall_work,
+        e.inserted,
+    ]
+}
+
+/// The subdomains' ledgers add up to the undivided run's within this
+/// share of the row's largest term: the same sums taken in another order
+/// (measured: at most 4.9e-15 over the cases here).
+const LEDGER_TOL: f64 = 2e-14;
 
 fn setup2(text: &str) -> areia::scenario::Setup<D2> {
     let AnyScenario::D2(s) = load_str(text, "domain", Path::new(".")).unwrap() else {

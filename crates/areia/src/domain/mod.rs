@@ -44,7 +44,7 @@ use crate::contact::store::ContactStore;
 use crate::integrate::Integrator;
 use crate::math::{Angular, Dim, Vector};
 use crate::particles::Particles;
-use crate::sim::{Escape, SearchKind, SetupError, SimParams, Simulation, StepReport};
+use crate::sim::{Escape, Sample, SearchKind, SetupError, SimParams, Simulation, StepReport};
 
 #[cfg(feature = "mpi")]
 mod mpi_comm;
@@ -346,9 +346,10 @@ pub struct Rank<D: Dim, C: Comm> {
     grid: Grid<D::Vector>,
     /// the ghost layer's thickness, 2 R_max + skin (m)
     width: f64,
+    /// its particles and ghosts; the ids this subdomain owns (the other
+    /// particles are ghosts) are the simulation's counted ones, its ledger
+    /// its own share of the whole system's
     sim: Simulation<D>,
-    /// the ids this subdomain owns (the other particles are ghosts)
-    owned: FxHashSet<u64>,
     /// per rank: the ids of the owned particles it holds as ghosts, and of
     /// the ghosts it owns here, in id order
     send_ids: Vec<Vec<u64>>,
@@ -452,7 +453,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let (mut parcels, _) = Self::parcels(&grid, width, &particles, &all, &ContactStore::new());
         let mine = std::mem::take(&mut parcels[comm.rank()]);
         let a = Self::assemble(vec![mine], particles.next_id());
-        let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true);
+        let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true, Some(a.owned));
         let sim = agree(&comm, sim).map_err(SetupError::Decomposition)?;
         let n = comm.size();
         let mut rank = Self {
@@ -460,7 +461,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             grid,
             width,
             sim,
-            owned: a.owned,
             send_ids: vec![Vec::new(); n],
             recv_ids: vec![Vec::new(); n],
             send: vec![Vec::new(); n],
@@ -476,7 +476,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 continue;
             }
             for (i, &id) in parcel.particles.id.iter().enumerate() {
-                if !parcel.owned[i] && rank.owned.contains(&id) {
+                if !parcel.owned[i] && rank.owned().contains(&id) {
                     rank.send_ids[d].push(id);
                 }
             }
@@ -492,12 +492,17 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 }
             }
         }
-        owners.extend(rank.owned.iter().map(|&id| (id, rank.comm.rank())));
+        owners.extend(rank.owned().iter().map(|&id| (id, rank.comm.rank())));
         rank.recv_ids = rank.ghost_sources(&owners);
         rank.collect_escapes();
         rank.map_slots();
         rank.refresh_ghosts();
         Ok(rank)
+    }
+
+    /// The ids of the particles this subdomain owns.
+    fn owned(&self) -> &FxHashSet<u64> {
+        self.sim.counted.as_ref().expect("a subdomain counts its own")
     }
 
     /// The subdomain grid.
@@ -525,8 +530,8 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// The particles this subdomain owns and its ghosts.
     pub fn size(&self) -> (usize, usize) {
         (
-            self.owned.len(),
-            self.sim.particles.len() - self.owned.len(),
+            self.owned().len(),
+            self.sim.particles.len() - self.owned().len(),
         )
     }
 
@@ -540,7 +545,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     pub fn owned_particles(&self) -> Particles<D> {
         let p = &self.sim.particles;
         let mut slots: Vec<(u64, usize)> = (0..p.len())
-            .filter(|&i| self.owned.contains(&p.id[i]))
+            .filter(|&i| self.owned().contains(&p.id[i]))
             .map(|i| (p.id[i], i))
             .collect();
         slots.sort_unstable();
@@ -591,6 +596,48 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         )
     }
 
+    /// The whole system's diagnostics row, on rank 0 (`None` on the
+    /// others); collective. Each rank's ledger holds its own particles'
+    /// share (their energies and walls, and the pairs whose first particle
+    /// in the list's order is theirs: every contact in one subdomain), so
+    /// the counts and largest overlaps are the undivided run's exactly and
+    /// the energies are its sums taken in another order (the same to
+    /// round-off). Resets the interval's overlap maxima, as
+    /// [`Simulation::sample`] does.
+    pub fn sample(&mut self) -> Option<Sample> {
+        let mut s = self.sim.sample();
+        let p = &self.sim.particles;
+        let owned = self.owned();
+        s.particles = (0..p.len())
+            .filter(|&i| !p.frozen[i] && owned.contains(&p.id[i]))
+            .count();
+        s.escaped = self.escapes.len();
+        let got = self.to_root(encode(&s))?;
+        let mut all = got.iter().map(|b| decode::<Sample>(b));
+        let mut sum = all.next().expect("rank 0's");
+        for o in all {
+            let (e, f) = (&mut sum.energies, o.energies);
+            e.kinetic += f.kinetic;
+            e.potential += f.potential;
+            e.elastic += f.elastic;
+            e.dissipated += f.dissipated;
+            e.rotational += f.rotational;
+            e.tangential += f.tangential;
+            e.rolling += f.rolling;
+            e.friction += f.friction;
+            e.rolling_dissipated += f.rolling_dissipated;
+            e.removed += f.removed;
+            e.wall_work += f.wall_work;
+            e.inserted += f.inserted;
+            sum.max_overlap = sum.max_overlap.max(o.max_overlap);
+            sum.max_overlap_rel = sum.max_overlap_rel.max(o.max_overlap_rel);
+            sum.contacts += o.contacts;
+            sum.particles += o.particles;
+            sum.escaped += o.escaped;
+        }
+        Some(sum)
+    }
+
     /// Sends `mine` to rank 0, which gets every rank's (by rank).
     fn to_root(&self, mine: Vec<u8>) -> Option<Vec<Vec<u8>>> {
         let n = self.comm.size();
@@ -638,16 +685,18 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// owns into its log (in id order); those of ghosts are dropped (their
     /// owners log them). Returns how many were added.
     fn collect_escapes(&mut self) -> usize {
+        let mut owned = self.sim.counted.take().expect("a subdomain counts its own");
         let mut new: Vec<Escape<D::Vector>> = self
             .sim
             .escapes_mut()
             .drain(..)
-            .filter(|e| self.owned.contains(&e.id))
+            .filter(|e| owned.contains(&e.id))
             .collect();
         new.sort_by_key(|e| e.id);
         for e in &new {
-            self.owned.remove(&e.id);
+            owned.remove(&e.id);
         }
+        self.sim.counted = Some(owned);
         let n = new.len();
         self.escapes.extend(new);
         n
@@ -758,7 +807,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let mut ids: Vec<u64> = self.sim.particles.id.clone();
         ids.sort_unstable();
         for id in ids {
-            if !self.owned.contains(&id) {
+            if !self.owned().contains(&id) {
                 recv[owners[&id]].push(id);
             }
         }
@@ -776,7 +825,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             &self.grid,
             self.width,
             &self.sim.particles,
-            &self.owned,
+            self.owned(),
             &store,
         );
         self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
@@ -799,7 +848,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let a = Self::assemble(parcels, next_id);
         self.conflicts += a.conflicts;
         self.sim.replace_particles(a.particles);
-        self.owned = a.owned;
+        self.sim.counted = Some(a.owned);
         self.recv_ids = self.ghost_sources(&owners);
         a.store
     }
@@ -902,6 +951,9 @@ pub struct Outcome<D: Dim> {
     pub conflicts: u64,
     /// Per rank: owned particles and ghosts at the end.
     pub sizes: Vec<(usize, usize)>,
+    /// The whole system's diagnostics ([`Rank::sample`]) at the start and
+    /// every `max(steps / 10, 1)` steps, and at the end.
+    pub samples: Vec<Sample>,
 }
 
 /// Runs the system of `params` and `particles` for `steps` steps cut into
@@ -921,7 +973,14 @@ pub fn run_in_threads<D: Dim>(
                 scope.spawn(move || {
                     let mut rank = Rank::new(comm, params.clone(), particles.clone(), Some(counts))
                         .map_err(|e| e.to_string())?;
-                    rank.run(steps)?;
+                    let every = (steps / 10).max(1);
+                    let mut samples: Vec<Sample> = rank.sample().into_iter().collect();
+                    for k in 1..=steps {
+                        rank.step()?;
+                        if k % every == 0 || k == steps {
+                            samples.extend(rank.sample());
+                        }
+                    }
                     let sizes = rank.to_root(encode(&rank.size()));
                     let p = rank.gather_particles();
                     let e = rank.gather_escapes();
@@ -934,6 +993,7 @@ pub fn run_in_threads<D: Dim>(
                                 crossings,
                                 conflicts,
                                 sizes: s.iter().map(|b| decode(b)).collect(),
+                                samples,
                             })
                         }
                         _ => None,

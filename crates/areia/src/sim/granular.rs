@@ -23,7 +23,7 @@
 
 use super::Tally;
 use super::ledger::Partner;
-use super::passes::{Next, TALLY_BLOCK};
+use super::passes::Next;
 use crate::contact::ContactLaw;
 use crate::contact::store::History;
 use crate::math::{Angular, Vector};
@@ -314,6 +314,9 @@ pub(super) struct Granular<'a, V: Vector> {
     /// take the AVX2 copy of the pass where the CPU has it
     /// ([`crate::simd`]; the same bits either way)
     pub avx2: bool,
+    /// particles per tally block ([`super::passes::TALLY_BLOCK`], or 1 for
+    /// a subdomain)
+    pub block: usize,
 }
 
 /// What the pass reads of the moving rigid bodies.
@@ -975,8 +978,8 @@ impl<V: Vector> Granular<'_, V> {
         let (kick, vv, next) = (s.kick, s.vv, s.next);
         for (b, tally) in tallies.iter_mut().enumerate() {
             let mut tl = Tally::default();
-            let start = b * TALLY_BLOCK;
-            let end = (start + TALLY_BLOCK).min(nr);
+            let start = b * s.block;
+            let end = (start + s.block).min(nr);
             let (k0, k1) = (offsets[start] as usize, offsets[end] as usize);
             for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
                 let (i, j) = (i as usize, j as usize);

@@ -211,6 +211,14 @@ pub struct Simulation<D: Dim> {
     /// the cell sort breaks ties by particle id, not by slot (the order a
     /// decomposed run reproduces: [`Simulation::new_by_id`])
     id_order: bool,
+    /// particles per tally block of the scatter pass: [`TALLY_BLOCK`], or
+    /// 1 in a subdomain, whose ledger takes only its own particles' blocks
+    tally_block: usize,
+    /// a subdomain's own particles (by id): its ledger counts their
+    /// energies, their walls and the pairs whose first particle is one of
+    /// them (the pair's block), so that the subdomains' ledgers add up to
+    /// the whole system's; `None`: every particle
+    pub(crate) counted: Option<rustc_hash::FxHashSet<u64>>,
 }
 
 impl<D: Dim> Simulation<D> {
@@ -218,7 +226,7 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        Self::new_pinned(params, particles, None, false)
+        Self::new_pinned(params, particles, None, false, None)
     }
 
     /// [`Self::new`], with the list builds' cell sort breaking ties in a
@@ -229,7 +237,7 @@ impl<D: Dim> Simulation<D> {
     /// the sums are ordered differently, so a chaotic run follows another
     /// realisation than [`Self::new`]'s after some thousands of steps.
     pub fn new_by_id(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        Self::new_pinned(params, particles, None, true)
+        Self::new_pinned(params, particles, None, true, None)
     }
 
     /// [`Self::new`] (or [`Self::new_by_id`]), with the materials
@@ -241,12 +249,17 @@ impl<D: Dim> Simulation<D> {
         particles: Particles<D>,
         legacy: Option<bool>,
         id_order: bool,
+        counted: Option<rustc_hash::FxHashSet<u64>>,
     ) -> Result<Self, SetupError> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
         let mut sim = Self::assemble(params, particles, search, cell_size);
         sim.legacy_pin = legacy;
         sim.id_order = id_order;
+        if counted.is_some() {
+            sim.tally_block = 1;
+        }
+        sim.counted = counted;
         sim.move_walls(false);
         sim.move_bodies()
             .map_err(|e| SetupError::BadState(e.to_string()))?;
@@ -310,6 +323,8 @@ impl<D: Dim> Simulation<D> {
             tallies: Vec::new(),
             legacy_pin: None,
             id_order: false,
+            tally_block: TALLY_BLOCK,
+            counted: None,
         }
     }
 
@@ -875,6 +890,12 @@ impl<D: Dim> Simulation<D> {
         (kinetic, rotational, potential)
     }
 
+    /// True when the ledger counts particle `id` (every particle, but in
+    /// a subdomain its own only).
+    fn counts(&self, id: u64) -> bool {
+        self.counted.as_ref().is_none_or(|c| c.contains(&id))
+    }
+
     /// The energy ledger of the current state.
     pub fn energies(&self) -> Energies {
         let p = &self.particles;
@@ -884,7 +905,7 @@ impl<D: Dim> Simulation<D> {
         let mut rotational = 0.0;
         let rot = self.kernel == Kernel::Granular || p.omega.iter().any(|w| *w != D::Angular::ZERO);
         for i in 0..p.len() {
-            if p.frozen[i] {
+            if p.frozen[i] || !self.counts(p.id[i]) {
                 continue;
             }
             if rot || !self.custom.is_empty() {
@@ -1377,8 +1398,10 @@ impl<D: Dim> Simulation<D> {
                 } else {
                     p.vel[i]
                 };
-                let (k, r, u) = self.particle_energy(i, v);
-                energy += k + r + u;
+                if self.counts(p.id[i]) {
+                    let (k, r, u) = self.particle_energy(i, v);
+                    energy += k + r + u;
+                }
                 self.escapes.push(Escape {
                     id: p.id[i],
                     step: self.step,
@@ -1819,7 +1842,8 @@ impl<D: Dim> Simulation<D> {
             vv,
         };
         if parallel(n) {
-            let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
+            let threads = RANGES_PER_THREAD * rayon::current_num_threads();
+            let len = passes::range_len(n, threads, TALLY_BLOCK);
             let xv = pos[..n].par_chunks_mut(len).zip(vel.par_chunks_mut(len));
             xv.zip(force.par_chunks_mut(len))
                 .enumerate()
@@ -1916,8 +1940,8 @@ impl<D: Dim> Simulation<D> {
         // the list is up to date here, and so is `active`
         let n = self.active;
         let next = self.next_kind();
-        self.tallies
-            .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
+        let block = self.tally_block;
+        self.tallies.resize(n.div_ceil(block), Tally::default());
         let Particles {
             pos,
             vel,
@@ -1943,13 +1967,15 @@ impl<D: Dim> Simulation<D> {
             next,
             x_prev: &self.aux.x_prev,
             avx2: self.avx2_pass,
+            block,
         };
         let damped = [self.params.particle_law(), self.params.wall_law()]
             .iter()
             .any(|l| l.is_damped() || l.repulsive_only);
         let f_damp = &mut self.aux.f_damp;
         if parallel(n) {
-            let len = passes::range_len(n, RANGES_PER_THREAD * rayon::current_num_threads());
+            let threads = RANGES_PER_THREAD * rayon::current_num_threads();
+            let len = passes::range_len(n, threads, block);
             // the frozen tail is not visited: it keeps its (zero) velocities
             self.vel_next.resize(vel.len(), D::Vector::ZERO);
             self.vel_next[n..].copy_from_slice(&vel[n..]);
@@ -1958,7 +1984,7 @@ impl<D: Dim> Simulation<D> {
                 .par_chunks_mut(len)
                 .zip(f_damp[..n].par_chunks_mut(len));
             ff.zip(self.vel_next[..n].par_chunks_mut(len))
-                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
+                .zip(self.tallies.par_chunks_mut(len / block))
                 .enumerate()
                 .for_each(|(r, (((f, fd), out), t))| {
                     let lo = r * len;
@@ -1993,11 +2019,24 @@ impl<D: Dim> Simulation<D> {
         }
     }
 
-    /// Adds the blocks' sums in order and keeps the step's totals.
+    /// Adds the blocks' sums in order and keeps the step's totals (of a
+    /// subdomain: the blocks, one particle each, of its own particles).
     fn merge_tallies(&mut self) -> Tally {
         let mut t = Tally::default();
-        for b in &self.tallies {
-            t.merge(b);
+        match &self.counted {
+            None => {
+                for b in &self.tallies {
+                    t.merge(b);
+                }
+            }
+            Some(own) => {
+                let id = &self.particles.id;
+                for (b, tally) in self.tallies.iter().enumerate() {
+                    if own.contains(&id[b]) {
+                        t.merge(tally);
+                    }
+                }
+            }
         }
         self.elastic = t.elastic;
         self.springs = [t.tangential, t.rolling];
@@ -2019,7 +2058,8 @@ impl<D: Dim> Simulation<D> {
         } else {
             self.particles.len()
         };
-        let nb = n.div_ceil(TALLY_BLOCK);
+        let block = self.tally_block;
+        let nb = n.div_ceil(block);
         self.tallies.resize(nb, Tally::default());
         let shifts = self.params.periodicity().shifts();
         let next = self.next_kind();
@@ -2091,11 +2131,12 @@ impl<D: Dim> Simulation<D> {
             avx2: self.avx2_pass,
             wall_steps: &self.wall_steps,
             bodies: (!self.params.bodies.is_empty()).then_some(&bodies),
+            block,
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
             let cuts = general_ranges(n, list.span(), rayon::current_num_threads());
-            let len = passes::range_len(n, cuts);
+            let len = passes::range_len(n, cuts, block);
             let ranges = n.div_ceil(len);
             self.vel_next.resize(vel.len(), D::Vector::ZERO);
             self.vel_next[n..].copy_from_slice(&vel[n..]);
@@ -2118,7 +2159,7 @@ impl<D: Dim> Simulation<D> {
                 .zip(t_tan[..n].par_chunks_mut(len))
                 .zip(self.vel_next[..n].par_chunks_mut(len))
                 .zip(self.omega_next[..n].par_chunks_mut(len))
-                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
+                .zip(self.tallies.par_chunks_mut(len / block))
                 .zip(hist_out.par_iter_mut())
                 .zip(wall_out.par_iter_mut());
             chunks.enumerate().for_each(

@@ -52,10 +52,11 @@ use crate::wall::Wall;
 pub const TALLY_BLOCK: usize = 256;
 
 /// Length of each thread's range of particles (a whole number of tally
-/// blocks) when `n` particles are shared by `threads` threads.
-pub(super) fn range_len(n: usize, threads: usize) -> usize {
-    let blocks = n.div_ceil(TALLY_BLOCK).max(1);
-    blocks.div_ceil(threads.max(1)) * TALLY_BLOCK
+/// blocks of `block` particles) when `n` particles are shared by
+/// `threads` threads.
+pub(super) fn range_len(n: usize, threads: usize, block: usize) -> usize {
+    let blocks = n.div_ceil(block).max(1);
+    blocks.div_ceil(threads.max(1)) * block
 }
 
 /// Read and write access to the velocities during the scatter pass.
@@ -155,6 +156,9 @@ pub(super) struct Scatter<'a, V, L> {
     /// Take the AVX2 copy of the pass where the CPU has it
     /// ([`crate::simd`]; the same bits either way).
     pub avx2: bool,
+    /// Particles per tally block: [`TALLY_BLOCK`], or 1 for a subdomain,
+    /// whose ledger counts its own particles' blocks only.
+    pub block: usize,
 }
 
 /// The force of one pair on its first particle, with its dashpot part.
@@ -340,8 +344,8 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let dt = s.dt;
         for (b, tally) in tallies.iter_mut().enumerate() {
             let mut t = Tally::default();
-            let start = b * TALLY_BLOCK;
-            let end = (start + TALLY_BLOCK).min(nr);
+            let start = b * s.block;
+            let end = (start + s.block).min(nr);
             // the block's own pairs in list order, in one flat loop (no
             // inner loop per particle whose varying trip count the branch
             // predictor misses)
@@ -763,6 +767,7 @@ mod tests {
             next: Next::Verlet,
             x_prev: &x_prev,
             avx2: true,
+            block: TALLY_BLOCK,
         };
         let central = Scatter {
             kick: None,

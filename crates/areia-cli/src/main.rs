@@ -15,6 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 mod folder;
 
 use areia::checkpoint::{AnyCheckpoint, Checkpoint};
+use areia::domain::Comm;
 use areia::run::{RunTally, Summary, run_resumed, run_with};
 use areia::scenario::{AnyScenario, Setup, load_file_with, load_str};
 use areia::sim::SimState;
@@ -155,6 +156,30 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // without a handler (none can be installed) Ctrl-C just ends the process
     let _ = ctrlc::set_handler(on_signal);
+    // under `mpirun -np N` this process is one of N subdomains (N = 1
+    // too: every N gives the same particles); MPI is finalised when
+    // `world` drops, as main returns
+    #[cfg(feature = "mpi")]
+    let world = areia::domain::MpiComm::init();
+    #[cfg(feature = "mpi")]
+    let world: Option<&dyn Comm> = world
+        .as_ref()
+        .filter(|w| w.size() > 1 || under_launcher())
+        .map(|w| w as &dyn Comm);
+    #[cfg(not(feature = "mpi"))]
+    let world: Option<&dyn Comm> = None;
+    if let Some(w) = world {
+        let run = matches!(cli.command, None | Some(Command::Run { .. }));
+        if !run {
+            if w.rank() == 0 {
+                eprintln!(
+                    "error: under mpirun with {} processes only `areia run` is decomposed; run this command on one process",
+                    w.size()
+                );
+            }
+            return ExitCode::from(2);
+        }
+    }
     match cli.command {
         None => {
             eprintln!(
@@ -165,7 +190,14 @@ fn main() -> ExitCode {
                 "<embedded block_drop.toml>",
                 Path::new("."),
             ) {
-                Ok(s) => start(s, DEFAULT_SCENARIO, Path::new("areia-out"), true, false),
+                Ok(s) => start(
+                    s,
+                    DEFAULT_SCENARIO,
+                    Path::new("areia-out"),
+                    true,
+                    false,
+                    world,
+                ),
                 Err(e) => invalid(&e),
             }
         }
@@ -181,7 +213,7 @@ fn main() -> ExitCode {
                 return code;
             }
             match load_file_with(&scenario, &sets) {
-                Ok((s, text)) => start(s, &text, &out, force, quiet),
+                Ok((s, text)) => start(s, &text, &out, force, quiet, world),
                 Err(e) => invalid(&e),
             }
         }
@@ -338,29 +370,70 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
 }
 
 fn invalid(e: &areia::scenario::ScenarioError) -> ExitCode {
-    eprintln!("error: {e}");
+    // of several processes, rank 0 says it
+    #[cfg(feature = "mpi")]
+    let quiet = ["OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"]
+        .iter()
+        .filter_map(|v| std::env::var(v).ok())
+        .any(|r| r != "0");
+    #[cfg(not(feature = "mpi"))]
+    let quiet = false;
+    if !quiet {
+        eprintln!("error: {e}");
+    }
     ExitCode::from(2)
 }
 
-fn start(s: AnyScenario, text: &str, out: &Path, force: bool, quiet: bool) -> ExitCode {
-    if folder::holds_run(out) && !force {
-        eprintln!(
-            "error: {} already holds a run; use --force to replace it or --out for another folder",
-            out.display()
-        );
-        return ExitCode::from(2);
-    }
-    // a folder holds one run: the previous run's files go first
-    if let Err(e) = folder::clear(out)
-        .and_then(|_| std::fs::create_dir_all(out))
-        .and_then(|_| std::fs::write(out.join("scenario.toml"), text))
+/// True when an MPI launcher (`mpirun`, `mpiexec`, `srun`) started this
+/// process: Open MPI, MPICH and PMIx set these.
+#[cfg(feature = "mpi")]
+fn under_launcher() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some())
+}
+
+fn start(
+    s: AnyScenario,
+    text: &str,
+    out: &Path,
+    force: bool,
+    quiet: bool,
+    world: Option<&dyn Comm>,
+) -> ExitCode {
+    let prepare = || {
+        if folder::holds_run(out) && !force {
+            eprintln!(
+                "error: {} already holds a run; use --force to replace it or --out for another folder",
+                out.display()
+            );
+            return Err(ExitCode::from(2));
+        }
+        // a folder holds one run: the previous run's files go first
+        if let Err(e) = folder::clear(out)
+            .and_then(|_| std::fs::create_dir_all(out))
+            .and_then(|_| std::fs::write(out.join("scenario.toml"), text))
+        {
+            eprintln!("error: cannot write to {}: {e}", out.display());
+            return Err(ExitCode::from(1));
+        }
+        Ok(())
+    };
+    // of several processes, rank 0 prepares the folder and every rank
+    // learns whether it could
+    let root = world.is_none_or(|w| w.rank() == 0);
+    let ready = if root { prepare() } else { Ok(()) };
+    if let Some(w) = world
+        && w.any(ready.is_err())
     {
-        eprintln!("error: cannot write to {}: {e}", out.display());
-        return ExitCode::from(1);
+        return ready.err().unwrap_or(ExitCode::from(2));
     }
-    match s {
-        AnyScenario::D2(s) => go(s, None, out, quiet),
-        AnyScenario::D3(s) => go(s, None, out, quiet),
+    if let Err(code) = ready {
+        return code;
+    }
+    match (s, world) {
+        (AnyScenario::D2(s), w) => go(s, None, out, quiet, w),
+        (AnyScenario::D3(s), w) => go(s, None, out, quiet, w),
     }
 }
 
@@ -405,7 +478,7 @@ fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool) -> ExitCode {
         state.step(),
         setup.steps
     );
-    go(setup, Some((state, tally)), out, quiet)
+    go(setup, Some((state, tally)), out, quiet, None)
 }
 
 /// The parts, most important first, that fit in `width` columns, joined
@@ -458,13 +531,18 @@ fn unix_now() -> u64 {
         .unwrap_or(0)
 }
 
+/// Runs `s` (from `from` if resumed) into `out`; `world`: one of several
+/// processes, each a subdomain, rank 0 the one that writes and reports.
 fn go<D: Dim>(
     s: Setup<D>,
     from: Option<(SimState<D>, RunTally)>,
     out: &Path,
     quiet: bool,
+    world: Option<&dyn Comm>,
 ) -> ExitCode {
-    for w in &s.warnings {
+    let root = world.is_none_or(|w| w.rank() == 0);
+    let quiet = quiet || !root;
+    for w in s.warnings.iter().filter(|_| root) {
         eprintln!("warning: {w}");
     }
     let started = unix_now();
@@ -556,25 +634,41 @@ fn go<D: Dim>(
         )
     };
     // a folder whose run was killed says so: no summary, status "running"
-    let _ = std::fs::remove_file(out.join("summary.txt"));
-    if let Err(e) = std::fs::create_dir_all(out)
-        .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest("running", "")))
-    {
+    let written = if root {
+        let _ = std::fs::remove_file(out.join("summary.txt"));
+        std::fs::create_dir_all(out)
+            .and_then(|_| std::fs::write(out.join("manifest.toml"), manifest("running", "")))
+    } else {
+        Ok(())
+    };
+    let failed = written.is_err();
+    if let Err(e) = written {
         eprintln!("error: cannot write to {}: {e}", out.display());
+    }
+    if world.map_or(failed, |w| w.any(failed)) {
         return ExitCode::from(1);
     }
     IN_RUN.store(true, Ordering::SeqCst);
-    let res = match from {
-        None => run_with(s, None, Some(out), Some(&STOP), progress),
-        Some((state, tally)) => run_resumed(s, state, tally, Some(out), Some(&STOP), progress),
+    let res = match (from, world) {
+        (None, None) => run_with(s, None, Some(out), Some(&STOP), progress).map(Some),
+        (Some((state, tally)), _) => {
+            run_resumed(s, state, tally, Some(out), Some(&STOP), progress).map(Some)
+        }
+        (None, Some(w)) => {
+            areia::domain::run_decomposed(s, w, None, Some(out), Some(&STOP), progress)
+        }
     };
     if tty && !quiet {
         eprintln!();
     }
     let summary: Summary = match res {
-        Ok(s) => s,
+        Ok(Some(s)) => s,
+        // another rank than 0: rank 0 reports
+        Ok(None) => return ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            if root {
+                eprintln!("error: {e}");
+            }
             return ExitCode::from(1);
         }
     };

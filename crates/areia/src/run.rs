@@ -571,94 +571,9 @@ fn run_loop<D: Dim>(
         }
         Ok(())
     };
-    let mut video: Option<Video> = None;
-    let mut notes: Vec<String> = Vec::new();
-    let color_range = std::cell::Cell::new(files.style.range);
-    let pictures = |sim: &Simulation<D>,
-                    video: &mut Option<Video>,
-                    notes: &mut Vec<String>|
-     -> std::io::Result<()> {
-        let (Some(dir), Some(every)) = (out, files.frames_every) else {
-            return Ok(());
-        };
-        let s = sim.step_count();
-        if s % every != 0 {
-            return Ok(());
-        }
-        let prm = sim.params();
-        let mut style = files.style.clone();
-        style.range = color_range.get();
-        let scene = render::scene(
-            &sim.particles,
-            prm.box_min,
-            prm.box_max,
-            &prm.walls,
-            sim.time(),
-            &style,
-        );
-        // the colours of the first frame with a spread of values hold for
-        // the rest of the run (and its checkpoints)
-        if color_range.get().is_none() {
-            color_range.set(scene.data_range);
-        }
-        let frames = dir.join("frames");
-        if !files.frames.is_empty() {
-            std::fs::create_dir_all(&frames)?;
-        }
-        let want_png = files.frames.iter().any(|f| f == "png");
-        if want_png || files.video.is_some() {
-            let pm = render::raster(&scene);
-            if want_png {
-                let bytes = pm.encode_png().map_err(std::io::Error::other)?;
-                write_atomic(&frames.join(format!("frame_{s:08}.png")), &bytes)?;
-            }
-            if let Some(gif) = files.video {
-                if video.is_none() {
-                    // a resumed run's video starts again from the PNG frames
-                    // of the steps before the resume, when they are all there
-                    let earlier = if resumed {
-                        earlier_frames(&frames, every, start_step, scene.width, scene.height)
-                    } else {
-                        Some(Vec::new())
-                    };
-                    let name = if earlier.is_some() {
-                        "video".to_string()
-                    } else {
-                        notes.push(format!(
-                            "the video holds the frames from step {start_step} on: the run's earlier frames are not all in frames/ as PNG"
-                        ));
-                        format!("video.from-{start_step:08}")
-                    };
-                    let (mut v, note) =
-                        Video::open(&dir.join(name), scene.width, scene.height, files.fps, gif)?;
-                    notes.extend(note);
-                    for f in earlier.unwrap_or_default() {
-                        let pm = tiny_skia::Pixmap::load_png(&f).map_err(std::io::Error::other)?;
-                        v.push(&pm)?;
-                    }
-                    *video = Some(v);
-                }
-                if let Some(v) = video.as_mut() {
-                    v.push(&pm)?;
-                }
-            }
-        }
-        if files.frames.iter().any(|f| f == "svg") {
-            write_atomic(
-                &frames.join(format!("frame_{s:08}.svg")),
-                render::svg(&scene).as_bytes(),
-            )?;
-        }
-        if files.frames.iter().any(|f| f == "ps") {
-            write_atomic(
-                &frames.join(format!("frame_{s:08}.eps")),
-                render::postscript(&scene).as_bytes(),
-            )?;
-        }
-        Ok(())
-    };
+    let mut pictures = Pictures::new(out, &files, resumed, start_step);
     if !resumed {
-        pictures(&sim, &mut video, &mut notes)?;
+        pictures.draw(&sim.particles, sim.params(), sim.time(), sim.step_count())?;
         let first = sim.sample();
         if let Some(d) = diag.as_mut() {
             d.write(&first).map_err(at(Path::new("diagnostics.csv")))?;
@@ -750,14 +665,14 @@ fn run_loop<D: Dim>(
             &mut fields_pvd,
             &mut dump,
         )?;
-        pictures(&sim, &mut video, &mut notes)?;
+        pictures.draw(&sim.particles, sim.params(), sim.time(), sim.step_count())?;
         let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
         let due = files.checkpoint_every.is_some_and(|c| k % c == 0);
         if let Some(dir) = out
             && (signalled || due)
         {
             let mut c = Checkpoint::new(&shell, sim.state());
-            c.files.style.range = color_range.get();
+            c.files.style.range = pictures.color_range;
             c.tally = tally;
             c.tally.dump_bytes = dump.as_ref().map_or(0, DumpWriter::len);
             c.save(&checkpoint_path(dir))?;
@@ -774,9 +689,7 @@ fn run_loop<D: Dim>(
     if let Some(d) = dump {
         d.finish()?;
     }
-    if let Some(v) = video {
-        notes.push(format!("video {}", v.finish()?.display()));
-    }
+    let mut notes = pictures.finish()?;
     if let Some(dir) = out {
         write_escapes(
             BufWriter::new(File::create(dir.join("escapes.csv"))?),
@@ -825,6 +738,140 @@ fn run_loop<D: Dim>(
         stop_when,
         notes,
     })
+}
+
+/// The frames and the video of a run, drawn at their interval.
+pub(crate) struct Pictures<'a> {
+    out: Option<&'a Path>,
+    files: &'a crate::output::FileOutputs,
+    resumed: bool,
+    start_step: u64,
+    /// the colour range, fixed by the first frame with a spread of values
+    pub color_range: Option<[f64; 2]>,
+    video: Option<Video>,
+    notes: Vec<String>,
+}
+
+impl<'a> Pictures<'a> {
+    /// The pictures of a run writing into `out` (from `start_step` if
+    /// `resumed`).
+    pub fn new(
+        out: Option<&'a Path>,
+        files: &'a crate::output::FileOutputs,
+        resumed: bool,
+        start_step: u64,
+    ) -> Self {
+        Self {
+            out,
+            files,
+            resumed,
+            start_step,
+            color_range: files.style.range,
+            video: None,
+            notes: Vec::new(),
+        }
+    }
+
+    /// Draws the frame of step `s` (at `time`) of `particles` if one is
+    /// due.
+    pub fn draw<D: Dim>(
+        &mut self,
+        particles: &crate::particles::Particles<D>,
+        prm: &crate::sim::SimParams<D>,
+        time: f64,
+        s: u64,
+    ) -> std::io::Result<()> {
+        let (Some(dir), Some(every)) = (self.out, self.files.frames_every) else {
+            return Ok(());
+        };
+        if s % every != 0 {
+            return Ok(());
+        }
+        let mut style = self.files.style.clone();
+        style.range = self.color_range;
+        let scene = render::scene(
+            particles,
+            prm.box_min,
+            prm.box_max,
+            &prm.walls,
+            time,
+            &style,
+        );
+        // the colours of the first frame with a spread of values hold for
+        // the rest of the run (and its checkpoints)
+        if self.color_range.is_none() {
+            self.color_range = scene.data_range;
+        }
+        let frames = dir.join("frames");
+        if !self.files.frames.is_empty() {
+            std::fs::create_dir_all(&frames)?;
+        }
+        let want_png = self.files.frames.iter().any(|f| f == "png");
+        if want_png || self.files.video.is_some() {
+            let pm = render::raster(&scene);
+            if want_png {
+                let bytes = pm.encode_png().map_err(std::io::Error::other)?;
+                write_atomic(&frames.join(format!("frame_{s:08}.png")), &bytes)?;
+            }
+            if let Some(gif) = self.files.video {
+                if self.video.is_none() {
+                    // a resumed run's video starts again from the PNG frames
+                    // of the steps before the resume, when they are all there
+                    let earlier = if self.resumed {
+                        earlier_frames(&frames, every, self.start_step, scene.width, scene.height)
+                    } else {
+                        Some(Vec::new())
+                    };
+                    let name = if earlier.is_some() {
+                        "video".to_string()
+                    } else {
+                        self.notes.push(format!(
+                            "the video holds the frames from step {} on: the run's earlier frames are not all in frames/ as PNG",
+                            self.start_step
+                        ));
+                        format!("video.from-{:08}", self.start_step)
+                    };
+                    let (mut v, note) = Video::open(
+                        &dir.join(name),
+                        scene.width,
+                        scene.height,
+                        self.files.fps,
+                        gif,
+                    )?;
+                    self.notes.extend(note);
+                    for f in earlier.unwrap_or_default() {
+                        let pm = tiny_skia::Pixmap::load_png(&f).map_err(std::io::Error::other)?;
+                        v.push(&pm)?;
+                    }
+                    self.video = Some(v);
+                }
+                if let Some(v) = self.video.as_mut() {
+                    v.push(&pm)?;
+                }
+            }
+        }
+        if self.files.frames.iter().any(|f| f == "svg") {
+            write_atomic(
+                &frames.join(format!("frame_{s:08}.svg")),
+                render::svg(&scene).as_bytes(),
+            )?;
+        }
+        if self.files.frames.iter().any(|f| f == "ps") {
+            write_atomic(
+                &frames.join(format!("frame_{s:08}.eps")),
+                render::postscript(&scene).as_bytes(),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Closes the video; the notes on the pictures.
+    pub fn finish(mut self) -> std::io::Result<Vec<String>> {
+        if let Some(v) = self.video.take() {
+            self.notes.push(format!("video {}", v.finish()?.display()));
+        }
+        Ok(self.notes)
+    }
 }
 
 /// Keeps the header and the complete rows of `diagnostics.csv` with
@@ -946,9 +993,8 @@ fn write_outlet_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io
 }
 
 fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::Result<()> {
-    use crate::math::{Angular, Vector};
-    let (planes, groups) = sim.wall_loads();
-    let walls = &sim.params().walls;
+    use crate::math::Vector;
+    let loads = sim.wall_loads();
     let p = &sim.particles;
     // each frozen wall's centroid
     let centroid = |g: u32| {
@@ -961,9 +1007,34 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         }
         sum * (1.0 / n)
     };
+    let centroids: Vec<(u32, D::Vector)> =
+        loads.1.iter().map(|(g, _)| (*g, centroid(*g))).collect();
+    let bodies: Vec<_> = sim
+        .body_loads()
+        .into_iter()
+        .map(|(b, l)| (b, l, sim.params().bodies[b as usize].axis_at(sim.time())))
+        .collect();
+    let at = (sim.step_count(), sim.time());
+    wall_rows(w, at, &sim.params().walls, &loads, &centroids, &bodies)
+}
+
+/// Writes one diagnostics row of `walls.csv` at `(step, time)`: the
+/// analytic walls' `loads` (a mesh's facets in one row), the walls of
+/// frozen particles with their `centroids`, and the rigid `bodies` with
+/// their loads and axis points.
+pub(crate) fn wall_rows<V: crate::math::Vector>(
+    w: &mut impl Write,
+    (step, time): (u64, f64),
+    walls: &[crate::wall::Wall<V>],
+    (planes, groups): &crate::sim::WallLoads<V>,
+    centroids: &[(u32, V)],
+    bodies: &[(u32, crate::sim::WallLoad<V>, V)],
+) -> std::io::Result<()> {
+    use crate::math::Angular;
+    let centroid = |g: u32| centroids.iter().find(|c| c.0 == g).map_or(V::ZERO, |c| c.1);
     // a mesh's facets in one row, at its first facet's number
     type Row<'a, V> = (u32, &'a str, crate::sim::WallLoad<V>, V);
-    let mut meshes: Vec<Row<'_, D::Vector>> = Vec::new();
+    let mut meshes: Vec<Row<'_, V>> = Vec::new();
     for (k, l) in planes.iter().enumerate() {
         let kind = match walls[k].shape {
             crate::wall::Shape::Flat => "plane",
@@ -981,8 +1052,6 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
         }
         meshes.push((k as u32, kind, *l, walls[k].point));
     }
-    let bodies = sim.body_loads();
-    let axis = |b: u32| sim.params().bodies[b as usize].axis_at(sim.time());
     let rows = meshes
         .iter()
         .map(|(k, kind, l, x)| (*k, *kind, l, *x))
@@ -991,26 +1060,15 @@ fn write_wall_rows<D: Dim>(w: &mut impl Write, sim: &Simulation<D>) -> std::io::
                 .iter()
                 .map(|(g, l)| (*g, "particles", l, centroid(*g))),
         )
-        .chain(bodies.iter().map(|(b, l)| (*b, "body", l, axis(*b))));
+        .chain(bodies.iter().map(|(b, l, x)| (*b, "body", l, *x)));
     for (k, kind, l, x) in rows {
         let f = l.force.to_array3();
         let t = l.torque.to_array3();
         let x = x.to_array3();
         writeln!(
             w,
-            "{},{:e},{k},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e}",
-            sim.step_count(),
-            sim.time(),
-            f[0],
-            f[1],
-            f[2],
-            t[0],
-            t[1],
-            t[2],
-            l.contacts,
-            x[0],
-            x[1],
-            x[2]
+            "{step},{time:e},{k},{kind},{:e},{:e},{:e},{:e},{:e},{:e},{},{:e},{:e},{:e}",
+            f[0], f[1], f[2], t[0], t[1], t[2], l.contacts, x[0], x[1], x[2]
         )?;
     }
     w.flush()

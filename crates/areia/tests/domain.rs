@@ -12,8 +12,8 @@ use std::path::Path;
 
 use areia::domain::run_in_threads;
 use areia::prelude::*;
-use areia::sim::Energies;
 use areia::scenario::{AnyScenario, load_str};
+use areia::sim::Energies;
 
 fn scenario(name: &str, edits: &[(&str, &str)]) -> String {
     let mut text = std::fs::read_to_string(
@@ -321,4 +321,127 @@ fn every_point_has_one_owner_whose_box_holds_it() {
         g.owner(DVec3::new(0.0, 0.0, 3.0999))
     );
     assert_eq!(g.owner(DVec3::splat(f64::NAN)), 0);
+}
+
+/// Runs `text` with `run_decomposed` on `n` subdomains (threads) into a
+/// fresh folder under `root`, and returns the folder.
+fn run_cut(text: &str, n: usize, root: &Path) -> std::path::PathBuf {
+    use areia::domain::{ThreadComm, run_decomposed};
+    let dir = root.join(format!("np{n}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let comms = ThreadComm::group(n);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = comms
+            .into_iter()
+            .map(|comm| {
+                let dir = dir.clone();
+                scope.spawn(move || {
+                    let s = setup2(text);
+                    run_decomposed(s, comm, None, Some(&dir), None, |_, _| {}).unwrap()
+                })
+            })
+            .collect();
+        let sums: Vec<_> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+        let root_sum = sums[0].as_ref().expect("rank 0 summarises");
+        assert!(root_sum.error.is_none());
+        assert!(sums[1..].iter().all(|s| s.is_none()));
+    });
+    dir
+}
+
+#[test]
+fn a_run_cut_into_subdomains_writes_the_files_of_one() {
+    // the frozen-wall drop with a skin, state files at every 200 steps:
+    // the particles' files are byte for byte the same on 1, 2 and 4
+    // subdomains; the rows of diagnostics.csv and walls.csv have the same
+    // counts and the same energies and loads to round-off
+    let text = scenario(
+        "s1_block2d.toml",
+        &[
+            ("kind = \"box\"", "kind = \"particles\"\ncount = 80"),
+            ("origin = [0.04, 0.01]", "origin = [0.04, 0.02]"),
+            (
+                "mass_model = \"sphere\"",
+                "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
+            ),
+            ("[body_forces]", "[search]\nskin = 0.001\n\n[body_forces]"),
+            (
+                "every = 100",
+                "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]",
+            ),
+            ("steps = ", "steps = 2000 #"),
+        ],
+    );
+    let root = std::env::temp_dir().join(format!("areia-domain-run-{}", std::process::id()));
+    let one = run_cut(&text, 1, &root);
+    for n in [2, 4] {
+        let cut = run_cut(&text, n, &root);
+        let mut states = 0;
+        for e in std::fs::read_dir(&one).unwrap() {
+            let name = e.unwrap().file_name().into_string().unwrap();
+            let same = name.starts_with("state_")
+                || name.starts_with("particles")
+                || name.starts_with("dump")
+                || name == "escapes.csv"
+                || name == "walls.vtp"
+                || name == "render.toml";
+            if same {
+                let (a, b) = (
+                    std::fs::read(one.join(&name)),
+                    std::fs::read(cut.join(&name)),
+                );
+                assert!(a.unwrap() == b.unwrap(), "{n} subdomains: {name} differs");
+                states += usize::from(name.starts_with("state_"));
+            }
+        }
+        assert_eq!(states, 5, "state files at steps 0, 500, ..., 2000");
+        let read = |d: &Path, f: &str| -> Vec<Vec<String>> {
+            std::fs::read_to_string(d.join(f))
+                .unwrap()
+                .lines()
+                .map(|l| l.split(',').map(String::from).collect())
+                .collect()
+        };
+        for (file, exact) in [
+            ("diagnostics.csv", &[0usize, 1][..]),
+            ("walls.csv", &[0, 1, 2, 3, 10]),
+        ] {
+            let (a, b) = (read(&one, file), read(&cut, file));
+            assert_eq!(a.len(), b.len(), "{file}: rows");
+            assert!(a.len() > 20, "{file}: rows");
+            assert_eq!(a[0], b[0], "{file}: header");
+            let header = &a[0];
+            let exact_col = |k: usize| {
+                let col = &header[k];
+                exact.contains(&k)
+                    || col.contains("contacts")
+                    || col == "particles"
+                    || col == "escaped"
+            };
+            for (ra, rb) in a[1..].iter().zip(&b[1..]) {
+                // every number against the row's largest (of one kind:
+                // energies, or a wall's forces and torques)
+                let scale = (0..ra.len())
+                    .filter(|&k| !exact_col(k))
+                    .filter_map(|k| rb[k].parse::<f64>().ok())
+                    .fold(0.0f64, |m, v| m.max(v.abs()));
+                for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+                    let col = &header[k];
+                    let close = match (x.parse::<f64>(), y.parse::<f64>()) {
+                        _ if exact_col(k) => x == y,
+                        (Ok(u), Ok(v)) => (u - v).abs() <= LEDGER_TOL * scale,
+                        _ => x == y,
+                    };
+                    assert!(
+                        close,
+                        "{n} subdomains, {file} step {}: {col} {x} vs {y}",
+                        ra[0]
+                    );
+                }
+            }
+        }
+    }
+    if std::env::var_os("KEEP").is_none() {
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

@@ -31,12 +31,13 @@
 //!
 //! Supported: velocity Verlet, the cell grid, every contact law, analytic
 //! and frozen-particle walls (at rest or moving), escapes and outlets,
-//! periodic axes (cut or not). Not yet: inserters, rigid bodies, servo
-//! walls, the other integrators (their per-particle history would have to
-//! travel too), and the ledger terms summed inside the force pass (elastic
-//! and spring energies, dissipation), which count a pair seen by two
-//! subdomains twice: the gathered particles give the kinetic, rotational
-//! and potential energy.
+//! periodic axes (cut or not), and the run loop with its outputs
+//! ([`run_decomposed`]: `mpirun areia run`). Each subdomain's ledger
+//! counts its own share ([`Rank::sample`]: every contact in exactly one
+//! subdomain), so the summed rows have the undivided run's counts and
+//! largest overlaps exactly and its energies to round-off. Not yet:
+//! inserters, rigid bodies, servo walls, the other integrators (their
+//! per-particle history would have to travel too), and checkpoints.
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
@@ -44,7 +45,12 @@ use crate::contact::store::ContactStore;
 use crate::integrate::Integrator;
 use crate::math::{Angular, Dim, Vector};
 use crate::particles::Particles;
-use crate::sim::{Escape, Sample, SearchKind, SetupError, SimParams, Simulation, StepReport};
+use crate::sim::{
+    Escape, Sample, SearchKind, SetupError, SimParams, Simulation, StepError, StepReport, WallLoads,
+};
+
+mod run;
+pub use run::run_decomposed;
 
 #[cfg(feature = "mpi")]
 mod mpi_comm;
@@ -65,6 +71,24 @@ pub trait Comm {
     fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
     /// [`Comm::exchange`] of numbers (the ghosts' states every step).
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>>;
+}
+
+impl<T: Comm + ?Sized> Comm for &T {
+    fn rank(&self) -> usize {
+        (**self).rank()
+    }
+    fn size(&self) -> usize {
+        (**self).size()
+    }
+    fn any(&self, x: bool) -> bool {
+        (**self).any(x)
+    }
+    fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+        (**self).exchange(out)
+    }
+    fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        (**self).exchange_f64(out)
+    }
 }
 
 /// A [`Comm`] between threads of one process: `size` of them made
@@ -301,6 +325,10 @@ impl<V: Vector> Grid<V> {
     }
 }
 
+/// The loads of every wall of a cut system ([`Rank::wall_loads`]), and
+/// the centroid of each wall of frozen particles (by wall index).
+pub type GatheredLoads<V> = (WallLoads<V>, Vec<(u32, V)>);
+
 /// What one subdomain sends another at a list build: particles (every
 /// field), which of them the receiver owns (the others are its ghosts),
 /// and the contact histories of the pairs and wall contacts they are part
@@ -380,6 +408,22 @@ fn agree<T, E: std::fmt::Display, C: Comm>(comm: &C, r: Result<T, E>) -> Result<
         .map(|m| String::from_utf8_lossy(&m).into_owned())
         .unwrap_or_default();
     Err(first)
+}
+
+/// [`agree`] for a step's error: every rank gets the lowest failing
+/// rank's error itself (the message an undivided run gives).
+fn agree_step<T, C: Comm>(comm: &C, r: Result<T, StepError>) -> Result<T, StepError> {
+    let failed = comm.any(r.is_err());
+    if !failed {
+        return r;
+    }
+    let mine = match &r {
+        Err(e) => encode(e),
+        Ok(_) => Vec::new(),
+    };
+    let got = comm.exchange(vec![mine; comm.size()]);
+    let first = got.iter().find(|m| !m.is_empty()).expect("a rank failed");
+    Err(decode(first))
 }
 
 fn encode<T: serde::Serialize>(x: &T) -> Vec<u8> {
@@ -502,7 +546,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
 
     /// The ids of the particles this subdomain owns.
     fn owned(&self) -> &FxHashSet<u64> {
-        self.sim.counted.as_ref().expect("a subdomain counts its own")
+        self.sim
+            .counted
+            .as_ref()
+            .expect("a subdomain counts its own")
     }
 
     /// The subdomain grid.
@@ -638,6 +685,51 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         Some(sum)
     }
 
+    /// The load on every wall ([`Simulation::wall_loads`]) of the whole
+    /// system, and the centroid of each wall of frozen particles, on rank
+    /// 0; collective. The sums of the undivided run in another order (the
+    /// same to round-off; the contact counts exact).
+    pub fn wall_loads(&self) -> Option<GatheredLoads<D::Vector>> {
+        let got = self.to_root(encode(&self.sim.wall_load_parts()))?;
+        let mut parts = got
+            .iter()
+            .map(|b| decode::<crate::sim::WallParts<D::Vector>>(b));
+        let mut sum = parts.next().expect("rank 0's");
+        for p in parts {
+            sum.add(&p);
+        }
+        let centroids = sum
+            .centroids
+            .iter()
+            .map(|&(g, x, n)| (g, x * (1.0 / n)))
+            .collect();
+        Some((crate::sim::finish_wall_loads(sum), centroids))
+    }
+
+    /// The particles discharged through each outlet so far, count and
+    /// mass (kg), of the whole system on rank 0; collective.
+    pub fn discharged(&self) -> Option<Vec<(u64, f64)>> {
+        let n = self.sim.params().outlets.len();
+        let mut mine = vec![(0u64, 0.0f64); n];
+        for e in &self.escapes {
+            if let crate::sim::EscapeRoute::Outlet(k) = e.through
+                && let Some(o) = mine.get_mut(k)
+            {
+                o.0 += 1;
+                o.1 += e.mass;
+            }
+        }
+        let got = self.to_root(encode(&mine))?;
+        let mut sum = vec![(0u64, 0.0f64); n];
+        for b in &got {
+            for (s, o) in sum.iter_mut().zip(decode::<Vec<(u64, f64)>>(b)) {
+                s.0 += o.0;
+                s.1 += o.1;
+            }
+        }
+        Some(sum)
+    }
+
     /// Sends `mine` to rank 0, which gets every rank's (by rank).
     fn to_root(&self, mine: Vec<u8>) -> Option<Vec<Vec<u8>>> {
         let n = self.comm.size();
@@ -650,9 +742,9 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// Advances the system by one step (collective: every rank calls it).
     /// A failure on any rank stops every rank, with the lowest failing
     /// rank's message.
-    pub fn step(&mut self) -> Result<StepReport, String> {
+    pub fn step(&mut self) -> Result<StepReport, StepError> {
         let half = self.sim.step_begin();
-        let mut half = agree(&self.comm, half)?;
+        let mut half = agree_step(&self.comm, half)?;
         // the whole system's list is stale when any subdomain's is
         let stale = self.comm.any(half.stale);
         let escaped_here = self.sim.step_escapes(&mut half, stale);
@@ -665,7 +757,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             None
         };
         let end = self.sim.step_end(half, rebuild, store.as_ref(), 0);
-        agree(&self.comm, end)?;
+        agree_step(&self.comm, end)?;
         if rebuild {
             self.map_slots();
         }
@@ -674,7 +766,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     }
 
     /// Runs `n` steps, stopping at the first error.
-    pub fn run(&mut self, n: u64) -> Result<(), String> {
+    pub fn run(&mut self, n: u64) -> Result<(), StepError> {
         for _ in 0..n {
             self.step()?;
         }
@@ -976,7 +1068,7 @@ pub fn run_in_threads<D: Dim>(
                     let every = (steps / 10).max(1);
                     let mut samples: Vec<Sample> = rank.sample().into_iter().collect();
                     for k in 1..=steps {
-                        rank.step()?;
+                        rank.step().map_err(|e| e.to_string())?;
                         if k % every == 0 || k == steps {
                             samples.extend(rank.sample());
                         }

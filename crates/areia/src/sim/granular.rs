@@ -1531,7 +1531,8 @@ impl<V: Vector> Granular<'_, V> {
 }
 
 /// The force and torque a wall receives from the particles touching it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct WallLoad<V: Vector> {
     /// Force on the wall (N): minus the sum of its contact forces on the
     /// particles.
@@ -1786,6 +1787,19 @@ pub(super) fn contacts<V: Vector>(st: &ContactState<'_, V>) -> Vec<ContactForce<
 /// particles (by their [`crate::particles::Particles::wall`] index) at the
 /// current state, from [`contacts`].
 pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -> WallLoads<V> {
+    finish_wall_loads(wall_load_parts(st, wall_of, |_| true))
+}
+
+/// The sums [`wall_loads`] is made of, over the contacts whose particle
+/// (the mobile one, first in the list's order) passes `own` and the frozen
+/// particles that pass it: the loads with the frozen walls' torques about
+/// the origin, and each frozen wall's sum of positions and count. The
+/// parts of a cut system's subdomains add up to the whole system's.
+pub(crate) fn wall_load_parts<V: Vector>(
+    st: &ContactState<'_, V>,
+    wall_of: &[u32],
+    own: impl Fn(usize) -> bool,
+) -> WallParts<V> {
     let zero = WallLoad {
         force: V::ZERO,
         torque: V::Angular::ZERO,
@@ -1794,6 +1808,9 @@ pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -
     let mut planes = vec![zero; st.walls.len()];
     let mut groups: Vec<(u32, WallLoad<V>)> = Vec::new();
     for c in contacts(st) {
+        if !own(c.a) {
+            continue;
+        }
         match c.b {
             Touching::Wall(w) => {
                 let l = &mut planes[w];
@@ -1822,11 +1839,10 @@ pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -
             }
         }
     }
-    // every wall of frozen particles gets its row, touched or not; torques
-    // about each group's centroid: T_c = T_0 - c x F
+    // every wall of frozen particles gets its row, touched or not
     let mut centroids: Vec<(u32, V, f64)> = Vec::new();
     for (f, &g) in wall_of.iter().enumerate() {
-        if g == crate::particles::NO_WALL {
+        if g == crate::particles::NO_WALL || !own(f) {
             continue;
         }
         let e = match centroids.iter_mut().position(|e| e.0 == g) {
@@ -1840,12 +1856,71 @@ pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -
         e.2 += 1.0;
     }
     centroids.sort_by_key(|e| e.0);
-    let mut out = Vec::with_capacity(centroids.len());
-    for (g, sum, n) in centroids {
+    WallParts {
+        planes,
+        groups,
+        centroids,
+    }
+}
+
+/// The parts of [`wall_loads`] ([`wall_load_parts`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
+pub(crate) struct WallParts<V: Vector> {
+    /// the analytic walls' loads, in order
+    pub planes: Vec<WallLoad<V>>,
+    /// the frozen walls' loads, torques about the origin
+    pub groups: Vec<(u32, WallLoad<V>)>,
+    /// per frozen wall: the sum of its particles' positions, and their
+    /// number
+    pub centroids: Vec<(u32, V, f64)>,
+}
+
+impl<V: Vector> WallParts<V> {
+    /// Adds another subdomain's parts.
+    pub fn add(&mut self, o: &Self) {
+        for (a, b) in self.planes.iter_mut().zip(&o.planes) {
+            a.force += b.force;
+            a.torque += b.torque;
+            a.contacts += b.contacts;
+        }
+        for &(g, l) in &o.groups {
+            match self.groups.iter_mut().find(|e| e.0 == g) {
+                Some(e) => {
+                    e.1.force += l.force;
+                    e.1.torque += l.torque;
+                    e.1.contacts += l.contacts;
+                }
+                None => self.groups.push((g, l)),
+            }
+        }
+        for &(g, x, n) in &o.centroids {
+            match self.centroids.iter_mut().find(|e| e.0 == g) {
+                Some(e) => {
+                    e.1 += x;
+                    e.2 += n;
+                }
+                None => self.centroids.push((g, x, n)),
+            }
+        }
+        self.centroids.sort_by_key(|e| e.0);
+    }
+}
+
+/// The loads of [`wall_loads`] from its parts: every frozen wall's torque
+/// about its centroid, `T_c = T_0 − c × F`.
+pub(crate) fn finish_wall_loads<V: Vector>(parts: WallParts<V>) -> WallLoads<V> {
+    let zero = WallLoad {
+        force: V::ZERO,
+        torque: V::Angular::ZERO,
+        contacts: 0,
+    };
+    let mut out = Vec::with_capacity(parts.centroids.len());
+    for (g, sum, n) in parts.centroids {
         let c = sum * (1.0 / n);
-        let mut l = groups.iter().find(|e| e.0 == g).map_or(zero, |e| e.1);
+        let mut l = parts.groups.iter().find(|e| e.0 == g).map_or(zero, |e| e.1);
         l.torque -= c.cross(l.force);
         out.push((g, l));
     }
-    (planes, out)
+    (parts.planes, out)
 }

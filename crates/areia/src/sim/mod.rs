@@ -26,6 +26,7 @@ use passes::TALLY_BLOCK;
 use rayon::prelude::*;
 
 mod granular;
+pub(crate) use granular::{WallParts, finish_wall_loads};
 pub mod ledger;
 pub mod params;
 mod passes;
@@ -778,6 +779,16 @@ impl<D: Dim> Simulation<D> {
     /// centroid.
     pub fn wall_loads(&self) -> WallLoads<D::Vector> {
         self.with_contact_state(|st| granular::wall_loads(st, &self.particles.wall))
+    }
+
+    /// The sums [`Self::wall_loads`] is made of, over the contacts and
+    /// frozen particles the ledger counts (a subdomain's own: its parts
+    /// and the other subdomains' add up to the whole system's).
+    pub(crate) fn wall_load_parts(&self) -> granular::WallParts<D::Vector> {
+        let id = &self.particles.id;
+        self.with_contact_state(|st| {
+            granular::wall_load_parts(st, &self.particles.wall, |i| self.counts(id[i]))
+        })
     }
 
     /// The force and torque each moving rigid body of frozen particles

@@ -83,7 +83,7 @@ pub enum SetupError {
 }
 
 /// Why a step failed. The state is left as it was after the failing step.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error, serde::Serialize, serde::Deserialize)]
 pub enum StepError {
     /// A position or velocity became NaN or infinite.
     #[error(

@@ -169,11 +169,14 @@ fn main() -> ExitCode {
     #[cfg(not(feature = "mpi"))]
     let world: Option<&dyn Comm> = None;
     if let Some(w) = world {
-        let run = matches!(cli.command, None | Some(Command::Run { .. }));
+        let run = matches!(
+            cli.command,
+            None | Some(Command::Run { .. }) | Some(Command::Resume { .. })
+        );
         if !run {
             if w.rank() == 0 {
                 eprintln!(
-                    "error: under mpirun with {} processes only `areia run` is decomposed; run this command on one process",
+                    "error: under mpirun with {} processes only `areia run` and `areia resume` are decomposed; run this command on one process",
                     w.size()
                 );
             }
@@ -232,14 +235,28 @@ fn main() -> ExitCode {
                 .map(Path::to_path_buf)
                 .unwrap_or_default();
             let out = out.unwrap_or_else(|| from.clone());
-            if let Err(code) = resume_folder(&checkpoint, &from, &out, force) {
+            // of several processes, rank 0 prepares the folder
+            let root = world.is_none_or(|w| w.rank() == 0);
+            let ready = if root {
+                resume_folder(&checkpoint, &from, &out, force)
+            } else {
+                Ok(())
+            };
+            if let Some(w) = world
+                && w.any(ready.is_err())
+            {
+                return ready.err().unwrap_or(ExitCode::from(2));
+            }
+            if let Err(code) = ready {
                 return code;
             }
             match areia::checkpoint::load(&checkpoint) {
-                Ok(AnyCheckpoint::D2(c)) => resume(*c, &out, quiet),
-                Ok(AnyCheckpoint::D3(c)) => resume(*c, &out, quiet),
+                Ok(AnyCheckpoint::D2(c)) => resume(*c, &out, quiet, world),
+                Ok(AnyCheckpoint::D3(c)) => resume(*c, &out, quiet, world),
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    if root {
+                        eprintln!("error: {e}");
+                    }
                     ExitCode::from(2)
                 }
             }
@@ -471,14 +488,25 @@ fn resume_folder(checkpoint: &Path, from: &Path, out: &Path, force: bool) -> Res
         })
 }
 
-fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool) -> ExitCode {
+fn resume<D: Dim>(c: Checkpoint<D>, out: &Path, quiet: bool, world: Option<&dyn Comm>) -> ExitCode {
     let (setup, state, tally) = c.into_parts();
-    eprintln!(
-        "areia: resuming at step {} of {}",
-        state.step(),
-        setup.steps
-    );
-    go(setup, Some((state, tally)), out, quiet, None)
+    let root = world.is_none_or(|w| w.rank() == 0);
+    if world.is_some() && !state.is_cut() {
+        if root {
+            eprintln!(
+                "error: this checkpoint was written by a run on one process: resume it without mpirun"
+            );
+        }
+        return ExitCode::from(2);
+    }
+    if root {
+        eprintln!(
+            "areia: resuming at step {} of {}",
+            state.step(),
+            setup.steps
+        );
+    }
+    go(setup, Some((state, tally)), out, quiet, world)
 }
 
 /// The parts, most important first, that fit in `width` columns, joined
@@ -649,13 +677,27 @@ fn go<D: Dim>(
         return ExitCode::from(1);
     }
     IN_RUN.store(true, Ordering::SeqCst);
+    // a checkpoint of a decomposed run resumes decomposed: on this
+    // process alone, one subdomain
+    let local;
     let res = match (from, world) {
         (None, None) => run_with(s, None, Some(out), Some(&STOP), progress).map(Some),
+        (None, Some(w)) => {
+            areia::domain::run_decomposed(s, w, None, None, Some(out), Some(&STOP), progress)
+        }
+        (Some((state, tally)), w) if state.is_cut() => {
+            let w: &dyn Comm = match w {
+                Some(w) => w,
+                None => {
+                    local = areia::domain::ThreadComm::group(1).pop().expect("one");
+                    &local
+                }
+            };
+            let from = Some((state, tally));
+            areia::domain::run_decomposed(s, w, None, from, Some(out), Some(&STOP), progress)
+        }
         (Some((state, tally)), _) => {
             run_resumed(s, state, tally, Some(out), Some(&STOP), progress).map(Some)
-        }
-        (None, Some(w)) => {
-            areia::domain::run_decomposed(s, w, None, Some(out), Some(&STOP), progress)
         }
     };
     if tty && !quiet {

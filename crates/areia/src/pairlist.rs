@@ -224,6 +224,11 @@ impl<V: Vector> PairList<V> {
         self.builds = builds;
     }
 
+    /// Sets the count of builds (a subdomain resumed from a cut state).
+    pub(crate) fn set_builds(&mut self, n: u64) {
+        self.builds = n;
+    }
+
     /// How many times the list was built.
     pub fn builds(&self) -> u64 {
         self.builds

@@ -877,7 +877,7 @@ impl<'a> Pictures<'a> {
 /// Keeps the header and the complete rows of `diagnostics.csv` with
 /// `step <= last` (a run killed while writing may leave a partial last
 /// line: it is dropped, not read as a short step number).
-fn keep_rows_up_to(path: &Path, last: u64, header: &str) -> std::io::Result<()> {
+pub(crate) fn keep_rows_up_to(path: &Path, last: u64, header: &str) -> std::io::Result<()> {
     let mut kept = String::new();
     if let Ok(text) = std::fs::read(path) {
         let text = String::from_utf8_lossy(&text);

@@ -337,7 +337,7 @@ fn run_cut(text: &str, n: usize, root: &Path) -> std::path::PathBuf {
                 let dir = dir.clone();
                 scope.spawn(move || {
                     let s = setup2(text);
-                    run_decomposed(s, comm, None, Some(&dir), None, |_, _| {}).unwrap()
+                    run_decomposed(s, comm, None, None, Some(&dir), None, |_, _| {}).unwrap()
                 })
             })
             .collect();
@@ -444,4 +444,118 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
     if std::env::var_os("KEEP").is_none() {
         let _ = std::fs::remove_dir_all(&root);
     }
+}
+
+/// Runs `f` on `n` ranks (threads) and returns rank 0's result.
+fn on_ranks<T: Send>(n: usize, f: impl Fn(areia::domain::ThreadComm) -> Option<T> + Sync) -> T {
+    let comms = areia::domain::ThreadComm::group(n);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = comms
+            .into_iter()
+            .map(|c| {
+                let f = &f;
+                scope.spawn(move || f(c))
+            })
+            .collect();
+        let mut out = None;
+        for h in handles {
+            if let Some(t) = h.join().unwrap() {
+                out = Some(t);
+            }
+        }
+        out.expect("rank 0 answers")
+    })
+}
+
+/// A state gathered from `from` subdomains at `at` steps, resumed on
+/// each of `to` and run to `steps`, gives the uninterrupted undivided
+/// run's particles bit for bit.
+fn resume_across<D: Dim>(
+    params: &SimParams<D>,
+    particles: &Particles<D>,
+    from: usize,
+    to: &[usize],
+    (at, steps): (u64, u64),
+) where
+    D::Angular: std::fmt::Debug,
+{
+    use areia::domain::Rank;
+    let mut whole = Simulation::new_by_id(params.clone(), particles.clone()).unwrap();
+    whole.run(steps).unwrap();
+    let mut w = whole.particles.clone();
+    let mut order: Vec<u32> = (0..w.len() as u32).collect();
+    order.sort_by_key(|&i| w.id[i as usize]);
+    w.permute(&order);
+    let state = on_ranks(from, |c| {
+        let mut r = Rank::new(c, params.clone(), particles.clone(), None).unwrap();
+        r.run(at).unwrap();
+        r.gather_state()
+    });
+    assert!(state.is_cut() && state.step() == at);
+    for &n in to {
+        let (p, escapes, sample) = on_ranks(n, |c| {
+            let mut r = Rank::resume(c, params.clone(), state.clone(), None).unwrap();
+            r.run(steps - at).unwrap();
+            let s = r.sample();
+            let (p, e) = (r.gather_particles(), r.gather_escapes());
+            Some((p?, e?, s?))
+        });
+        assert_eq!(p.id, w.id, "resumed on {n}: the same particles");
+        for i in 0..p.len() {
+            let what = |f: &str| format!("from {from} to {n}, particle {}: {f}", p.id[i]);
+            assert_eq!(bits(p.pos[i]), bits(w.pos[i]), "{}", what("position"));
+            assert_eq!(bits(p.vel[i]), bits(w.vel[i]), "{}", what("velocity"));
+            assert_eq!(p.omega[i], w.omega[i], "{}", what("angular velocity"));
+            assert_eq!(bits(p.force[i]), bits(w.force[i]), "{}", what("force"));
+        }
+        let got: Vec<(u64, u64)> = escapes.iter().map(|e| (e.step, e.id)).collect();
+        let mut want: Vec<(u64, u64)> = whole.escapes().iter().map(|e| (e.step, e.id)).collect();
+        want.sort_unstable();
+        assert_eq!(got, want, "resumed on {n}: the same escapes");
+        let (x, y) = (
+            ledger(&sample.energies),
+            ledger(&whole.peek_sample().energies),
+        );
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (k, (u, v)) in x.iter().zip(&y).enumerate() {
+            assert!(
+                (u - v).abs() <= LEDGER_TOL * scale,
+                "resumed on {n}: ledger term {k}: {u:e} vs {v:e}"
+            );
+        }
+        assert_eq!(sample.contacts, whole.peek_sample().contacts);
+    }
+}
+
+#[test]
+fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
+    // the frictional periodic chute (histories across the cuts) and the
+    // spray (escapes before and after the checkpoint)
+    let chute = scenario(
+        "s2_chute3d.toml",
+        &[
+            ("max = [40.0, 20.0, 60.0]", "max = [10.0, 6.0, 5.5]"),
+            ("counts = [40, 20, 1]", "counts = [10, 6, 1]"),
+            ("counts = [40, 20, 40]", "counts = [10, 6, 3]"),
+            (
+                "velocity_jitter = 0.1",
+                "velocity_jitter = 1.0\nvelocity = [4.0, 2.0, 1.0]",
+            ),
+        ],
+    );
+    let s = setup3(&chute);
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
+    let spray = scenario(
+        "s1_block2d.toml",
+        &[
+            ("[[walls]]\nkind = \"box\"\n", ""),
+            (
+                "mass_model = \"sphere\"",
+                "mass_model = \"sphere\"\nvelocity = [6.0, -2.0]",
+            ),
+            ("[body_forces]", "[search]\nskin = 0.0005\n\n[body_forces]"),
+        ],
+    );
+    let s = setup2(&spray);
+    resume_across(&s.params, &s.particles, 2, &[3, 1, 4], (1100, 2500));
 }

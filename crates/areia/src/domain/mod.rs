@@ -37,7 +37,9 @@
 //! subdomain), so the summed rows have the undivided run's counts and
 //! largest overlaps exactly and its energies to round-off. Not yet:
 //! inserters, rigid bodies, servo walls, the other integrators (their
-//! per-particle history would have to travel too), and checkpoints.
+//! per-particle history would have to travel too), and resuming with
+//! moving walls. Checkpoints are cut states ([`Rank::gather_state`],
+//! [`Rank::resume`]) that resume on any number of ranks bit for bit.
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
@@ -46,7 +48,8 @@ use crate::integrate::Integrator;
 use crate::math::{Angular, Dim, Vector};
 use crate::particles::Particles;
 use crate::sim::{
-    Escape, Sample, SearchKind, SetupError, SimParams, Simulation, StepError, StepReport, WallLoads,
+    Escape, Sample, SearchKind, SetupError, SimParams, SimState, Simulation, StepError, StepReport,
+    WallLoads,
 };
 
 mod run;
@@ -354,6 +357,17 @@ impl<D: Dim> Default for Parcel<D> {
     }
 }
 
+/// One rank's share of a cut state ([`Rank::gather_state`]).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
+struct Piece<D: Dim> {
+    particles: Particles<D>,
+    ref_pos: Vec<D::Vector>,
+    store: ContactStore<D::Vector>,
+    ledger: crate::sim::CutLedger,
+    escapes: Vec<Escape<D::Vector>>,
+}
+
 /// One subdomain's particles as assembled from the parcels it received.
 struct Assembled<D: Dim> {
     particles: Particles<D>,
@@ -652,7 +666,18 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// round-off). Resets the interval's overlap maxima, as
     /// [`Simulation::sample`] does.
     pub fn sample(&mut self) -> Option<Sample> {
-        let mut s = self.sim.sample();
+        let s = self.sim.sample();
+        self.sum_rows(s)
+    }
+
+    /// [`Rank::sample`] without resetting the interval's maxima.
+    pub fn peek_sample(&self) -> Option<Sample> {
+        let s = self.sim.peek_sample();
+        self.sum_rows(s)
+    }
+
+    /// The ranks' rows `s` (this one's) summed on rank 0.
+    fn sum_rows(&self, mut s: Sample) -> Option<Sample> {
         let p = &self.sim.particles;
         let owned = self.owned();
         s.particles = (0..p.len())
@@ -728,6 +753,151 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             }
         }
         Some(sum)
+    }
+
+    /// The whole system's state on rank 0, for a checkpoint that resumes
+    /// on any number of ranks ([`Rank::resume`]); collective. The
+    /// particles in id order with their positions at the last list build,
+    /// every contact history, the escapes, and the ledger summed over the
+    /// ranks.
+    pub fn gather_state(&self) -> Option<SimState<D>> {
+        let p = &self.sim.particles;
+        let refs = self.sim.list_ref_pos();
+        let owned = self.owned();
+        let mut mine: Vec<(u64, usize)> = (0..p.len())
+            .filter(|&i| owned.contains(&p.id[i]))
+            .map(|i| (p.id[i], i))
+            .collect();
+        mine.sort_unstable();
+        let mut part = Particles::new();
+        let mut ref_pos = Vec::with_capacity(mine.len());
+        for &(_, i) in &mine {
+            part.push_from(p, i);
+            ref_pos.push(refs.get(i).copied().unwrap_or(p.pos[i]));
+        }
+        let piece = Piece {
+            particles: part,
+            ref_pos,
+            store: self.sim.stash_all(),
+            ledger: self.sim.cut_ledger(),
+            escapes: self.escapes.clone(),
+        };
+        let got = self.to_root(encode(&piece))?;
+        let pieces: Vec<Piece<D>> = got.iter().map(|b| decode(b)).collect();
+        let mut slots: Vec<(u64, usize, usize)> = Vec::new();
+        for (k, pc) in pieces.iter().enumerate() {
+            slots.extend(
+                pc.particles
+                    .id
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &id)| (id, k, i)),
+            );
+        }
+        slots.sort_unstable();
+        let mut particles = Particles::new();
+        particles.reserve_ids(self.sim.particles.next_id());
+        let mut ref_pos = Vec::with_capacity(slots.len());
+        for &(_, k, i) in &slots {
+            particles.push_from(&pieces[k].particles, i);
+            ref_pos.push(pieces[k].ref_pos[i]);
+        }
+        // a history held by two subdomains (a pair across a cut) is the
+        // same in both: the first copy
+        let mut store = ContactStore::new();
+        let mut pairs = FxHashSet::default();
+        let mut walls = FxHashSet::default();
+        let mut ledger = crate::sim::CutLedger::default();
+        let mut escapes = Vec::new();
+        for pc in &pieces {
+            for c in &pc.store.pairs {
+                if pairs.insert((c.a, c.b)) {
+                    store.pairs.push(*c);
+                }
+            }
+            for c in &pc.store.walls {
+                if walls.insert((c.id, c.wall)) {
+                    store.walls.push(*c);
+                }
+            }
+            ledger.add(&pc.ledger);
+            escapes.extend(pc.escapes.iter().cloned());
+        }
+        store.sort();
+        escapes.sort_by_key(|e: &Escape<D::Vector>| (e.step, e.id));
+        let st = self.sim.state_counters();
+        Some(SimState::cut(crate::sim::CutParts {
+            particles,
+            ref_pos,
+            contacts: store,
+            ledger,
+            escapes,
+            step: st.0,
+            time: st.1,
+            started: st.2,
+            list_builds: st.3,
+            list_time: st.4,
+            wall_ref: st.5,
+            suggested_dt: st.6,
+            cell_size: st.7,
+        }))
+    }
+
+    /// This rank's subdomain of a system resumed from a cut state `state`
+    /// ([`Rank::gather_state`], written on any number of ranks): the
+    /// subdomains and their lists are built where the last list build
+    /// found the particles (so they are the uninterrupted run's), then the
+    /// particles take their current states. Collective.
+    pub fn resume(
+        comm: C,
+        mut params: SimParams<D>,
+        state: SimState<D>,
+        counts: Option<[usize; 3]>,
+    ) -> Result<Self, SetupError> {
+        if !state.is_cut() {
+            return Err(SetupError::Decomposition(
+                "this state was written by a run on one process: resume it on one process".into(),
+            ));
+        }
+        if params.walls.iter().any(|w| w.is_moving()) {
+            return Err(SetupError::Decomposition(
+                "a decomposed run does not resume with moving walls yet".into(),
+            ));
+        }
+        let n = state.particles.len();
+        if state.list_ref_pos.len() != n {
+            return Err(SetupError::BadState(format!(
+                "a cut state with {n} particles and {} positions at the last list build",
+                state.list_ref_pos.len()
+            )));
+        }
+        if let (SearchKind::CellGrid { cell_size: None }, Some(c)) =
+            (&params.search, state.cell_size)
+        {
+            params.search = SearchKind::CellGrid { cell_size: Some(c) };
+        }
+        let mut at_build = state.particles.clone();
+        at_build.pos.clone_from(&state.list_ref_pos);
+        let mut rank = Self::new(comm, params, at_build, counts)?;
+        let ledger = rank.comm.rank() == 0;
+        rank.sim.continue_cut(&state, ledger);
+        let now = &state.particles;
+        let index: FxHashMap<u64, usize> =
+            now.id.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        let p = &mut rank.sim.particles;
+        for i in 0..p.len() {
+            let k = index[&p.id[i]];
+            p.pos[i] = now.pos[k];
+            p.vel[i] = now.vel[k];
+            p.omega[i] = now.omega[k];
+            p.force[i] = now.force[k];
+            p.torque[i] = now.torque[k];
+            p.unwrap[i] = now.unwrap[k];
+        }
+        if ledger {
+            rank.escapes = state.escapes.clone();
+        }
+        Ok(rank)
     }
 
     /// Sends `mine` to rank 0, which gets every rank's (by rank).

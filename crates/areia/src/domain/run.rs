@@ -11,9 +11,14 @@
 //! criterion, a signal) is taken by all ranks together, so no rank waits
 //! in a collective that the others left.
 //!
-//! Not yet: checkpoints (and so resumption and `checkpoint_every`), the
-//! contacts' VTK files, coarse-grained fields, `stress.csv` and custom
-//! body forces; a scenario asking for them is refused with a message.
+//! Checkpoints hold the whole system's state gathered on rank 0
+//! ([`Rank::gather_state`]); a run resumes from one on any number of
+//! ranks ([`Rank::resume`]) and goes on as the uninterrupted run would,
+//! bit for bit.
+//!
+//! Not yet: the contacts' VTK files, coarse-grained fields, `stress.csv`,
+//! custom body forces, and resuming with moving walls; a scenario asking
+//! for them is refused with a message.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -28,19 +33,23 @@ use crate::output::{
     snapshot_csv, walls_vtp, write_atomic, write_escapes,
 };
 use crate::render;
-use crate::run::{OUTLETS_HEADER, Pictures, RunError, Summary, WALLS_HEADER, wall_rows};
+use crate::run::{
+    OUTLETS_HEADER, Pictures, RunError, RunTally, Summary, WALLS_HEADER, keep_rows_up_to, wall_rows,
+};
 use crate::scenario::Setup;
-use crate::sim::{Sample, SetupError};
+use crate::sim::{Sample, SetupError, SimState};
 
-/// Runs `setup` for its number of steps cut into subdomains (`counts` per
-/// axis, or [`super::Grid::choose`]'s for the communicator's size), one
-/// per rank of `comm`, writing into `out` as [`crate::run::run_with`]
-/// does. Collective: every rank calls it with the same setup. Returns the
-/// summary on rank 0 and `None` on the others.
+/// Runs `setup` for its number of steps (from `resume`, a cut state and
+/// its tally, if given) cut into subdomains (`counts` per axis, or
+/// [`super::Grid::choose`]'s for the communicator's size), one per rank
+/// of `comm`, writing into `out` as [`crate::run::run_with`] does,
+/// checkpoints included. Collective: every rank calls it with the same
+/// setup. Returns the summary on rank 0 and `None` on the others.
 pub fn run_decomposed<D: Dim, C: Comm>(
     setup: Setup<D>,
     comm: C,
     counts: Option<[usize; 3]>,
+    resume: Option<(SimState<D>, RunTally)>,
     out: Option<&Path>,
     stop: Option<&AtomicBool>,
     mut progress: impl FnMut(&Sample, u64),
@@ -60,9 +69,6 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     if files.stress.is_some() {
         return refuse("stress.csv (output.stress)");
     }
-    if files.checkpoint_every.is_some() {
-        return refuse("checkpoints (output.checkpoint_every)");
-    }
     if !setup.body_forces.is_empty() {
         return Err(RunError::Setup(SetupError::Decomposition(
             "a decomposed run does not support custom body forces yet".into(),
@@ -71,7 +77,31 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     let (steps, output_every) = (setup.steps, setup.output_every);
     let (settle, stop_when) = (setup.settle, setup.stop_when.clone());
     let params = setup.params.clone();
-    let mut rank = Rank::new(comm, setup.params, setup.particles, counts)?;
+    // what a checkpoint holds besides the state
+    let shell = Setup {
+        params: setup.params.clone(),
+        particles: crate::particles::Particles::new(),
+        steps,
+        output_every,
+        files: files.clone(),
+        warnings: Vec::new(),
+        memory: Default::default(),
+        settle,
+        stop_when: stop_when.clone(),
+        body_forces: Vec::new(),
+    };
+    let resumed = resume.is_some();
+    let (mut rank, tally) = match resume {
+        None => (
+            Rank::new(comm, setup.params, setup.particles, counts)?,
+            None,
+        ),
+        Some((state, tally)) => (
+            Rank::resume(comm, setup.params, state, counts)?,
+            Some(tally),
+        ),
+    };
+    let start_step = rank.sim.step_count();
     let root = rank.comm.rank() == 0;
     // rank 0 writes; the others only take part in the gathers
     let out = out.filter(|_| root);
@@ -87,7 +117,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         }
     };
     let mut files_out = FilesOut::<D>::new(out, &files, &params);
-    let r = files_out.start();
+    let r = files_out.start(start_step, tally.as_ref());
     failed(&rank, r)?;
     let has_walls = !params.walls.is_empty()
         || rank
@@ -97,7 +127,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
             .iter()
             .any(|&w| w != crate::particles::NO_WALL);
     let has_walls = rank.comm.any(has_walls);
-    let mut pictures = Pictures::new(out, &files, false, 0);
+    let mut pictures = Pictures::new(out, &files, resumed, start_step);
     let mut peak_kinetic = 0.0f64;
     let (mut max_overlap, mut max_overlap_rel) = (0.0f64, 0.0f64);
     let mut settled_since: Option<f64> = None;
@@ -116,28 +146,45 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         };
         (s, outlets, r)
     };
-    let (first, _, r) = row(&mut rank, &mut files_out);
-    failed(&rank, r)?;
-    let r = files_out.state(&rank, &mut pictures);
-    failed(&rank, r)?;
-    let mut mobile_start = 0;
-    if let Some(s) = &first {
-        peak_kinetic = s.energies.kinetic;
-        max_overlap = s.max_overlap;
-        max_overlap_rel = s.max_overlap_rel;
-        mobile_start = s.particles;
+    let mut total_start = None;
+    let mut last = Sample::default();
+    match &tally {
+        None => {
+            let (first, _, r) = row(&mut rank, &mut files_out);
+            failed(&rank, r)?;
+            let r = files_out.state(&rank, &mut pictures);
+            failed(&rank, r)?;
+            if let Some(s) = first {
+                peak_kinetic = s.energies.kinetic;
+                max_overlap = s.max_overlap;
+                max_overlap_rel = s.max_overlap_rel;
+                total_start = Some(s.energies.total());
+                last = s;
+            }
+        }
+        Some(t) => {
+            peak_kinetic = t.peak_kinetic;
+            max_overlap = t.max_overlap;
+            max_overlap_rel = t.max_overlap_rel;
+            settled_since = t.settled_since;
+            total_start = Some(t.total_start);
+            // the row of the checkpoint's step, as the ranks hold it now
+            // (read, not reset: the next row covers the interval since)
+            if let Some(s) = rank.peek_sample() {
+                last = s;
+            }
+        }
     }
-    let total_start = first.map(|s| s.energies.total());
+    let mobile_start = last.particles;
     let all = {
         let (own, _) = rank.size();
         let got = rank.to_root(super::encode(&own));
         got.map(|g| g.iter().map(|b| super::decode::<usize>(b)).sum::<usize>())
     };
-    let mut last = first.unwrap_or_default();
-    let (mut error, mut settled, mut stopped, mut interrupted_at) = (None, None, None, None);
+    let (mut error, mut settled, mut stopped, mut interrupted) = (None, None, None, None);
     let mut mobile_steps: u64 = 0;
     let t0 = Instant::now();
-    for k in 1..=steps {
+    for k in start_step + 1..=steps {
         mobile_steps += last.particles as u64;
         let res = rank.step();
         let mut finish = false;
@@ -175,8 +222,30 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         let r = files_out.state(&rank, &mut pictures);
         failed(&rank, r)?;
         let signalled = stop.is_some_and(|s| s.load(Ordering::Relaxed));
-        if rank.comm.any(signalled) {
-            interrupted_at = Some(k);
+        let signalled = rank.comm.any(signalled);
+        let due = files.checkpoint_every.is_some_and(|c| k % c == 0);
+        if signalled || due {
+            let state = rank.gather_state();
+            let r = match (state, out) {
+                (Some(state), Some(dir)) => {
+                    let mut c = crate::checkpoint::Checkpoint::new(&shell, state);
+                    c.files.style.range = pictures.color_range;
+                    c.tally = RunTally {
+                        dump_bytes: files_out.dump.as_ref().map_or(0, DumpWriter::len),
+                        total_start: total_start.unwrap_or_default(),
+                        peak_kinetic,
+                        max_overlap,
+                        max_overlap_rel,
+                        settled_since,
+                    };
+                    c.save(&crate::run::checkpoint_path(dir))
+                }
+                _ => Ok(()),
+            };
+            failed(&rank, r)?;
+        }
+        if signalled {
+            interrupted = out.map(crate::run::checkpoint_path);
             break;
         }
         if finish {
@@ -211,11 +280,6 @@ pub fn run_decomposed<D: Dim, C: Comm>(
             notes.push(format!("loads.png failed: {e}"));
         }
     }
-    if let Some(k) = interrupted_at {
-        notes.push(format!(
-            "interrupted after step {k}: a decomposed run writes no checkpoint yet, so it cannot be resumed"
-        ));
-    }
     let grid = rank.grid().counts().to_vec();
     notes.push(format!(
         "{} subdomains {:?}: the undivided run's particles bit for bit (Simulation::new_by_id)",
@@ -224,7 +288,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     ));
     Ok(Some(Summary {
         steps: end.step,
-        steps_taken: end.step,
+        steps_taken: end.step - start_step,
         wall_time,
         particles: mobile_start,
         frozen: all - mobile_start,
@@ -244,7 +308,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         settled,
         stopped,
         error,
-        interrupted: None,
+        interrupted,
         last,
         stop_when,
         notes,
@@ -294,8 +358,9 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         }
     }
 
-    /// Creates the files of the run.
-    fn start(&mut self) -> std::io::Result<()> {
+    /// Creates the files of the run, or (resumed at `start` with `tally`)
+    /// keeps their rows up to the checkpoint's step and appends to them.
+    fn start(&mut self, start: u64, tally: Option<&RunTally>) -> std::io::Result<()> {
         let Some(dir) = self.out else {
             return Ok(());
         };
@@ -307,19 +372,41 @@ impl<'a, D: Dim> FilesOut<'a, D> {
             &dir.join("diagnostics_units.csv"),
             crate::output::diagnostics_units().as_bytes(),
         )?;
-        self.diag = Some(DiagnosticsWriter::new(BufWriter::new(File::create(
-            dir.join("diagnostics.csv"),
-        )?))?);
+        let open = |name: &str, header: &str| -> std::io::Result<BufWriter<File>> {
+            let path = dir.join(name);
+            if tally.is_some() {
+                keep_rows_up_to(&path, start, header)?;
+                Ok(BufWriter::new(File::options().append(true).open(&path)?))
+            } else {
+                let mut f = BufWriter::new(File::create(&path)?);
+                writeln!(f, "{header}")?;
+                Ok(f)
+            }
+        };
+        let diag = dir.join("diagnostics.csv");
+        self.diag = Some(if tally.is_some() {
+            keep_rows_up_to(&diag, start, crate::output::DIAGNOSTICS_HEADER)?;
+            DiagnosticsWriter::append(BufWriter::new(File::options().append(true).open(&diag)?))
+        } else {
+            DiagnosticsWriter::new(BufWriter::new(File::create(&diag)?))?
+        });
         if !self.params.outlets.is_empty() {
-            let mut f = BufWriter::new(File::create(dir.join("outlets.csv"))?);
-            writeln!(f, "{OUTLETS_HEADER}")?;
-            self.outlets_csv = Some(f);
+            self.outlets_csv = Some(open("outlets.csv", OUTLETS_HEADER)?);
         }
-        if self.files.every.is_some() {
+        if tally.is_some() && dir.join("walls.csv").exists() {
+            self.walls_csv = Some(open("walls.csv", WALLS_HEADER)?);
+        }
+        if let Some(every) = self.files.every {
             if self.files.vtk {
                 let walls: Vec<_> = self.params.walls.iter().map(|w| w.at_start()).collect();
                 let bytes = walls_vtp(&walls, self.params.box_min, self.params.box_max);
                 write_atomic(&dir.join("walls.vtp"), &bytes)?;
+                // a resumed run starts with the datasets its first part wrote
+                let dt = self.params.dt;
+                self.pvd = (0..=start)
+                    .filter(|s| tally.is_some() && s % every == 0)
+                    .map(|s| (s as f64 * dt, format!("particles_{s:08}.vtp")))
+                    .collect();
             }
             if let Some(gz) = self.files.dump {
                 let name = if gz {
@@ -327,7 +414,10 @@ impl<'a, D: Dim> FilesOut<'a, D> {
                 } else {
                     "dump.lammpstrj"
                 };
-                self.dump = Some(DumpWriter::create(&dir.join(name), gz)?);
+                self.dump = Some(match tally {
+                    Some(t) => DumpWriter::resume(&dir.join(name), gz, t.dump_bytes)?,
+                    None => DumpWriter::create(&dir.join(name), gz)?,
+                });
             }
         }
         Ok(())

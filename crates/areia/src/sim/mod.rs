@@ -35,6 +35,7 @@ pub mod state;
 pub use granular::{ContactForce, Touching, WallLoad, WallLoads};
 pub use ledger::{Energies, Sample};
 pub use params::{SearchKind, SimParams};
+pub(crate) use state::{CutLedger, CutParts};
 pub use state::{Escape, EscapeRoute, SetupError, SimState, StepError, StepReport};
 
 use ledger::{Partner, Tally, Worst};
@@ -389,6 +390,7 @@ impl<D: Dim> Simulation<D> {
             escapes: self.escapes.clone(),
             suggested_dt: self.suggested_dt,
             cell_size: self.cell_size,
+            cut: false,
         }
     }
 
@@ -462,6 +464,11 @@ impl<D: Dim> Simulation<D> {
     /// are those stored with the particles, so the next [`Self::step`] is
     /// exactly the step the original run would have taken.
     pub fn from_state(mut params: SimParams<D>, mut s: SimState<D>) -> Result<Self, SetupError> {
+        if s.cut {
+            return Err(SetupError::BadState(
+                "this state was written by a decomposed run (mpirun): resume it with `areia resume`, on any number of processes".into(),
+            ));
+        }
         s.particles.fill_missing();
         Self::check_state(&params, &s)?;
         Self::check_walls(&params)?;
@@ -1715,6 +1722,79 @@ impl<D: Dim> Simulation<D> {
     /// its own particles.
     pub(crate) fn escapes_mut(&mut self) -> &mut Vec<Escape<D::Vector>> {
         &mut self.escapes
+    }
+
+    /// Every current contact history, keyed by particle ids (a
+    /// checkpoint's).
+    pub(crate) fn stash_all(&self) -> ContactStore<D::Vector> {
+        self.stash_with(true)
+    }
+
+    /// What a cut state takes from any subdomain: step, time, started,
+    /// list builds, the last build's time and walls' points, the
+    /// suggested time step and the cell side.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn state_counters(
+        &self,
+    ) -> (u64, f64, bool, u64, f64, Vec<D::Vector>, f64, Option<f64>) {
+        (
+            self.step,
+            self.time,
+            self.started,
+            self.list.builds(),
+            self.list_time,
+            self.wall_ref.clone(),
+            self.suggested_dt,
+            self.cell_size,
+        )
+    }
+
+    /// The particles' positions at the last list build, by slot.
+    pub(crate) fn list_ref_pos(&self) -> &[D::Vector] {
+        self.list.ref_pos()
+    }
+
+    /// The parts of a cut state this subdomain holds: the ledger's
+    /// accumulators and the interval's largest overlaps.
+    pub(crate) fn cut_ledger(&self) -> CutLedger {
+        CutLedger {
+            elastic: self.elastic,
+            springs: self.springs,
+            dissipated: self.dissipated,
+            removed: self.removed,
+            wall_work: self.wall_work,
+            wall_work_next: self.wall_work_next,
+            work_next: self.work_next,
+            contact_count: self.contact_count,
+            interval: [self.interval_overlap, self.interval_rel],
+        }
+    }
+
+    /// Continues a subdomain built at the positions of the last list build
+    /// from a cut state `s`: the list rebuilt there with the state's
+    /// histories, then the counters, and (`ledger`, on one subdomain) the
+    /// state's ledger; the caller sets the particles' current states.
+    pub(crate) fn continue_cut(&mut self, s: &SimState<D>, ledger: bool) {
+        self.rebuild_list(Some(&s.contacts));
+        self.list.set_builds(s.list_builds);
+        self.started = s.started;
+        self.step = s.step;
+        self.time = s.time;
+        self.list_time = s.list_time;
+        self.wall_ref = s.wall_ref.clone();
+        self.suggested_dt = s.suggested_dt;
+        self.work_generation = self.particles.generation();
+        let (l, zero) = (ledger, CutLedger::default());
+        let c = if l { s.cut_ledger() } else { zero };
+        self.elastic = c.elastic;
+        self.springs = c.springs;
+        self.dissipated = c.dissipated;
+        self.removed = c.removed;
+        self.wall_work = c.wall_work;
+        self.wall_work_next = c.wall_work_next;
+        self.work_next = c.work_next;
+        self.contact_count = c.contact_count;
+        [self.interval_overlap, self.interval_rel] = c.interval;
     }
 
     /// The current contact histories, keyed by particle ids, for a list

@@ -156,56 +156,175 @@ pub struct StepReport {
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 #[serde(bound = "")]
 pub struct SimState<D: Dim> {
-    pub(super) particles: Particles<D>,
-    pub(super) pairs: Vec<Pair>,
-    pub(super) images: Vec<u8>,
-    pub(super) list_ref_pos: Vec<D::Vector>,
-    pub(super) list_builds: u64,
+    pub(crate) particles: Particles<D>,
+    pub(crate) pairs: Vec<Pair>,
+    pub(crate) images: Vec<u8>,
+    pub(crate) list_ref_pos: Vec<D::Vector>,
+    pub(crate) list_builds: u64,
     /// contact history by particle ids
-    pub(super) contacts: ContactStore<D::Vector>,
-    pub(super) aux: super::Aux<D>,
-    pub(super) work_next: [f64; 3],
-    pub(super) work_generation: u64,
-    pub(super) started: bool,
-    pub(super) step: u64,
-    pub(super) time: f64,
-    pub(super) elastic: f64,
-    pub(super) springs: [f64; 2],
-    pub(super) dissipated: [f64; 3],
-    pub(super) removed: f64,
+    pub(crate) contacts: ContactStore<D::Vector>,
+    pub(crate) aux: super::Aux<D>,
+    pub(crate) work_next: [f64; 3],
+    pub(crate) work_generation: u64,
+    pub(crate) started: bool,
+    pub(crate) step: u64,
+    pub(crate) time: f64,
+    pub(crate) elastic: f64,
+    pub(crate) springs: [f64; 2],
+    pub(crate) dissipated: [f64; 3],
+    pub(crate) removed: f64,
     /// particles placed by each inserter, and their energy
     #[serde(default)]
-    pub(super) inserted: Vec<u64>,
+    pub(crate) inserted: Vec<u64>,
     #[serde(default)]
-    pub(super) inserted_energy: f64,
+    pub(crate) inserted_energy: f64,
     /// work of the moving walls on the particles, and its predicted share
     /// of the next step
     #[serde(default)]
-    pub(super) wall_work: f64,
+    pub(crate) wall_work: f64,
     #[serde(default)]
-    pub(super) wall_work_next: f64,
+    pub(crate) wall_work_next: f64,
     /// the walls' points at the last list build
     #[serde(default)]
-    pub(super) wall_ref: Vec<D::Vector>,
+    pub(crate) wall_ref: Vec<D::Vector>,
     /// the time of the last list build (s)
     #[serde(default)]
-    pub(super) list_time: f64,
+    pub(crate) list_time: f64,
     /// the servo walls as they are now (point, velocity, measured load),
     /// in wall order: their motion follows the loads, not a formula
     #[serde(default)]
-    pub(super) servo_walls: Vec<crate::wall::Wall<D::Vector>>,
-    pub(super) contact_count: usize,
-    pub(super) worst_step: Worst,
-    pub(super) interval_overlap: f64,
-    pub(super) interval_rel: f64,
-    pub(super) escapes: Vec<Escape<D::Vector>>,
-    pub(super) suggested_dt: f64,
+    pub(crate) servo_walls: Vec<crate::wall::Wall<D::Vector>>,
+    pub(crate) contact_count: usize,
+    pub(crate) worst_step: Worst,
+    pub(crate) interval_overlap: f64,
+    pub(crate) interval_rel: f64,
+    pub(crate) escapes: Vec<Escape<D::Vector>>,
+    pub(crate) suggested_dt: f64,
     /// the cell side resolved when the run started (2 R_max + skin of the
     /// particles then): later escapes change R_max, the grid must not
-    pub(super) cell_size: Option<f64>,
+    pub(crate) cell_size: Option<f64>,
+    /// written by a decomposed run ([`crate::domain`]): the particles in
+    /// id order, `list_ref_pos` their positions at the last list build,
+    /// no pair list (each subdomain rebuilds its own there), the ledger
+    /// summed over the subdomains
+    #[serde(default)]
+    pub(crate) cut: bool,
+}
+
+/// The ledger's accumulators of a state, and the interval's largest
+/// overlaps: what the subdomains of a decomposed run sum into a cut state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct CutLedger {
+    pub elastic: f64,
+    pub springs: [f64; 2],
+    pub dissipated: [f64; 3],
+    pub removed: f64,
+    pub wall_work: f64,
+    pub wall_work_next: f64,
+    pub work_next: [f64; 3],
+    pub contact_count: usize,
+    pub interval: [f64; 2],
+}
+
+impl CutLedger {
+    /// Adds another subdomain's (the largest overlaps: the larger).
+    pub fn add(&mut self, o: &Self) {
+        self.elastic += o.elastic;
+        for k in 0..2 {
+            self.springs[k] += o.springs[k];
+        }
+        for k in 0..3 {
+            self.dissipated[k] += o.dissipated[k];
+            self.work_next[k] += o.work_next[k];
+        }
+        self.removed += o.removed;
+        self.wall_work += o.wall_work;
+        self.wall_work_next += o.wall_work_next;
+        self.contact_count += o.contact_count;
+        for k in 0..2 {
+            self.interval[k] = self.interval[k].max(o.interval[k]);
+        }
+    }
+}
+
+/// What a cut state is made of ([`SimState::cut`]).
+pub(crate) struct CutParts<D: Dim> {
+    pub particles: Particles<D>,
+    pub ref_pos: Vec<D::Vector>,
+    pub contacts: ContactStore<D::Vector>,
+    pub ledger: CutLedger,
+    pub escapes: Vec<Escape<D::Vector>>,
+    pub step: u64,
+    pub time: f64,
+    pub started: bool,
+    pub list_builds: u64,
+    pub list_time: f64,
+    pub wall_ref: Vec<D::Vector>,
+    pub suggested_dt: f64,
+    pub cell_size: Option<f64>,
 }
 
 impl<D: Dim> SimState<D> {
+    /// The state of a decomposed system from its gathered parts.
+    pub(crate) fn cut(c: CutParts<D>) -> Self {
+        let l = c.ledger;
+        Self {
+            particles: c.particles,
+            pairs: Vec::new(),
+            images: Vec::new(),
+            list_ref_pos: c.ref_pos,
+            list_builds: c.list_builds,
+            contacts: c.contacts,
+            aux: Default::default(),
+            work_next: l.work_next,
+            work_generation: 0,
+            started: c.started,
+            step: c.step,
+            time: c.time,
+            elastic: l.elastic,
+            springs: l.springs,
+            dissipated: l.dissipated,
+            removed: l.removed,
+            inserted: Vec::new(),
+            inserted_energy: 0.0,
+            wall_work: l.wall_work,
+            wall_work_next: l.wall_work_next,
+            wall_ref: c.wall_ref,
+            list_time: c.list_time,
+            servo_walls: Vec::new(),
+            contact_count: l.contact_count,
+            worst_step: Default::default(),
+            interval_overlap: l.interval[0],
+            interval_rel: l.interval[1],
+            escapes: c.escapes,
+            suggested_dt: c.suggested_dt,
+            cell_size: c.cell_size,
+            cut: true,
+        }
+    }
+
+    /// The ledger's accumulators of the state.
+    pub(crate) fn cut_ledger(&self) -> CutLedger {
+        CutLedger {
+            elastic: self.elastic,
+            springs: self.springs,
+            dissipated: self.dissipated,
+            removed: self.removed,
+            wall_work: self.wall_work,
+            wall_work_next: self.wall_work_next,
+            work_next: self.work_next,
+            contact_count: self.contact_count,
+            interval: [self.interval_overlap, self.interval_rel],
+        }
+    }
+
+    /// True when a decomposed run wrote this state: it resumes on any
+    /// number of processes (or on one, cut into one subdomain), not with
+    /// [`crate::sim::Simulation::from_state`].
+    pub fn is_cut(&self) -> bool {
+        self.cut
+    }
+
     /// Step number of the state.
     pub fn step(&self) -> u64 {
         self.step

@@ -96,12 +96,15 @@ where
         return ExitCode::FAILURE;
     }
     let took = t.elapsed().as_secs_f64();
-    let (p, escapes, counts) = (
+    let (p, escapes, counts, traffic) = (
         rank.gather_particles(),
         rank.gather_escapes(),
         rank.gather_counts(),
+        rank.gather_traffic(),
     );
-    let (Some(p), Some(escapes), Some((crossings, conflicts))) = (p, escapes, counts) else {
+    let (Some(p), Some(escapes), Some((crossings, conflicts)), Some(traffic)) =
+        (p, escapes, counts, traffic)
+    else {
         return ExitCode::SUCCESS;
     };
     debug_assert!(root);
@@ -135,6 +138,17 @@ where
             "DIFFERENT from one process"
         }
     );
+    let per = traffic
+        .iter()
+        .map(|t| format!("{:.0}", t.bytes as f64 / t.steps.max(1) as f64))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let secs = traffic
+        .iter()
+        .map(|t| format!("{:.3}", t.seconds))
+        .collect::<Vec<_>>()
+        .join(", ");
+    println!("  bytes sent per step by rank: {per}; seconds in collectives by rank: {secs}");
     if same {
         ExitCode::SUCCESS
     } else {

@@ -402,6 +402,22 @@ pub struct Rank<D: Dim, C: Comm> {
     escapes: Vec<Escape<D::Vector>>,
     crossings: u64,
     conflicts: u64,
+    traffic: Traffic,
+}
+
+/// What a rank's steps exchanged with the others ([`Rank::traffic`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Traffic {
+    /// Bytes this rank sent to other ranks while stepping (parcels at list
+    /// builds, ghost states every step).
+    pub bytes: u64,
+    /// Collective calls made while stepping (exchanges and flags).
+    pub calls: u64,
+    /// Seconds spent in those calls (waiting for the slowest rank
+    /// included).
+    pub seconds: f64,
+    /// Steps taken.
+    pub steps: u64,
 }
 
 /// Rank `r`'s share of a failure: the lowest failing rank's message.
@@ -526,6 +542,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             escapes: Vec::new(),
             crossings: 0,
             conflicts: 0,
+            traffic: Traffic::default(),
         };
         // which of its particles each rank holds as ghosts (the parcels of
         // the whole system: every rank computed them all)
@@ -586,6 +603,17 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// values at list builds (none, if the decomposition is exact).
     pub fn history_conflicts(&self) -> u64 {
         self.conflicts
+    }
+
+    /// What this rank's steps exchanged so far.
+    pub fn traffic(&self) -> Traffic {
+        self.traffic
+    }
+
+    /// Every rank's [`Rank::traffic`], by rank, on rank 0; collective.
+    pub fn gather_traffic(&self) -> Option<Vec<Traffic>> {
+        let got = self.to_root(encode(&self.traffic))?;
+        Some(got.iter().map(|b| decode(b)).collect())
     }
 
     /// The particles this subdomain owns and its ghosts.
@@ -914,12 +942,19 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// rank's message.
     pub fn step(&mut self) -> Result<StepReport, StepError> {
         let half = self.sim.step_begin();
+        let t = std::time::Instant::now();
         let mut half = agree_step(&self.comm, half)?;
         // the whole system's list is stale when any subdomain's is
         let stale = self.comm.any(half.stale);
+        self.traffic.seconds += t.elapsed().as_secs_f64();
         let escaped_here = self.sim.step_escapes(&mut half, stale);
         let escaped = self.collect_escapes();
+        let t = std::time::Instant::now();
         let rebuild = self.comm.any(stale || escaped_here > 0);
+        let t_end = t.elapsed().as_secs_f64();
+        self.traffic.seconds += t_end;
+        self.traffic.calls += 3;
+        self.traffic.steps += 1;
         let store = if rebuild {
             let store = half.store.take().unwrap_or_else(|| self.sim.stash());
             Some(self.exchange(store))
@@ -927,7 +962,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             None
         };
         let end = self.sim.step_end(half, rebuild, store.as_ref(), 0);
+        let t = std::time::Instant::now();
         agree_step(&self.comm, end)?;
+        self.traffic.seconds += t.elapsed().as_secs_f64();
+        self.traffic.calls += 1;
         if rebuild {
             self.map_slots();
         }
@@ -1103,7 +1141,17 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             );
             ids.sort_unstable();
         }
-        let got = self.comm.exchange(out.iter().map(encode).collect());
+        let bufs: Vec<Vec<u8>> = out.iter().map(encode).collect();
+        self.traffic.bytes += bufs
+            .iter()
+            .enumerate()
+            .filter(|&(d, _)| d != me)
+            .map(|(_, b)| b.len() as u64)
+            .sum::<u64>();
+        let t = std::time::Instant::now();
+        let got = self.comm.exchange(bufs);
+        self.traffic.seconds += t.elapsed().as_secs_f64();
+        self.traffic.calls += 1;
         let parcels: Vec<Parcel<D>> = got.iter().map(|b| decode(b)).collect();
         let owners = parcels_owner(&parcels);
         let next_id = self.sim.particles.next_id();
@@ -1148,7 +1196,17 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 v
             })
             .collect();
+        let me = self.comm.rank();
+        self.traffic.bytes += out
+            .iter()
+            .enumerate()
+            .filter(|&(d, _)| d != me)
+            .map(|(_, v)| 8 * v.len() as u64)
+            .sum::<u64>();
+        let t = std::time::Instant::now();
         let got = self.comm.exchange_f64(out);
+        self.traffic.seconds += t.elapsed().as_secs_f64();
+        self.traffic.calls += 1;
         let p = &mut self.sim.particles;
         for (slots, v) in self.recv.iter().zip(got) {
             let mut k = 0;

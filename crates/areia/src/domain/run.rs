@@ -260,6 +260,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         rank.discharged()
     };
     let end = rank.sample();
+    let traffic = rank.gather_traffic();
     let r = files_out.finish(escapes.as_deref());
     let r = r.and_then(|()| pictures.finish());
     let mut notes = match r {
@@ -279,6 +280,14 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         if let Err(e) = render::load_plots(dir) {
             notes.push(format!("loads.png failed: {e}"));
         }
+    }
+    if let Some(t) = traffic.filter(|t| t.len() > 1) {
+        let steps = t[0].steps.max(1) as f64;
+        let bytes = t.iter().map(|x| x.bytes as f64).sum::<f64>() / (t.len() as f64 * steps);
+        let secs = t.iter().map(|x| x.seconds).fold(0.0, f64::max);
+        notes.push(format!(
+            "communication: {bytes:.0} bytes sent per step per process (mean), {secs:.3} s of {wall_time:.3} s in collectives (the slowest rank)"
+        ));
     }
     let grid = rank.grid().counts().to_vec();
     notes.push(format!(

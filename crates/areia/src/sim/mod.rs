@@ -221,6 +221,8 @@ pub struct Simulation<D: Dim> {
     /// them (the pair's block), so that the subdomains' ledgers add up to
     /// the whole system's; `None`: every particle
     pub(crate) counted: Option<rustc_hash::FxHashSet<u64>>,
+    /// per slot: counted, for the particles' generation it was made for
+    counted_slots: (Option<u64>, Vec<bool>),
 }
 
 impl<D: Dim> Simulation<D> {
@@ -327,6 +329,7 @@ impl<D: Dim> Simulation<D> {
             id_order: false,
             tally_block: TALLY_BLOCK,
             counted: None,
+            counted_slots: (None, Vec::new()),
         }
     }
 
@@ -2121,9 +2124,15 @@ impl<D: Dim> Simulation<D> {
                 }
             }
             Some(own) => {
-                let id = &self.particles.id;
-                for (b, tally) in self.tallies.iter().enumerate() {
-                    if own.contains(&id[b]) {
+                // which slots are the subdomain's own, looked up once per
+                // arrangement of the particles (slots change only with it)
+                let g = self.particles.generation();
+                if self.counted_slots.0 != Some(g) {
+                    let id = &self.particles.id;
+                    self.counted_slots = (Some(g), id.iter().map(|i| own.contains(i)).collect());
+                }
+                for (tally, &mine) in self.tallies.iter().zip(&self.counted_slots.1) {
+                    if mine {
                         t.merge(tally);
                     }
                 }

@@ -559,3 +559,47 @@ fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
     let s = setup2(&spray);
     resume_across(&s.params, &s.particles, 2, &[3, 1, 4], (1100, 2500));
 }
+
+#[test]
+fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
+    use areia::domain::{ThreadComm, run_decomposed};
+    let refusal = |text: &str| -> String {
+        let s = setup2(text);
+        let comm = ThreadComm::group(1).pop().unwrap();
+        match run_decomposed(s, comm, None, None, None, None, |_, _| {}) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("ran"),
+        }
+    };
+    let base = scenario("s1_block2d.toml", &[]);
+    for (edit, says) in [
+        ("every = 100\nformats = [\"contacts\"]", "contacts"),
+        (
+            "every = 100\nstress_axis = \"y\"\nstress_bins = 4",
+            "stress.csv",
+        ),
+    ] {
+        let text = base.replace("every = 100", edit);
+        let e = refusal(&text);
+        assert!(e.contains(says) && e.contains("decomposed"), "{e}");
+    }
+    // the hopper pours its grains from an inserter
+    let e = refusal(&scenario("hopper_2d.toml", &[]));
+    assert!(e.contains("inserters"), "{e}");
+    // a state a decomposed run wrote does not resume undivided
+    let s = setup2(&base);
+    let state = on_ranks(2, |c| {
+        let mut r =
+            areia::domain::Rank::new(c, s.params.clone(), s.particles.clone(), None).unwrap();
+        r.run(10).unwrap();
+        r.gather_state()
+    });
+    let e = Simulation::from_state(s.params.clone(), state)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("decomposed run") && e.contains("areia resume"),
+        "{e}"
+    );
+}

@@ -371,19 +371,8 @@ fn run_loop<D: Dim>(
     let stop_when = setup.stop_when.clone();
     let files = setup.files.clone();
     let resumed = resume.is_some();
-    // what a checkpoint needs besides the state
-    let shell = Setup {
-        params: setup.params.clone(),
-        particles: crate::particles::Particles::new(),
-        steps,
-        output_every,
-        files: files.clone(),
-        warnings: Vec::new(),
-        memory: Default::default(),
-        settle: setup.settle,
-        stop_when: setup.stop_when.clone(),
-        body_forces: Vec::new(),
-    };
+    // what a checkpoint holds besides the state
+    let shell = setup.shell();
     let (mut sim, mut tally) = match resume {
         None => (setup.into_simulation()?, None),
         Some((state, tally)) => (Simulation::from_state(setup.params, state)?, Some(tally)),

@@ -175,20 +175,20 @@ fn the_block_drop_cut_into_subdomains_is_the_whole_bit_for_bit() {
     );
 }
 
+/// S1 thrown at a floor of frozen particles, with a skin.
+const FROZEN_WALL_DROP: &[(&str, &str)] = &[
+    ("kind = \"box\"", "kind = \"particles\"\ncount = 80"),
+    ("origin = [0.04, 0.01]", "origin = [0.04, 0.02]"),
+    (
+        "mass_model = \"sphere\"",
+        "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
+    ),
+    ("[body_forces]", "[search]\nskin = 0.001\n\n[body_forces]"),
+];
+
 #[test]
 fn a_skin_and_walls_of_frozen_particles() {
-    let text = scenario(
-        "s1_block2d.toml",
-        &[
-            ("kind = \"box\"", "kind = \"particles\"\ncount = 80"),
-            ("origin = [0.04, 0.01]", "origin = [0.04, 0.02]"),
-            (
-                "mass_model = \"sphere\"",
-                "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
-            ),
-            ("[body_forces]", "[search]\nskin = 0.001\n\n[body_forces]"),
-        ],
-    );
+    let text = scenario("s1_block2d.toml", FROZEN_WALL_DROP);
     let s = setup2(&text);
     assert!(s.particles.len() > s.particles.mobile_count());
     compare(&s.params, &s.particles, &[[2, 2, 1], [4, 1, 1]], 2000);
@@ -355,23 +355,15 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
     // the particles' files are byte for byte the same on 1, 2 and 4
     // subdomains; the rows of diagnostics.csv and walls.csv have the same
     // counts and the same energies and loads to round-off
-    let text = scenario(
-        "s1_block2d.toml",
-        &[
-            ("kind = \"box\"", "kind = \"particles\"\ncount = 80"),
-            ("origin = [0.04, 0.01]", "origin = [0.04, 0.02]"),
-            (
-                "mass_model = \"sphere\"",
-                "mass_model = \"sphere\"\nvelocity = [0.4, -0.8]",
-            ),
-            ("[body_forces]", "[search]\nskin = 0.001\n\n[body_forces]"),
-            (
-                "every = 100",
-                "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]",
-            ),
-            ("steps = ", "steps = 2000 #"),
-        ],
-    );
+    let mut edits = FROZEN_WALL_DROP.to_vec();
+    edits.extend([
+        (
+            "every = 100",
+            "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]",
+        ),
+        ("steps = ", "steps = 2000 #"),
+    ]);
+    let text = scenario("s1_block2d.toml", &edits);
     let root = std::env::temp_dir().join(format!("areia-domain-run-{}", std::process::id()));
     let one = run_cut(&text, 1, &root);
     for n in [2, 4] {

@@ -853,22 +853,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         }
         store.sort();
         escapes.sort_by_key(|e: &Escape<D::Vector>| (e.step, e.id));
-        let st = self.sim.state_counters();
-        Some(SimState::cut(crate::sim::CutParts {
-            particles,
-            ref_pos,
-            contacts: store,
-            ledger,
-            escapes,
-            step: st.0,
-            time: st.1,
-            started: st.2,
-            list_builds: st.3,
-            list_time: st.4,
-            wall_ref: st.5,
-            suggested_dt: st.6,
-            cell_size: st.7,
-        }))
+        let parts = self
+            .sim
+            .cut_parts(particles, ref_pos, store, ledger, escapes);
+        Some(SimState::cut(parts))
     }
 
     /// This rank's subdomain of a system resumed from a cut state `state`

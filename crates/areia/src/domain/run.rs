@@ -78,18 +78,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     let (settle, stop_when) = (setup.settle, setup.stop_when.clone());
     let params = setup.params.clone();
     // what a checkpoint holds besides the state
-    let shell = Setup {
-        params: setup.params.clone(),
-        particles: crate::particles::Particles::new(),
-        steps,
-        output_every,
-        files: files.clone(),
-        warnings: Vec::new(),
-        memory: Default::default(),
-        settle,
-        stop_when: stop_when.clone(),
-        body_forces: Vec::new(),
-    };
+    let shell = setup.shell();
     let resumed = resume.is_some();
     let (mut rank, tally) = match resume {
         None => (

@@ -158,6 +158,23 @@ impl<D: Dim> Setup<D> {
         Ok(sim)
     }
 
+    /// The setup without its particles and body forces: what a checkpoint
+    /// holds besides the state.
+    pub fn shell(&self) -> Setup<D> {
+        Setup {
+            params: self.params.clone(),
+            particles: crate::particles::Particles::new(),
+            steps: self.steps,
+            output_every: self.output_every,
+            files: self.files.clone(),
+            warnings: Vec::new(),
+            memory: Default::default(),
+            settle: self.settle,
+            stop_when: self.stop_when.clone(),
+            body_forces: Vec::new(),
+        }
+    }
+
     /// Builds the simulation, moving the particles into it (no copy).
     pub fn into_simulation(self) -> Result<Simulation<D>, crate::sim::SetupError> {
         let mut sim = Simulation::new(self.params, self.particles)?;

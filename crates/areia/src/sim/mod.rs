@@ -1733,23 +1733,34 @@ impl<D: Dim> Simulation<D> {
         self.stash_with(true)
     }
 
-    /// What a cut state takes from any subdomain: step, time, started,
-    /// list builds, the last build's time and walls' points, the
-    /// suggested time step and the cell side.
-    #[allow(clippy::type_complexity)]
-    pub(crate) fn state_counters(
+    /// A cut state's parts with this subdomain's counters (step, time,
+    /// start, list builds, the last build's time and walls' points, the
+    /// suggested time step, the cell side) and the gathered `particles`,
+    /// their positions at the last build `ref_pos`, `contacts`, `ledger`
+    /// and `escapes`.
+    pub(crate) fn cut_parts(
         &self,
-    ) -> (u64, f64, bool, u64, f64, Vec<D::Vector>, f64, Option<f64>) {
-        (
-            self.step,
-            self.time,
-            self.started,
-            self.list.builds(),
-            self.list_time,
-            self.wall_ref.clone(),
-            self.suggested_dt,
-            self.cell_size,
-        )
+        particles: Particles<D>,
+        ref_pos: Vec<D::Vector>,
+        contacts: ContactStore<D::Vector>,
+        ledger: CutLedger,
+        escapes: Vec<Escape<D::Vector>>,
+    ) -> CutParts<D> {
+        CutParts {
+            particles,
+            ref_pos,
+            contacts,
+            ledger,
+            escapes,
+            step: self.step,
+            time: self.time,
+            started: self.started,
+            list_builds: self.list.builds(),
+            list_time: self.list_time,
+            wall_ref: self.wall_ref.clone(),
+            suggested_dt: self.suggested_dt,
+            cell_size: self.cell_size,
+        }
     }
 
     /// The particles' positions at the last list build, by slot.

@@ -52,8 +52,9 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
         /// Worker threads (default: every core of the machine, or
-        /// RAYON_NUM_THREADS; the summary says how many ran). Results do not
-        /// depend on it.
+        /// RAYON_NUM_THREADS; under mpirun the cores divided by the
+        /// processes on this machine; the summary says how many ran).
+        /// Results do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
         /// Override a scenario field, PATH=VALUE (repeatable), e.g.
@@ -79,7 +80,8 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
         /// Worker threads (default: every core of the machine, or
-        /// RAYON_NUM_THREADS).
+        /// RAYON_NUM_THREADS; under mpirun the cores divided by the
+        /// processes on this machine).
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -363,6 +365,8 @@ fn render_cmd(
 const MAX_THREADS_PER_CORE: usize = 8;
 
 fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    #[cfg(feature = "mpi")]
+    let threads = threads.or_else(threads_per_process);
     if let Some(t) = threads {
         if t == 0 {
             eprintln!("error: --threads must be at least 1");
@@ -399,6 +403,27 @@ fn invalid(e: &areia::scenario::ScenarioError) -> ExitCode {
         eprintln!("error: {e}");
     }
     ExitCode::from(2)
+}
+
+/// The default thread count of a process that an MPI launcher started
+/// (unless `RAYON_NUM_THREADS` says): the cores this process may run on
+/// divided by the processes the launcher started on this node, at least
+/// one, so that `mpirun -np N` on N cores runs one thread per core rather
+/// than N on each (Open MPI, MPICH and PMIx give the local count).
+#[cfg(feature = "mpi")]
+fn threads_per_process() -> Option<usize> {
+    if !under_launcher() || std::env::var_os("RAYON_NUM_THREADS").is_some() {
+        return None;
+    }
+    let local = [
+        "OMPI_COMM_WORLD_LOCAL_SIZE",
+        "MPI_LOCALNRANKS",
+        "PMIX_LOCAL_SIZE",
+    ]
+    .iter()
+    .find_map(|v| std::env::var(v).ok()?.parse::<usize>().ok())?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    Some((cores / local.max(1)).max(1))
 }
 
 /// True when an MPI launcher (`mpirun`, `mpiexec`, `srun`) started this

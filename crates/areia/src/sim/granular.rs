@@ -23,7 +23,7 @@
 
 use super::Tally;
 use super::ledger::Partner;
-use super::passes::Next;
+use super::passes::{Counted, Next, TALLY_BLOCK};
 use crate::contact::ContactLaw;
 use crate::contact::store::History;
 use crate::math::{Angular, Vector};
@@ -314,9 +314,8 @@ pub(super) struct Granular<'a, V: Vector> {
     /// take the AVX2 copy of the pass where the CPU has it
     /// ([`crate::simd`]; the same bits either way)
     pub avx2: bool,
-    /// particles per tally block ([`super::passes::TALLY_BLOCK`], or 1 for
-    /// a subdomain)
-    pub block: usize,
+    /// the slots whose particles the ledger counts (a subdomain's own)
+    pub counted: Counted<'a>,
 }
 
 /// What the pass reads of the moving rigid bodies.
@@ -967,6 +966,10 @@ impl<V: Vector> Granular<'_, V> {
             }
         }
         let nr = hi - lo;
+        // the range's accumulators cut to its length: with the bound on
+        // each run below, the compiler checks no index of theirs
+        let (f, t, fd) = (&mut f[..nr], &mut t[..nr], &mut fd[..nr]);
+        let (ft, tt) = (&mut ft[..nr], &mut tt[..nr]);
         let offsets = &list.offsets()[lo..=hi];
         let pairs = list.pairs();
         let (wall_offsets, wall_indices) = (list.wall_offsets(), list.wall_indices());
@@ -977,132 +980,154 @@ impl<V: Vector> Granular<'_, V> {
         let dt = s.dt;
         let (kick, vv, next) = (s.kick, s.vv, s.next);
         for (b, tally) in tallies.iter_mut().enumerate() {
-            let mut tl = Tally::default();
-            let start = b * s.block;
-            let end = (start + s.block).min(nr);
-            let (k0, k1) = (offsets[start] as usize, offsets[end] as usize);
-            for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
-                let (i, j) = (i as usize, j as usize);
-                if !s.roll && !s.general {
-                    let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
-                    s.lean::<A, H, SHAPE, false>(k, i, j, (lo, hi), mot, hist, acc, &mut tl);
-                    continue;
-                }
-                let mut h = s.hist_get(hist, k);
-                let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
+            let start = b * TALLY_BLOCK;
+            let end = (start + TALLY_BLOCK).min(nr);
+            // the block in runs that the ledger counts or not as a whole
+            // (one run but in a subdomain: [`Counted`])
+            let mut block = Tally::default();
+            let mut seg = start;
+            while seg < end {
+                let (stop, counted) = s.counted.run(lo, seg, end);
+                let stop = stop.min(end);
+                // SAFETY: `seg < stop ≤ end ≤ nr` (the loop's condition, the
+                // `min`s)
+                unsafe { std::hint::assert_unchecked(seg < stop && stop <= nr) };
+                let mut tl = Tally::default();
+                let (k0, k1) = (offsets[seg] as usize, offsets[stop] as usize);
+                for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
+                    let (i, j) = (i as usize, j as usize);
+                    if !s.roll && !s.general {
+                        let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+                        s.lean::<A, H, SHAPE, false>(k, i, j, (lo, hi), mot, hist, acc, &mut tl);
+                        continue;
+                    }
+                    let mut h = s.hist_get(hist, k);
+                    let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
+                        if s.update {
+                            let kept = if s.keep_open { h } else { History::default() };
+                            s.hist_put(hist, k, kept);
+                        }
+                        continue;
+                    };
                     if s.update {
-                        let kept = if s.keep_open { h } else { History::default() };
-                        s.hist_put(hist, k, kept);
+                        s.hist_put(hist, k, h);
                     }
-                    continue;
-                };
-                if s.update {
-                    s.hist_put(hist, k, h);
-                }
-                let q = i - lo;
-                f[q] += o.force;
-                t[q] += o.ti;
-                fd[q] += o.damp;
-                ft[q] += o.ft;
-                if s.roll {
-                    tt[q] += o.tti;
-                }
-                if j < hi {
-                    let q = j - lo;
-                    f[q] -= o.force;
-                    t[q] += o.tj;
-                    fd[q] -= o.damp;
-                    ft[q] -= o.ft;
+                    let q = i - lo;
+                    f[q] += o.force;
+                    t[q] += o.ti;
+                    fd[q] += o.damp;
+                    ft[q] += o.ft;
                     if s.roll {
-                        tt[q] += o.ttj;
+                        tt[q] += o.tti;
                     }
-                }
-                s.tally_pair(&mut tl, i, j, &o);
-            }
-            for li in start..end {
-                let i = lo + li;
-                let (vi, wi) = (mot.v(i), mot.w(i));
-                let im = s.inv_mass[i];
-                if im == 0.0 {
-                    if BODIES {
-                        s.body_end(i, li, (&*f, &*t, &*fd, &*ft, &*tt), &mut tl);
-                    }
-                    f[li] = V::ZERO;
-                    t[li] = V::Angular::ZERO;
-                    fd[li] = V::ZERO;
-                    ft[li] = V::ZERO;
-                    tt[li] = V::Angular::ZERO;
-                    mot.keep(i, vi, wi);
-                    continue;
-                }
-                if with_walls.get(next_wall).is_some_and(|&p| p as usize == i) {
-                    next_wall += 1;
-                    let (q0, q1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                    if meshes {
-                        let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-                        s.walls_with_meshes::<SHAPE>(
-                            i,
-                            (q0, q1),
-                            (vi, wi),
-                            walls,
-                            acc,
-                            li,
-                            &mut tl,
-                        );
-                    } else {
-                        for (q, &w) in (q0..q1).zip(&wall_indices[q0..q1]) {
-                            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
-                            s.wall::<SHAPE>(i, w as usize, q, (vi, wi), walls, acc, li, &mut tl);
+                    if j < hi {
+                        let q = j - lo;
+                        f[q] -= o.force;
+                        t[q] += o.tj;
+                        fd[q] -= o.damp;
+                        ft[q] -= o.ft;
+                        if s.roll {
+                            tt[q] += o.ttj;
                         }
                     }
+                    s.tally_pair(&mut tl, i, j, &o);
                 }
-                let ii = s.inv_inertia[i];
-                let (fi, ti) = (f[li], t[li]);
-                let (v_end, w_end) = match kick {
-                    Some(h) => {
-                        let v = vi + fi * (h * im);
-                        let w = wi + ti * (h * ii);
-                        mot.put(i, v, w);
-                        (v, w)
-                    }
-                    None => {
+                for li in seg..stop {
+                    let i = lo + li;
+                    let (vi, wi) = (mot.v(i), mot.w(i));
+                    let im = s.inv_mass[i];
+                    if im == 0.0 {
+                        if BODIES {
+                            s.body_end(i, li, (&*f, &*t, &*fd, &*ft, &*tt), &mut tl);
+                        }
+                        f[li] = V::ZERO;
+                        t[li] = V::Angular::ZERO;
+                        fd[li] = V::ZERO;
+                        ft[li] = V::ZERO;
+                        tt[li] = V::Angular::ZERO;
                         mot.keep(i, vi, wi);
-                        (vi, wi)
+                        continue;
                     }
-                };
-                let (dx, dth) = if vv {
-                    (vi * dt, wi * dt)
-                } else {
-                    (s.disp[i], s.dtheta[i])
-                };
-                let (dx_next, dth_next) = match next {
-                    Next::Verlet => (
-                        (v_end + fi * (0.5 * dt * im)) * dt,
-                        (w_end + ti * (0.5 * dt * ii)) * dt,
-                    ),
-                    Next::Euler => (v_end * dt, w_end * dt),
-                    Next::Central => (
-                        s.x_prev[i] + v_end * (2.0 * dt) - s.pos[i],
-                        w_end * (2.0 * dt) - s.dtheta[i],
-                    ),
-                };
-                // without rolling or twisting every torque is tangential
-                let (fdi, fti) = (fd[li], ft[li]);
-                let tti = if s.roll { tt[li] } else { ti };
-                let tri = ti - tti;
-                tl.work_new += fdi.dot(dx);
-                tl.work_next += fdi.dot(dx_next);
-                tl.work_t_new += fti.dot(dx) + tti.dot(dth);
-                tl.work_t_next += fti.dot(dx_next) + tti.dot(dth_next);
-                tl.work_r_new += tri.dot(dth);
-                tl.work_r_next += tri.dot(dth_next);
-                fd[li] = V::ZERO;
-                ft[li] = V::ZERO;
-                if s.roll {
-                    tt[li] = V::Angular::ZERO;
+                    if with_walls.get(next_wall).is_some_and(|&p| p as usize == i) {
+                        next_wall += 1;
+                        let (q0, q1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
+                        if meshes {
+                            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
+                            s.walls_with_meshes::<SHAPE>(
+                                i,
+                                (q0, q1),
+                                (vi, wi),
+                                walls,
+                                acc,
+                                li,
+                                &mut tl,
+                            );
+                        } else {
+                            for (q, &w) in (q0..q1).zip(&wall_indices[q0..q1]) {
+                                let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft, &mut *tt);
+                                s.wall::<SHAPE>(
+                                    i,
+                                    w as usize,
+                                    q,
+                                    (vi, wi),
+                                    walls,
+                                    acc,
+                                    li,
+                                    &mut tl,
+                                );
+                            }
+                        }
+                    }
+                    let ii = s.inv_inertia[i];
+                    let (fi, ti) = (f[li], t[li]);
+                    let (v_end, w_end) = match kick {
+                        Some(h) => {
+                            let v = vi + fi * (h * im);
+                            let w = wi + ti * (h * ii);
+                            mot.put(i, v, w);
+                            (v, w)
+                        }
+                        None => {
+                            mot.keep(i, vi, wi);
+                            (vi, wi)
+                        }
+                    };
+                    let (dx, dth) = if vv {
+                        (vi * dt, wi * dt)
+                    } else {
+                        (s.disp[i], s.dtheta[i])
+                    };
+                    let (dx_next, dth_next) = match next {
+                        Next::Verlet => (
+                            (v_end + fi * (0.5 * dt * im)) * dt,
+                            (w_end + ti * (0.5 * dt * ii)) * dt,
+                        ),
+                        Next::Euler => (v_end * dt, w_end * dt),
+                        Next::Central => (
+                            s.x_prev[i] + v_end * (2.0 * dt) - s.pos[i],
+                            w_end * (2.0 * dt) - s.dtheta[i],
+                        ),
+                    };
+                    // without rolling or twisting every torque is tangential
+                    let (fdi, fti) = (fd[li], ft[li]);
+                    let tti = if s.roll { tt[li] } else { ti };
+                    let tri = ti - tti;
+                    tl.work_new += fdi.dot(dx);
+                    tl.work_next += fdi.dot(dx_next);
+                    tl.work_t_new += fti.dot(dx) + tti.dot(dth);
+                    tl.work_t_next += fti.dot(dx_next) + tti.dot(dth_next);
+                    tl.work_r_new += tri.dot(dth);
+                    tl.work_r_next += tri.dot(dth_next);
+                    fd[li] = V::ZERO;
+                    ft[li] = V::ZERO;
+                    if s.roll {
+                        tt[li] = V::Angular::ZERO;
+                    }
                 }
+                block.take(tl, counted, stop - seg == end - start);
+                seg = stop;
             }
-            *tally = tl;
+            *tally = block;
         }
     }
 

@@ -133,6 +133,20 @@ pub(crate) struct Tally {
 }
 
 impl Tally {
+    /// Takes run `t` of a block into the block's sums when the ledger
+    /// counts it ([`super::passes::Counted`]); `whole`: the run is the
+    /// whole block (then the block's sums are `t`'s, bit for bit).
+    #[inline(always)]
+    pub fn take(&mut self, t: Tally, counted: bool, whole: bool) {
+        if counted {
+            if whole {
+                *self = t;
+            } else {
+                self.merge(&t);
+            }
+        }
+    }
+
     /// Adds `o`, a later block: ties in the worst overlap keep the earlier.
     pub fn merge(&mut self, o: &Tally) {
         self.elastic += o.elastic;

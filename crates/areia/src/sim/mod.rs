@@ -213,16 +213,55 @@ pub struct Simulation<D: Dim> {
     /// the cell sort breaks ties by particle id, not by slot (the order a
     /// decomposed run reproduces: [`Simulation::new_by_id`])
     id_order: bool,
-    /// particles per tally block of the scatter pass: [`TALLY_BLOCK`], or
-    /// 1 in a subdomain, whose ledger takes only its own particles' blocks
-    tally_block: usize,
     /// a subdomain's own particles (by id): its ledger counts their
     /// energies, their walls and the pairs whose first particle is one of
-    /// them (the pair's block), so that the subdomains' ledgers add up to
-    /// the whole system's; `None`: every particle
+    /// them, so that the subdomains' ledgers add up to the whole system's;
+    /// `None`: every particle
     pub(crate) counted: Option<rustc_hash::FxHashSet<u64>>,
-    /// per slot: counted, for the particles' generation it was made for
-    counted_slots: (Option<u64>, Vec<bool>),
+    /// `counted` by slot ([`passes::Counted`]), for the particles'
+    /// generation it was made for
+    counted_slots: CountedSlots,
+}
+
+/// [`Simulation::counted`] by slot: the mask and its cuts of
+/// [`passes::Counted`], for one arrangement of the particles.
+#[derive(Clone, Debug, Default)]
+struct CountedSlots {
+    generation: Option<u64>,
+    mask: Vec<bool>,
+    cuts: Vec<u32>,
+}
+
+impl CountedSlots {
+    /// Made for the arrangement of `generation` (slots `id`) when it is
+    /// not yet; empty when every particle counts.
+    fn refresh(&mut self, generation: u64, id: &[u64], own: Option<&rustc_hash::FxHashSet<u64>>) {
+        let Some(own) = own else {
+            self.mask.clear();
+            self.cuts.clear();
+            return;
+        };
+        if self.generation == Some(generation) {
+            return;
+        }
+        self.generation = Some(generation);
+        self.mask.clear();
+        self.mask.extend(id.iter().map(|i| own.contains(i)));
+        self.cuts.clear();
+        self.cuts.extend(
+            (1..self.mask.len())
+                .filter(|&i| self.mask[i] != self.mask[i - 1])
+                .map(|i| i as u32),
+        );
+    }
+
+    /// The passes' view.
+    fn view(&self) -> passes::Counted<'_> {
+        passes::Counted {
+            mask: &self.mask,
+            cuts: &self.cuts,
+        }
+    }
 }
 
 impl<D: Dim> Simulation<D> {
@@ -260,9 +299,6 @@ impl<D: Dim> Simulation<D> {
         let mut sim = Self::assemble(params, particles, search, cell_size);
         sim.legacy_pin = legacy;
         sim.id_order = id_order;
-        if counted.is_some() {
-            sim.tally_block = 1;
-        }
         sim.counted = counted;
         sim.move_walls(false);
         sim.move_bodies()
@@ -327,9 +363,8 @@ impl<D: Dim> Simulation<D> {
             tallies: Vec::new(),
             legacy_pin: None,
             id_order: false,
-            tally_block: TALLY_BLOCK,
             counted: None,
-            counted_slots: (None, Vec::new()),
+            counted_slots: CountedSlots::default(),
         }
     }
 
@@ -1948,7 +1983,7 @@ impl<D: Dim> Simulation<D> {
         };
         if parallel(n) {
             let threads = RANGES_PER_THREAD * rayon::current_num_threads();
-            let len = passes::range_len(n, threads, TALLY_BLOCK);
+            let len = passes::range_len(n, threads);
             let xv = pos[..n].par_chunks_mut(len).zip(vel.par_chunks_mut(len));
             xv.zip(force.par_chunks_mut(len))
                 .enumerate()
@@ -2045,8 +2080,11 @@ impl<D: Dim> Simulation<D> {
         // the list is up to date here, and so is `active`
         let n = self.active;
         let next = self.next_kind();
-        let block = self.tally_block;
-        self.tallies.resize(n.div_ceil(block), Tally::default());
+        self.tallies
+            .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
+        let g = self.particles.generation();
+        let (id, own) = (&self.particles.id, self.counted.as_ref());
+        self.counted_slots.refresh(g, id, own);
         let Particles {
             pos,
             vel,
@@ -2072,7 +2110,7 @@ impl<D: Dim> Simulation<D> {
             next,
             x_prev: &self.aux.x_prev,
             avx2: self.avx2_pass,
-            block,
+            counted: self.counted_slots.view(),
         };
         let damped = [self.params.particle_law(), self.params.wall_law()]
             .iter()
@@ -2080,7 +2118,7 @@ impl<D: Dim> Simulation<D> {
         let f_damp = &mut self.aux.f_damp;
         if parallel(n) {
             let threads = RANGES_PER_THREAD * rayon::current_num_threads();
-            let len = passes::range_len(n, threads, block);
+            let len = passes::range_len(n, threads);
             // the frozen tail is not visited: it keeps its (zero) velocities
             self.vel_next.resize(vel.len(), D::Vector::ZERO);
             self.vel_next[n..].copy_from_slice(&vel[n..]);
@@ -2089,7 +2127,7 @@ impl<D: Dim> Simulation<D> {
                 .par_chunks_mut(len)
                 .zip(f_damp[..n].par_chunks_mut(len));
             ff.zip(self.vel_next[..n].par_chunks_mut(len))
-                .zip(self.tallies.par_chunks_mut(len / block))
+                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
                 .enumerate()
                 .for_each(|(r, (((f, fd), out), t))| {
                     let lo = r * len;
@@ -2125,29 +2163,11 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// Adds the blocks' sums in order and keeps the step's totals (of a
-    /// subdomain: the blocks, one particle each, of its own particles).
+    /// subdomain: those of its own particles, [`passes::Counted`]).
     fn merge_tallies(&mut self) -> Tally {
         let mut t = Tally::default();
-        match &self.counted {
-            None => {
-                for b in &self.tallies {
-                    t.merge(b);
-                }
-            }
-            Some(own) => {
-                // which slots are the subdomain's own, looked up once per
-                // arrangement of the particles (slots change only with it)
-                let g = self.particles.generation();
-                if self.counted_slots.0 != Some(g) {
-                    let id = &self.particles.id;
-                    self.counted_slots = (Some(g), id.iter().map(|i| own.contains(i)).collect());
-                }
-                for (tally, &mine) in self.tallies.iter().zip(&self.counted_slots.1) {
-                    if mine {
-                        t.merge(tally);
-                    }
-                }
-            }
+        for b in &self.tallies {
+            t.merge(b);
         }
         self.elastic = t.elastic;
         self.springs = [t.tangential, t.rolling];
@@ -2169,9 +2189,11 @@ impl<D: Dim> Simulation<D> {
         } else {
             self.particles.len()
         };
-        let block = self.tally_block;
-        let nb = n.div_ceil(block);
-        self.tallies.resize(nb, Tally::default());
+        self.tallies
+            .resize(n.div_ceil(TALLY_BLOCK), Tally::default());
+        let g = self.particles.generation();
+        let (id, own) = (&self.particles.id, self.counted.as_ref());
+        self.counted_slots.refresh(g, id, own);
         let shifts = self.params.periodicity().shifts();
         let next = self.next_kind();
         let shape = self.shape;
@@ -2242,12 +2264,12 @@ impl<D: Dim> Simulation<D> {
             avx2: self.avx2_pass,
             wall_steps: &self.wall_steps,
             bodies: (!self.params.bodies.is_empty()).then_some(&bodies),
-            block,
+            counted: self.counted_slots.view(),
         };
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
             let cuts = general_ranges(n, list.span(), rayon::current_num_threads());
-            let len = passes::range_len(n, cuts, block);
+            let len = passes::range_len(n, cuts);
             let ranges = n.div_ceil(len);
             self.vel_next.resize(vel.len(), D::Vector::ZERO);
             self.vel_next[n..].copy_from_slice(&vel[n..]);
@@ -2270,7 +2292,7 @@ impl<D: Dim> Simulation<D> {
                 .zip(t_tan[..n].par_chunks_mut(len))
                 .zip(self.vel_next[..n].par_chunks_mut(len))
                 .zip(self.omega_next[..n].par_chunks_mut(len))
-                .zip(self.tallies.par_chunks_mut(len / block))
+                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
                 .zip(hist_out.par_iter_mut())
                 .zip(wall_out.par_iter_mut());
             chunks.enumerate().for_each(

@@ -52,11 +52,42 @@ use crate::wall::Wall;
 pub const TALLY_BLOCK: usize = 256;
 
 /// Length of each thread's range of particles (a whole number of tally
-/// blocks of `block` particles) when `n` particles are shared by
-/// `threads` threads.
-pub(super) fn range_len(n: usize, threads: usize, block: usize) -> usize {
-    let blocks = n.div_ceil(block).max(1);
-    blocks.div_ceil(threads.max(1)) * block
+/// blocks) when `n` particles are shared by `threads` threads.
+pub(super) fn range_len(n: usize, threads: usize) -> usize {
+    let blocks = n.div_ceil(TALLY_BLOCK).max(1);
+    blocks.div_ceil(threads.max(1)) * TALLY_BLOCK
+}
+
+/// The slots whose particles a subdomain's ledger counts (its own:
+/// [`crate::domain`]), so that the subdomains' ledgers add up to the
+/// whole system's. A pair counts with its first particle. The passes
+/// take each tally block in runs of slots counted, or not, as a whole:
+/// one run per block when every slot counts (one process: the same sums
+/// as without runs), more where a block mixes a subdomain's own particles
+/// with ghosts. The default: every slot counts.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Counted<'a> {
+    /// per slot: counted; empty: every slot is
+    pub mask: &'a [bool],
+    /// the slots `i > 0` with `mask[i] != mask[i - 1]`, ascending
+    pub cuts: &'a [u32],
+}
+
+impl Counted<'_> {
+    /// The run of slots `lo + from..lo + stop` (`stop ≤ end`) counted,
+    /// or not, as a whole: `(stop, counted)`.
+    #[inline(always)]
+    pub fn run(&self, lo: usize, from: usize, end: usize) -> (usize, bool) {
+        if self.mask.is_empty() {
+            return (end, true);
+        }
+        let c = self.cuts.partition_point(|&c| c as usize <= lo + from);
+        let stop = self
+            .cuts
+            .get(c)
+            .map_or(end, |&c| (c as usize - lo).min(end));
+        (stop, self.mask[lo + from])
+    }
 }
 
 /// Read and write access to the velocities during the scatter pass.
@@ -156,9 +187,8 @@ pub(super) struct Scatter<'a, V, L> {
     /// Take the AVX2 copy of the pass where the CPU has it
     /// ([`crate::simd`]; the same bits either way).
     pub avx2: bool,
-    /// Particles per tally block: [`TALLY_BLOCK`], or 1 for a subdomain,
-    /// whose ledger counts its own particles' blocks only.
-    pub block: usize,
+    /// The slots whose particles the ledger counts (a subdomain's own).
+    pub counted: Counted<'a>,
 }
 
 /// The force of one pair on its first particle, with its dashpot part.
@@ -343,91 +373,105 @@ impl<V: Vector, L: LawKernel> Scatter<'_, V, L> {
         let (pos, radius) = (s.pos, s.radius);
         let dt = s.dt;
         for (b, tally) in tallies.iter_mut().enumerate() {
-            let mut t = Tally::default();
-            let start = b * s.block;
-            let end = (start + s.block).min(nr);
-            // the block's own pairs in list order, in one flat loop (no
-            // inner loop per particle whose varying trip count the branch
-            // predictor misses)
-            for &[i, j] in &pairs[offsets[start] as usize..offsets[end] as usize] {
-                let (i, j) = (i as usize, j as usize);
-                let xi = pos[i];
-                let rsum = radius[i] + radius[j];
-                // the cheap test first: most listed pairs do not touch
-                if (pos[j] - xi).length_squared() >= rsum * rsum {
-                    continue;
-                }
-                let Some(p) = s.pair::<A, FROZEN>(i, j, xi, vel.get(i), vel) else {
-                    continue;
-                };
-                f[i - lo] += p.force;
-                if DAMPED {
-                    fd[i - lo] += p.damp;
-                }
-                if j < hi {
-                    f[j - lo] -= p.force;
-                    if DAMPED {
-                        fd[j - lo] -= p.damp;
+            let start = b * TALLY_BLOCK;
+            let end = (start + TALLY_BLOCK).min(nr);
+            // the block in runs that the ledger counts or not as a whole
+            // (one run but in a subdomain: [`Counted`])
+            let mut block = Tally::default();
+            let mut seg = start;
+            while seg < end {
+                let (stop, counted) = s.counted.run(lo, seg, end);
+                let stop = stop.min(end);
+                // SAFETY: `seg < stop ≤ end ≤ nr` (the loop's condition, the
+                // `min`s): said to the compiler, which then checks no index
+                // of the range's slices below, as with whole blocks
+                unsafe { std::hint::assert_unchecked(seg < stop && stop <= nr) };
+                let mut t = Tally::default();
+                // the block's own pairs in list order, in one flat loop (no
+                // inner loop per particle whose varying trip count the branch
+                // predictor misses)
+                for &[i, j] in &pairs[offsets[seg] as usize..offsets[stop] as usize] {
+                    let (i, j) = (i as usize, j as usize);
+                    let xi = pos[i];
+                    let rsum = radius[i] + radius[j];
+                    // the cheap test first: most listed pairs do not touch
+                    if (pos[j] - xi).length_squared() >= rsum * rsum {
+                        continue;
                     }
+                    let Some(p) = s.pair::<A, FROZEN>(i, j, xi, vel.get(i), vel) else {
+                        continue;
+                    };
+                    f[i - lo] += p.force;
+                    if DAMPED {
+                        fd[i - lo] += p.damp;
+                    }
+                    if j < hi {
+                        f[j - lo] -= p.force;
+                        if DAMPED {
+                            fd[j - lo] -= p.damp;
+                        }
+                    }
+                    s.tally_pair::<FROZEN>(&mut t, i, j, &p);
                 }
-                s.tally_pair::<FROZEN>(&mut t, i, j, &p);
-            }
-            // then each particle of the block, whose pairs are all added:
-            // walls, kick, dashpot work
-            for li in start..end {
-                let i = lo + li;
-                let (xi, ri, vi) = (pos[i], radius[i], vel.get(i));
-                let mut fi = f[li];
-                let mut fdi = if DAMPED { fd[li] } else { V::ZERO };
-                let im = inv_mass[li];
-                if im == 0.0 {
-                    // frozen
-                    f[li] = V::ZERO;
+                // then each particle of the block, whose pairs are all added:
+                // walls, kick, dashpot work
+                for li in seg..stop {
+                    let i = lo + li;
+                    let (xi, ri, vi) = (pos[i], radius[i], vel.get(i));
+                    let mut fi = f[li];
+                    let mut fdi = if DAMPED { fd[li] } else { V::ZERO };
+                    let im = inv_mass[li];
+                    if im == 0.0 {
+                        // frozen
+                        f[li] = V::ZERO;
+                        if DAMPED {
+                            fd[li] = V::ZERO;
+                        }
+                        vel.keep(i, vi);
+                        continue;
+                    }
+                    // most particles have no candidate wall: one compare, and
+                    // the wall loop out of line (the particle loop keeps its
+                    // registers)
+                    if i == next_wall_particle {
+                        next_wall += 1;
+                        next_wall_particle = with_walls
+                            .get(next_wall)
+                            .map_or(usize::MAX, |&p| p as usize);
+                        let walls =
+                            &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
+                        // values in, values out: no pointer to the block's
+                        // sums escapes, so they stay in registers
+                        (fi, fdi, t) = s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (fi, fdi), t);
+                    }
+                    f[li] = fi;
+                    let v_end = match kick {
+                        Some(h) => {
+                            let v = vi + fi * (h * im);
+                            vel.put(i, v);
+                            v
+                        }
+                        None => {
+                            vel.keep(i, vi);
+                            vi
+                        }
+                    };
                     if DAMPED {
                         fd[li] = V::ZERO;
+                        let dx = if vv { vi * dt } else { s.disp[i] };
+                        t.work_new += fdi.dot(dx);
+                        let dx_next = match next {
+                            Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
+                            Next::Euler => v_end * dt,
+                            Next::Central => s.x_prev[i] + v_end * (2.0 * dt) - xi,
+                        };
+                        t.work_next += fdi.dot(dx_next);
                     }
-                    vel.keep(i, vi);
-                    continue;
                 }
-                // most particles have no candidate wall: one compare, and
-                // the wall loop out of line (the particle loop keeps its
-                // registers)
-                if i == next_wall_particle {
-                    next_wall += 1;
-                    next_wall_particle = with_walls
-                        .get(next_wall)
-                        .map_or(usize::MAX, |&p| p as usize);
-                    let walls =
-                        &wall_indices[wall_offsets[li] as usize..wall_offsets[li + 1] as usize];
-                    // values in, values out: no pointer to the block's
-                    // sums escapes, so they stay in registers
-                    (fi, fdi, t) = s.add_walls::<DAMPED>(i, walls, (xi, ri, vi), (fi, fdi), t);
-                }
-                f[li] = fi;
-                let v_end = match kick {
-                    Some(h) => {
-                        let v = vi + fi * (h * im);
-                        vel.put(i, v);
-                        v
-                    }
-                    None => {
-                        vel.keep(i, vi);
-                        vi
-                    }
-                };
-                if DAMPED {
-                    fd[li] = V::ZERO;
-                    let dx = if vv { vi * dt } else { s.disp[i] };
-                    t.work_new += fdi.dot(dx);
-                    let dx_next = match next {
-                        Next::Verlet => (v_end + fi * (0.5 * dt * im)) * dt,
-                        Next::Euler => v_end * dt,
-                        Next::Central => s.x_prev[i] + v_end * (2.0 * dt) - xi,
-                    };
-                    t.work_next += fdi.dot(dx_next);
-                }
+                block.take(t, counted, stop - seg == end - start);
+                seg = stop;
             }
-            *tally = t;
+            *tally = block;
         }
     }
 
@@ -767,7 +811,7 @@ mod tests {
             next: Next::Verlet,
             x_prev: &x_prev,
             avx2: true,
-            block: TALLY_BLOCK,
+            counted: Counted::default(),
         };
         let central = Scatter {
             kick: None,

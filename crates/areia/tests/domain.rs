@@ -10,7 +10,7 @@
 
 use std::path::Path;
 
-use areia::domain::run_in_threads;
+use areia::domain::{BALANCE_THRESHOLD, run_in_threads};
 use areia::prelude::*;
 use areia::scenario::{AnyScenario, load_str};
 use areia::sim::Energies;
@@ -35,14 +35,17 @@ fn bits<V: Vector>(v: V) -> Vec<u64> {
 
 /// Runs the whole system and its decompositions (one thread per
 /// subdomain), and compares every particle's position, velocity, ω and
-/// force bit for bit at the end, and the escapes. Returns per grid the
-/// crossings and the escapes.
+/// force bit for bit at the end, and the escapes; each grid with planes
+/// equally spaced that never move and with planes that follow the
+/// particles ([`BALANCE_THRESHOLD`]). Returns per run (the fixed planes,
+/// then the moving, for each grid) the crossings, the escapes and the
+/// rebalances.
 fn compare<D: Dim>(
     params: &SimParams<D>,
     particles: &Particles<D>,
     grids: &[[usize; 3]],
     steps: u64,
-) -> Vec<(u64, usize)>
+) -> Vec<(u64, usize, u64)>
 where
     D::Angular: std::fmt::Debug,
 {
@@ -67,8 +70,12 @@ where
     let mut escapes: Vec<(u64, u64)> = whole.escapes().iter().map(|e| (e.step, e.id)).collect();
     escapes.sort_unstable();
     let mut summary = Vec::new();
-    for &counts in grids {
-        let d = run_in_threads(params, particles, counts, steps).unwrap();
+    // planes that never move, and planes that follow the particles
+    for (&counts, balance) in grids
+        .iter()
+        .flat_map(|c| [(c, None), (c, Some(BALANCE_THRESHOLD))])
+    {
+        let d = run_in_threads(params, particles, counts, steps, balance).unwrap();
         let p = &d.particles;
         assert_eq!(p.id, w.id, "grid {counts:?}: the same particles");
         for i in 0..p.len() {
@@ -80,8 +87,10 @@ where
         }
         let got: Vec<(u64, u64)> = d.escapes.iter().map(|e| (e.step, e.id)).collect();
         assert_eq!(got, escapes, "grid {counts:?}: the same escapes");
+        // planes that never move: particles crossed them (when the planes
+        // move the particles may follow them instead)
         assert!(
-            d.crossings > 0,
+            balance.is_some() || d.crossings > 0,
             "grid {counts:?}: particles crossed between subdomains"
         );
         assert_eq!(d.conflicts, 0, "grid {counts:?}: no history differed");
@@ -108,8 +117,11 @@ where
                 );
             }
         }
-        eprintln!("grid {counts:?}: ledger terms within {worst:.2e} of the row's largest");
-        summary.push((d.crossings, escapes.len()));
+        eprintln!(
+            "grid {counts:?}, balance {balance:?}: ledger terms within {worst:.2e} of the row's largest; {} rebalance(s), own particles at the start {:?}",
+            d.balance.rebalances, d.start_sizes
+        );
+        summary.push((d.crossings, escapes.len(), d.balance.rebalances));
     }
     summary
 }
@@ -259,7 +271,77 @@ fn the_hertz_bed_under_liggghts_history_rule() {
         ],
     );
     let s = setup3(&text);
-    compare(&s.params, &s.particles, &[[1, 1, 4], [2, 2, 3]], 3000);
+    let runs = compare(&s.params, &s.particles, &[[1, 1, 4], [2, 2, 3]], 3000);
+    // the pour settles into a bed: the planes that follow it moved
+    for r in runs.iter().skip(1).step_by(2) {
+        assert!(r.2 > 0, "the planes moved with the settling bed: {runs:?}");
+    }
+}
+
+/// Points from `next` (uniform in 0..1) piled towards the box's low
+/// corner: x uniform, y and z with density growing towards 0.
+fn piled(lo: glam::DVec3, hi: glam::DVec3, next: &mut impl FnMut() -> f64) -> glam::DVec3 {
+    let u = glam::DVec3::new(next(), next().powi(2), next().powi(3));
+    lo + (hi - lo) * u
+}
+
+#[test]
+fn balanced_planes_share_a_pile_evenly_and_keep_one_owner_per_point() {
+    use areia::domain::Grid;
+    use glam::DVec3;
+    let (lo, hi) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(2.0, 0.7, 3.1));
+    let mut state = 987654321u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let points: Vec<DVec3> = (0..40_000).map(|_| piled(lo, hi, &mut next)).collect();
+    for counts in [[1, 1, 4], [1, 3, 1], [2, 2, 2], [4, 1, 3]] {
+        let mut g = Grid::new(lo, hi, counts, [true, false, false]).unwrap();
+        g.balance(&g.histograms(points.iter().copied()));
+        // per axis, each slab holds its share: within a bin's worth (the
+        // densest bin of 2048 holds about 1 % of these points along z)
+        for a in 0..3 {
+            let e = g.edges(a);
+            assert_eq!(
+                (e[0], e[counts[a]]),
+                (lo[a], hi[a]),
+                "axis {a}: the box's ends"
+            );
+            let share = points.len() as f64 / counts[a] as f64;
+            for k in 0..counts[a] {
+                let m = points
+                    .iter()
+                    .filter(|p| p[a] >= e[k] && p[a] < e[k + 1])
+                    .count();
+                assert!(
+                    (m as f64 - share).abs() <= 0.002 * points.len() as f64,
+                    "{counts:?}, axis {a}, slab {k} of {e:?}: {m} points, share {share}"
+                );
+            }
+        }
+        for (k, &x) in points.iter().enumerate().take(5000) {
+            let r = g.owner(x);
+            let (a, b) = g.subdomain(r);
+            assert!(
+                x.cmpge(a).all() && x.cmplt(b).all() || x.cmple(b).all(),
+                "{x} in {a}..{b}"
+            );
+            assert!(g.reaches(r, x, 0.0));
+            assert_eq!(
+                g.owner(x + DVec3::new(3.0, 0.0, 0.0)),
+                r,
+                "point {k}: periodic image"
+            );
+        }
+    }
+    // no points: the planes stay equally spaced
+    let mut g = Grid::new(lo, hi, [1, 1, 4], [false; 3]).unwrap();
+    let before = g.clone();
+    g.balance(&g.histograms(std::iter::empty()));
+    assert_eq!(g, before);
 }
 
 #[test]

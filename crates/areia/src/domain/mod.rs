@@ -74,6 +74,10 @@ pub trait Comm {
     fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
     /// [`Comm::exchange`] of numbers (the ghosts' states every step).
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>>;
+    /// The element-wise sum of every rank's `x` (all of one length), on
+    /// every rank. Only whole numbers below 2⁵³ are summed (counts), so
+    /// the order of the additions does not matter.
+    fn sum_f64(&self, x: Vec<f64>) -> Vec<f64>;
 }
 
 impl<T: Comm + ?Sized> Comm for &T {
@@ -91,6 +95,9 @@ impl<T: Comm + ?Sized> Comm for &T {
     }
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         (**self).exchange_f64(out)
+    }
+    fn sum_f64(&self, x: Vec<f64>) -> Vec<f64> {
+        (**self).sum_f64(x)
     }
 }
 
@@ -171,6 +178,16 @@ impl Comm for ThreadComm {
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         self.swap(&self.shared.numbers, out)
     }
+    fn sum_f64(&self, x: Vec<f64>) -> Vec<f64> {
+        let got = self.exchange_f64(vec![x; self.size()]);
+        let mut sum = vec![0.0; got[0].len()];
+        for v in &got {
+            for (s, x) in sum.iter_mut().zip(v) {
+                *s += x;
+            }
+        }
+        sum
+    }
 }
 
 /// A grid of `counts[0] × counts[1] (× counts[2])` subdomains of equal
@@ -182,6 +199,10 @@ pub struct Grid<V: Vector> {
     lo: V,
     hi: V,
     periodic: [bool; 3],
+    /// per axis of the dimension: the `counts[a] + 1` planes between
+    /// subdomains, from `lo` to `hi`, non-decreasing (equal spacing until
+    /// [`Grid::balance`] moves them)
+    edges: [Vec<f64>; 3],
 }
 
 impl<V: Vector> Grid<V> {
@@ -199,12 +220,92 @@ impl<V: Vector> Grid<V> {
             }
             c[a] = counts[a];
         }
+        let edges = std::array::from_fn(|a| {
+            if a >= dim {
+                return Vec::new();
+            }
+            let (l, h) = (lo.get(a), hi.get(a));
+            (0..=c[a])
+                .map(|k| {
+                    if k == c[a] {
+                        h
+                    } else {
+                        l + (h - l) * (k as f64 / c[a] as f64)
+                    }
+                })
+                .collect()
+        });
         Ok(Self {
             counts: c,
             lo,
             hi,
             periodic,
+            edges,
         })
+    }
+
+    /// Bins per axis of the histograms [`Grid::balance`] takes.
+    pub const BINS: usize = 2048;
+
+    /// The histograms [`Grid::balance`] takes: per axis of the dimension,
+    /// [`Grid::BINS`] equal bins over the box, counting the positions `x`
+    /// (wrapped along periodic axes, clamped to the box along the others).
+    pub fn histograms(&self, x: impl Iterator<Item = V>) -> Vec<f64> {
+        let dim = V::DIM;
+        let mut h = vec![0.0; dim * Self::BINS];
+        for p in x {
+            for a in 0..dim {
+                let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
+                let mut t = (p.get(a) - lo) / l;
+                if self.periodic[a] {
+                    t = t.rem_euclid(1.0);
+                }
+                // clamped (a NaN lands in the first bin)
+                let b = (t * Self::BINS as f64).floor();
+                let b = if b >= 1.0 {
+                    (b as usize).min(Self::BINS - 1)
+                } else {
+                    0
+                };
+                h[a * Self::BINS + b] += 1.0;
+            }
+        }
+        h
+    }
+
+    /// Moves the planes between subdomains so that each slab along each
+    /// axis holds the same share of the particles counted in `hist`
+    /// ([`Grid::histograms`], summed over ranks): LAMMPS's `balance`
+    /// `shift` style, each plane where the cumulative count reaches its
+    /// share, interpolated within its bin. The grid's counts stay; the
+    /// results of a decomposed run do not depend on where the planes are.
+    pub fn balance(&mut self, hist: &[f64]) {
+        let bins = Self::BINS;
+        for a in 0..V::DIM {
+            let c = self.counts[a];
+            let h = &hist[a * bins..(a + 1) * bins];
+            let total: f64 = h.iter().sum();
+            if c == 1 || total == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.lo.get(a), self.hi.get(a));
+            let w = (hi - lo) / bins as f64;
+            let (mut bin, mut below) = (0, 0.0);
+            for k in 1..c {
+                let share = total * (k as f64 / c as f64);
+                while bin < bins && below + h[bin] < share {
+                    below += h[bin];
+                    bin += 1;
+                }
+                let frac = if bin < bins && h[bin] > 0.0 {
+                    (share - below) / h[bin]
+                } else {
+                    0.0
+                };
+                let prev = self.edges[a][k - 1];
+                self.edges[a][k] = (lo + (bin as f64 + frac) * w).clamp(prev, hi);
+            }
+        }
     }
 
     /// The grid of `n` subdomains whose faces between subdomains (and
@@ -270,13 +371,17 @@ impl<V: Vector> Grid<V> {
         [rank % c0, (rank / c0) % c1, rank / (c0 * c1)]
     }
 
-    /// The bounds of subdomain `rank` along axis `a`: `lo + L k / c` to
-    /// `lo + L (k + 1) / c`.
+    /// The bounds of subdomain `rank` along axis `a`: its slab `k`
+    /// between planes `k` and `k + 1`.
     fn bounds(&self, rank: usize, a: usize) -> (f64, f64) {
         let k = self.coords(rank)[a];
-        let c = self.counts[a] as f64;
-        let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
-        (lo + l * (k as f64 / c), lo + l * ((k + 1) as f64 / c))
+        (self.edges[a][k], self.edges[a][k + 1])
+    }
+
+    /// The planes between subdomains along axis `a` (m): `counts[a] + 1`
+    /// of them, from the box's `lo` to its `hi`.
+    pub fn edges(&self, a: usize) -> &[f64] {
+        &self.edges[a]
     }
 
     /// The box of subdomain `rank` (m).
@@ -297,14 +402,15 @@ impl<V: Vector> Grid<V> {
         let mut rank = 0;
         let mut stride = 1;
         for a in 0..V::DIM {
-            let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
-            let mut t = (x.get(a) - lo) / l;
+            let mut y = x.get(a);
             if self.periodic[a] {
-                t = t.rem_euclid(1.0);
+                let (lo, l) = (self.lo.get(a), self.hi.get(a) - self.lo.get(a));
+                y = lo + (y - lo).rem_euclid(l);
             }
             let c = self.counts[a];
-            let k = (t * c as f64).floor();
-            let k = if k >= 1.0 { (k as usize).min(c - 1) } else { 0 };
+            // the slab whose lower plane is the last at or below y (the
+            // first slab for a NaN, the nearest outside the box)
+            let k = self.edges[a][1..c].partition_point(|&e| e <= y);
             rank += k * stride;
             stride *= c;
         }
@@ -403,7 +509,40 @@ pub struct Rank<D: Dim, C: Comm> {
     crossings: u64,
     conflicts: u64,
     traffic: Traffic,
+    balance: Balance,
+    /// the imbalance that triggered the last rebalance, until the next
+    /// list build measures what it achieved
+    balance_tried: Option<f64>,
+    /// no rebalance until the imbalance exceeds this (after one that did
+    /// not help)
+    balance_floor: f64,
 }
+
+/// The load balance of a decomposed run ([`Rank::balance`]): at every
+/// list build the ranks compare their counts of own mobile particles, and
+/// when the largest exceeds `threshold` times the mean the planes between
+/// subdomains move to equalise them ([`Grid::balance`]), as LAMMPS's `fix
+/// balance` with the `shift` style does; the particles then move to their
+/// new owners in the same exchange. At the start the planes are placed so
+/// from the particles given. A rebalance that left the imbalance where it
+/// was (a grid cut along several axes balances its slabs, not always its
+/// cells) is not repeated until the imbalance grows by 5 %.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Balance {
+    /// Largest count over the mean that triggers a rebalance
+    /// ([`BALANCE_THRESHOLD`] unless [`Rank::with_balance`] or
+    /// [`Rank::set_balance_threshold`] say; infinite: never).
+    pub threshold: f64,
+    /// Rebalances so far (the one at the start not counted).
+    pub rebalances: u64,
+    /// The largest count over the mean at the last list build, before any
+    /// rebalance it triggered (1 before the first build).
+    pub imbalance: f64,
+}
+
+/// The default [`Balance::threshold`]: 1.1, the value LAMMPS's `fix
+/// balance` documentation uses in its examples.
+pub const BALANCE_THRESHOLD: f64 = 1.1;
 
 /// What a rank's steps exchanged with the others ([`Rank::traffic`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -469,11 +608,30 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// (every rank is given the whole system and keeps its part), cut into
     /// `counts` subdomains per axis (`None`: [`Grid::choose`] for the
     /// communicator's size).
+    ///
+    /// The planes between subdomains are placed for the particles given
+    /// and move with them ([`Balance`], threshold [`BALANCE_THRESHOLD`]):
+    /// [`Rank::with_balance`] chooses.
     pub fn new(
+        comm: C,
+        params: SimParams<D>,
+        particles: Particles<D>,
+        counts: Option<[usize; 3]>,
+    ) -> Result<Self, SetupError> {
+        Self::with_balance(comm, params, particles, counts, Some(BALANCE_THRESHOLD))
+    }
+
+    /// [`Rank::new`] with the load balance `balance`: `Some(t)`, planes
+    /// placed for the particles given and moved at a list build when the
+    /// largest count of own mobile particles exceeds `t` times the mean;
+    /// `None`, planes equally spaced that never move. Every rank must pass
+    /// the same.
+    pub fn with_balance(
         comm: C,
         mut params: SimParams<D>,
         particles: Particles<D>,
         counts: Option<[usize; 3]>,
+        balance: Option<f64>,
     ) -> Result<Self, SetupError> {
         let unsupported = |what: &str| {
             Err(SetupError::Decomposition(format!(
@@ -520,6 +678,12 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 comm.size()
             )));
         }
+        let mut grid = grid;
+        if balance.is_some() {
+            // the planes placed for the particles given (every rank has all)
+            let mobile = (0..particles.len()).filter(|&i| !particles.frozen[i]);
+            grid.balance(&grid.histograms(mobile.map(|i| particles.pos[i])));
+        }
         let width = 2.0 * particles.max_radius() + params.skin;
         let legacy = crate::sim::legacy_materials(&params, &particles);
         // the whole system, as if one sender owned it: this rank's parcel
@@ -543,32 +707,15 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             crossings: 0,
             conflicts: 0,
             traffic: Traffic::default(),
+            balance: Balance {
+                threshold: balance.unwrap_or(f64::INFINITY),
+                rebalances: 0,
+                imbalance: 1.0,
+            },
+            balance_tried: None,
+            balance_floor: 0.0,
         };
-        // which of its particles each rank holds as ghosts (the parcels of
-        // the whole system: every rank computed them all)
-        for (d, parcel) in parcels.iter().enumerate() {
-            if d == rank.comm.rank() {
-                continue;
-            }
-            for (i, &id) in parcel.particles.id.iter().enumerate() {
-                if !parcel.owned[i] && rank.owned().contains(&id) {
-                    rank.send_ids[d].push(id);
-                }
-            }
-            rank.send_ids[d].sort_unstable();
-        }
-        // the parcels are by destination here: a particle's owner is the
-        // rank whose parcel holds it as owned
-        let mut owners = FxHashMap::default();
-        for (d, parcel) in parcels.iter().enumerate() {
-            for (i, &id) in parcel.particles.id.iter().enumerate() {
-                if parcel.owned[i] {
-                    owners.insert(id, d);
-                }
-            }
-        }
-        owners.extend(rank.owned().iter().map(|&id| (id, rank.comm.rank())));
-        rank.recv_ids = rank.ghost_sources(&owners);
+        rank.routes();
         rank.collect_escapes();
         rank.map_slots();
         rank.refresh_ghosts();
@@ -591,6 +738,27 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// This rank's simulation (its owned particles and ghosts).
     pub fn simulation(&self) -> &Simulation<D> {
         &self.sim
+    }
+
+    /// This subdomain's own mobile particles.
+    fn owned_mobile(&self) -> usize {
+        let p = &self.sim.particles;
+        let own = self.owned();
+        (0..p.len())
+            .filter(|&i| !p.frozen[i] && own.contains(&p.id[i]))
+            .count()
+    }
+
+    /// The load balance so far.
+    pub fn balance(&self) -> Balance {
+        self.balance
+    }
+
+    /// Sets the imbalance that triggers a rebalance at a list build
+    /// ([`Balance::threshold`]; `f64::INFINITY`: keep the planes). Every
+    /// rank must set the same.
+    pub fn set_balance_threshold(&mut self, threshold: f64) {
+        self.balance.threshold = threshold;
     }
 
     /// Particles that left this subdomain for another at list builds so
@@ -1088,20 +1256,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         }
     }
 
-    /// Per source rank, the ids of the ghosts it owns, from the parcels
-    /// received (`owners`: each received particle's sender, by id).
-    fn ghost_sources(&self, owners: &FxHashMap<u64, usize>) -> Vec<Vec<u64>> {
-        let mut recv = vec![Vec::new(); self.comm.size()];
-        let mut ids: Vec<u64> = self.sim.particles.id.clone();
-        ids.sort_unstable();
-        for id in ids {
-            if !self.owned().contains(&id) {
-                recv[owners[&id]].push(id);
-            }
-        }
-        recv
-    }
-
     /// The exchange of a list build: this rank sends its owned particles
     /// (wrapped into the box) to their owners and as ghosts to the
     /// subdomains they reach, with their histories, and takes what the
@@ -1109,6 +1263,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     fn exchange(&mut self, store: ContactStore<D::Vector>) -> ContactStore<D::Vector> {
         let me = self.comm.rank();
         self.sim.wrap();
+        self.rebalance();
         let (out, owners) = Self::parcels(
             &self.grid,
             self.width,
@@ -1117,18 +1272,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             &store,
         );
         self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
-        // what this rank will send as ghosts from now on, in id order (the
-        // receiver lists its ghosts so)
-        for (d, parcel) in out.iter().enumerate() {
-            let ids = &mut self.send_ids[d];
-            ids.clear();
-            ids.extend(
-                (0..parcel.owned.len())
-                    .filter(|&i| !parcel.owned[i])
-                    .map(|i| parcel.particles.id[i]),
-            );
-            ids.sort_unstable();
-        }
         let bufs: Vec<Vec<u8>> = out.iter().map(encode).collect();
         self.traffic.bytes += bufs
             .iter()
@@ -1141,14 +1284,93 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         self.traffic.seconds += t.elapsed().as_secs_f64();
         self.traffic.calls += 1;
         let parcels: Vec<Parcel<D>> = got.iter().map(|b| decode(b)).collect();
-        let owners = parcels_owner(&parcels);
         let next_id = self.sim.particles.next_id();
         let a = Self::assemble(parcels, next_id);
         self.conflicts += a.conflicts;
         self.sim.replace_particles(a.particles);
         self.sim.counted = Some(a.owned);
-        self.recv_ids = self.ghost_sources(&owners);
+        self.routes();
         a.store
+    }
+
+    /// Which of its own particles this rank sends, every step until the
+    /// next list build, to each rank holding them as ghosts, and from which
+    /// rank each of its ghosts comes: from the positions of this build,
+    /// which every rank holding a particle has with the same bits, so that
+    /// sender and receiver agree (both in id order). A ghost's state comes
+    /// from its owner, whichever rank sent it at the build.
+    fn routes(&mut self) {
+        let (me, n) = (self.comm.rank(), self.comm.size());
+        let p = &self.sim.particles;
+        let own = self.owned();
+        let mut order: Vec<usize> = (0..p.len()).collect();
+        order.sort_unstable_by_key(|&i| p.id[i]);
+        let mut send = vec![Vec::new(); n];
+        let mut recv = vec![Vec::new(); n];
+        for i in order {
+            let (x, id) = (p.pos[i], p.id[i]);
+            if own.contains(&id) {
+                for (d, ids) in send.iter_mut().enumerate() {
+                    if d != me && self.grid.reaches(d, x, self.width) {
+                        ids.push(id);
+                    }
+                }
+            } else {
+                recv[self.grid.owner(x)].push(id);
+            }
+        }
+        self.send_ids = send;
+        self.recv_ids = recv;
+    }
+
+    /// Compares the ranks' counts of own mobile particles and, above the
+    /// threshold, moves the planes between subdomains to equalise them
+    /// (collective; [`Balance`]).
+    fn rebalance(&mut self) {
+        let (me, n) = (self.comm.rank(), self.comm.size());
+        if n == 1 {
+            return;
+        }
+        let t = std::time::Instant::now();
+        let p = &self.sim.particles;
+        let own = self.owned();
+        let mine: Vec<usize> = (0..p.len())
+            .filter(|&i| !p.frozen[i] && own.contains(&p.id[i]))
+            .collect();
+        let mut counts = vec![0.0; n];
+        counts[me] = mine.len() as f64;
+        let counts = self.comm.sum_f64(counts);
+        self.traffic.calls += 1;
+        self.traffic.bytes += 8 * n as u64;
+        let total: f64 = counts.iter().sum();
+        let max = counts.iter().copied().fold(0.0, f64::max);
+        self.balance.imbalance = if total > 0.0 {
+            max * n as f64 / total
+        } else {
+            1.0
+        };
+        let imb = self.balance.imbalance;
+        // a rebalance that did not help (the slabs along each axis share
+        // the particles, the cells of a grid cut along several axes may
+        // not): wait until the imbalance grows past what it left
+        if let Some(before) = self.balance_tried.take()
+            && imb >= 0.99 * before
+        {
+            self.balance_floor = 1.05 * imb;
+        }
+        if imb <= self.balance.threshold {
+            self.balance_floor = 0.0;
+        }
+        if imb > self.balance.threshold.max(self.balance_floor) {
+            let h = self.grid.histograms(mine.iter().map(|&i| p.pos[i]));
+            self.traffic.bytes += 8 * h.len() as u64;
+            let h = self.comm.sum_f64(h);
+            self.traffic.calls += 1;
+            self.grid.balance(&h);
+            self.balance.rebalances += 1;
+            self.balance_tried = Some(imb);
+        }
+        self.traffic.seconds += t.elapsed().as_secs_f64();
     }
 
     /// The slots of the particles sent and received every step (after a
@@ -1236,17 +1458,6 @@ fn take_ang<D: Dim>(v: &[f64], k: &mut usize) -> D::Angular {
     D::Angular::from_array3(a)
 }
 
-/// Each received particle's sender (its owner), by id.
-fn parcels_owner<D: Dim>(parcels: &[Parcel<D>]) -> FxHashMap<u64, usize> {
-    let mut owner = FxHashMap::default();
-    for (k, parcel) in parcels.iter().enumerate() {
-        for &id in &parcel.particles.id {
-            owner.insert(id, k);
-        }
-    }
-    owner
-}
-
 /// What [`run_in_threads`] gathered at the end of a run.
 pub struct Outcome<D: Dim> {
     /// Every particle, in id order.
@@ -1262,16 +1473,23 @@ pub struct Outcome<D: Dim> {
     /// The whole system's diagnostics ([`Rank::sample`]) at the start and
     /// every `max(steps / 10, 1)` steps, and at the end.
     pub samples: Vec<Sample>,
+    /// The load balance at the end (the same on every rank).
+    pub balance: Balance,
+    /// Per rank: owned mobile particles at the start (after the planes
+    /// were placed for them).
+    pub start_sizes: Vec<usize>,
 }
 
 /// Runs the system of `params` and `particles` for `steps` steps cut into
 /// `counts` subdomains, one thread each (this process's thread pool shared
-/// by them), and gathers the result.
+/// by them), under the load balance `balance` ([`Rank::with_balance`]),
+/// and gathers the result.
 pub fn run_in_threads<D: Dim>(
     params: &SimParams<D>,
     particles: &Particles<D>,
     counts: [usize; 3],
     steps: u64,
+    balance: Option<f64>,
 ) -> Result<Outcome<D>, String> {
     let n: usize = counts[..D::DIM].iter().product();
     let results: Vec<Result<Option<Outcome<D>>, String>> = std::thread::scope(|scope| {
@@ -1279,8 +1497,11 @@ pub fn run_in_threads<D: Dim>(
             .into_iter()
             .map(|comm| {
                 scope.spawn(move || {
-                    let mut rank = Rank::new(comm, params.clone(), particles.clone(), Some(counts))
-                        .map_err(|e| e.to_string())?;
+                    let (params, particles) = (params.clone(), particles.clone());
+                    let mut rank =
+                        Rank::with_balance(comm, params, particles, Some(counts), balance)
+                            .map_err(|e| e.to_string())?;
+                    let start = rank.to_root(encode(&rank.owned_mobile()));
                     let every = (steps / 10).max(1);
                     let mut samples: Vec<Sample> = rank.sample().into_iter().collect();
                     for k in 1..=steps {
@@ -1293,17 +1514,23 @@ pub fn run_in_threads<D: Dim>(
                     let p = rank.gather_particles();
                     let e = rank.gather_escapes();
                     let c = rank.gather_counts();
-                    Ok(match (p, e, c, sizes) {
-                        (Some(particles), Some(escapes), Some((crossings, conflicts)), Some(s)) => {
-                            Some(Outcome {
-                                particles,
-                                escapes,
-                                crossings,
-                                conflicts,
-                                sizes: s.iter().map(|b| decode(b)).collect(),
-                                samples,
-                            })
-                        }
+                    Ok(match (p, e, c, sizes, start) {
+                        (
+                            Some(particles),
+                            Some(escapes),
+                            Some((crossings, conflicts)),
+                            Some(s),
+                            Some(start),
+                        ) => Some(Outcome {
+                            particles,
+                            escapes,
+                            crossings,
+                            conflicts,
+                            sizes: s.iter().map(|b| decode(b)).collect(),
+                            samples,
+                            balance: rank.balance(),
+                            start_sizes: start.iter().map(|b| decode(b)).collect(),
+                        }),
                         _ => None,
                     })
                 })

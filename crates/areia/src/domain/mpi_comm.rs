@@ -91,4 +91,13 @@ impl Comm for MpiComm {
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         self.all_to_all(out)
     }
+    fn sum_f64(&self, x: Vec<f64>) -> Vec<f64> {
+        let mut sum = vec![0.0; x.len()];
+        self.world.all_reduce_into(
+            &x[..],
+            &mut sum[..],
+            mpi::collective::SystemOperation::sum(),
+        );
+        sum
+    }
 }

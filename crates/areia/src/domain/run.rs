@@ -284,6 +284,13 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         rank.comm.size(),
         grid
     ));
+    if rank.comm.size() > 1 {
+        let b = rank.balance();
+        notes.push(format!(
+            "load balance: {} rebalance(s) of the planes between subdomains (threshold {}); largest share of the particles / mean at the last list build {:.3}",
+            b.rebalances, b.threshold, b.imbalance
+        ));
+    }
     Ok(Some(Summary {
         steps: end.step,
         steps_taken: end.step - start_step,

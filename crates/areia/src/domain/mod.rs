@@ -40,6 +40,12 @@
 //! per-particle history would have to travel too), and resuming with
 //! moving walls. Checkpoints are cut states ([`Rank::gather_state`],
 //! [`Rank::resume`]) that resume on any number of ranks bit for bit.
+//!
+//! **Load balance.** Since the results do not depend on the cut, the
+//! planes between subdomains may go anywhere: they are placed at the
+//! start so that each slab holds its share of the mobile particles, and
+//! moved at a list build when a rank's share exceeds [`BALANCE_THRESHOLD`]
+//! times the mean ([`Balance`], [`Grid::balance`]).
 
 use rustc_hash::{FxHashMap, FxHashSet};
 
@@ -74,6 +80,15 @@ pub trait Comm {
     fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
     /// [`Comm::exchange`] of numbers (the ghosts' states every step).
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>>;
+    /// [`Comm::exchange_f64`] between neighbours: `out[d]` goes to rank `d`
+    /// only when it is not empty, and `recv_len[s]` numbers (known to both
+    /// sides) come from rank `s` only when it is not zero: point to point,
+    /// with no exchange of lengths and no message to the other ranks (the
+    /// ghosts' states every step). By default the full exchange.
+    fn exchange_known_f64(&self, out: Vec<Vec<f64>>, recv_len: &[usize]) -> Vec<Vec<f64>> {
+        let _ = recv_len;
+        self.exchange_f64(out)
+    }
     /// The element-wise sum of every rank's `x` (all of one length), on
     /// every rank. Only whole numbers below 2⁵³ are summed (counts), so
     /// the order of the additions does not matter.
@@ -95,6 +110,9 @@ impl<T: Comm + ?Sized> Comm for &T {
     }
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         (**self).exchange_f64(out)
+    }
+    fn exchange_known_f64(&self, out: Vec<Vec<f64>>, recv_len: &[usize]) -> Vec<Vec<f64>> {
+        (**self).exchange_known_f64(out, recv_len)
     }
     fn sum_f64(&self, x: Vec<f64>) -> Vec<f64> {
         (**self).sum_f64(x)
@@ -1413,8 +1431,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             .filter(|&(d, _)| d != me)
             .map(|(_, v)| 8 * v.len() as u64)
             .sum::<u64>();
+        let words = 4 * D::DIM + 6;
+        let lens: Vec<usize> = self.recv.iter().map(|s| s.len() * words).collect();
         let t = std::time::Instant::now();
-        let got = self.comm.exchange_f64(out);
+        let got = self.comm.exchange_known_f64(out, &lens);
         self.traffic.seconds += t.elapsed().as_secs_f64();
         self.traffic.calls += 1;
         let p = &mut self.sim.particles;

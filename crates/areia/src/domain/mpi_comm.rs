@@ -91,6 +91,33 @@ impl Comm for MpiComm {
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         self.all_to_all(out)
     }
+    fn exchange_known_f64(&self, out: Vec<Vec<f64>>, recv_len: &[usize]) -> Vec<Vec<f64>> {
+        let me = self.rank();
+        let mut got: Vec<Vec<f64>> = recv_len.iter().map(|&l| vec![0.0; l]).collect();
+        let talks = |d: usize, b: &Vec<f64>| d != me && !b.is_empty();
+        let n = out.iter().enumerate().filter(|&(d, b)| talks(d, b)).count()
+            + got.iter().enumerate().filter(|&(s, b)| talks(s, b)).count();
+        mpi::request::multiple_scope(n, |scope, requests| {
+            for (s, buf) in got.iter_mut().enumerate() {
+                if s != me && !buf.is_empty() {
+                    let from = self.world.process_at_rank(s as mpi::Rank);
+                    requests.add(from.immediate_receive_into(scope, &mut buf[..]));
+                }
+            }
+            for (d, buf) in out.iter().enumerate() {
+                if talks(d, buf) {
+                    let to = self.world.process_at_rank(d as mpi::Rank);
+                    requests.add(to.immediate_send(scope, &buf[..]));
+                }
+            }
+            let mut done = Vec::with_capacity(n);
+            requests.wait_all(&mut done);
+        });
+        if !out[me].is_empty() {
+            got[me].clone_from(&out[me]);
+        }
+        got
+    }
     fn sum_f64(&self, x: Vec<f64>) -> Vec<f64> {
         let mut sum = vec![0.0; x.len()];
         self.world.all_reduce_into(

@@ -78,7 +78,7 @@ pub trait Comm {
     /// Sends `out[d]` to rank `d` (every rank sends every rank a buffer,
     /// maybe empty) and returns what each rank sent this one, by rank.
     fn exchange(&self, out: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
-    /// [`Comm::exchange`] of numbers (the ghosts' states every step).
+    /// [`Comm::exchange`] of numbers.
     fn exchange_f64(&self, out: Vec<Vec<f64>>) -> Vec<Vec<f64>>;
     /// [`Comm::exchange_f64`] between neighbours: `out[d]` goes to rank `d`
     /// only when it is not empty, and `recv_len[s]` numbers (known to both

@@ -2,8 +2,9 @@
 """Compares the output folders of `mpirun -np N areia run` for several N.
 
 The state files (state_*.csv, particles_*.vtp, the frames, escapes.csv)
-must be byte for byte the first folder's. In diagnostics.csv and walls.csv
-the counts (steps, contacts, particles, escapes) must be equal, and every
+must be byte for byte the first folder's. In diagnostics.csv, walls.csv
+and outlets.csv the counts (steps, contacts, particles, escapes,
+discharged grains) must be equal, and every
 other number within 2e-14 of the row's largest: the ledger's sums taken
 over subdomains in another order (tests/domain.rs measures 4.9e-15).
 
@@ -14,7 +15,7 @@ import sys
 from pathlib import Path
 
 TOL = 2e-14
-EXACT = {"step", "time", "wall", "kind", "contacts", "particles", "escaped"}
+EXACT = {"step", "time", "wall", "kind", "contacts", "particles", "escaped", "outlet", "count"}
 
 
 def rows(path):
@@ -35,7 +36,7 @@ def main():
         for p in same:
             a, b = (first / p).read_bytes(), (o / p).read_bytes()
             assert a == b, f"{o / p} differs from {first / p}"
-        for name in ["diagnostics.csv", "walls.csv"]:
+        for name in ["diagnostics.csv", "walls.csv", "outlets.csv"]:
             if not (first / name).exists():
                 continue
             a, b = rows(first / name), rows(o / name)

@@ -278,6 +278,49 @@ fn the_hertz_bed_under_liggghts_history_rule() {
     }
 }
 
+/// The frictional periodic chute (S2's physics on a 10 x 6 base) with a
+/// pour from above: an inserter whose region spans the periodic box, so
+/// that new grains are tested against neighbours across the periodic
+/// faces and the cuts, every 100 steps, while the grains below cross them.
+fn poured_chute() -> String {
+    scenario(
+        "s2_chute3d.toml",
+        &[
+            ("max = [40.0, 20.0, 60.0]", "max = [10.0, 6.0, 9.0]"),
+            ("counts = [40, 20, 1]", "counts = [10, 6, 1]"),
+            ("counts = [40, 20, 40]", "counts = [10, 6, 3]"),
+            (
+                "velocity_jitter = 0.1",
+                "velocity_jitter = 1.0\nvelocity = [4.0, 2.0, 1.0]",
+            ),
+            (
+                "[output]",
+                "[[insert]]\nregion_min = [0.0, 0.0, 5.0]\nregion_max = [10.0, 6.0, 8.5]\n\
+                 rate = 3000.0\ncount = 150\nradius_range = [0.4, 0.5]\ndensity = 1.9098593171027443\n\
+                 mass_model = \"sphere\"\nvelocity = [2.0, 1.0, -3.0]\nseed = 7\ninterval = 0.01\n\n[output]",
+            ),
+        ],
+    )
+}
+
+#[test]
+fn grains_poured_into_a_cut_periodic_box() {
+    let s = setup3(&poured_chute());
+    assert_eq!(s.params.inserters.len(), 1);
+    let steps = 2500;
+    // the undivided run inserts them all, some of them later than their
+    // first event (the region full)
+    let mut whole = Simulation::new_by_id(s.params.clone(), s.particles.clone()).unwrap();
+    whole.run(steps).unwrap();
+    assert_eq!(whole.inserted(), vec![150]);
+    compare(
+        &s.params,
+        &s.particles,
+        &[[2, 1, 1], [1, 1, 3], [2, 1, 2], [3, 2, 1]],
+        steps,
+    );
+}
+
 /// Points from `next` (uniform in 0..1) piled towards the box's low
 /// corner: x uniform, y and z with density growing towards 0.
 fn piled(lo: glam::DVec3, hi: glam::DVec3, next: &mut impl FnMut() -> f64) -> glam::DVec3 {
@@ -619,6 +662,9 @@ fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
     );
     let s = setup3(&chute);
     resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
+    // a pour stopped between two insertion events
+    let s = setup3(&poured_chute());
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (450, 1500));
     let spray = scenario(
         "s1_block2d.toml",
         &[
@@ -657,9 +703,9 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
         let e = refusal(&text);
         assert!(e.contains(says) && e.contains("decomposed"), "{e}");
     }
-    // the hopper pours its grains from an inserter
-    let e = refusal(&scenario("hopper_2d.toml", &[]));
-    assert!(e.contains("inserters"), "{e}");
+    // the Euler integrator (velocity Verlet only)
+    let e = refusal(&base.replace("[time]", "[time]\nintegrator = \"euler\""));
+    assert!(e.contains("integrators"), "{e}");
     // a state a decomposed run wrote does not resume undivided
     let s = setup2(&base);
     let state = on_ranks(2, |c| {

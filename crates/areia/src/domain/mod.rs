@@ -659,19 +659,21 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         if params.integrator != Integrator::VelocityVerlet {
             return unsupported("integrators other than velocity Verlet");
         }
-        if !params.inserters.is_empty() {
-            return unsupported("inserters");
-        }
         if !params.bodies.is_empty() {
             return unsupported("rigid bodies");
         }
         if params.walls.iter().any(|w| w.servo.is_some()) {
             return unsupported("servo walls");
         }
+        // the largest radius now or inserted later (as the undivided run's
+        // grid takes it)
+        let r_max = params
+            .inserters
+            .iter()
+            .map(|i| i.max_radius())
+            .fold(particles.max_radius(), f64::max);
         let cell = match params.search {
-            SearchKind::CellGrid { cell_size } => {
-                cell_size.unwrap_or(2.0 * particles.max_radius() + params.skin)
-            }
+            SearchKind::CellGrid { cell_size } => cell_size.unwrap_or(2.0 * r_max + params.skin),
             SearchKind::BruteForce => return unsupported("the brute-force search"),
         };
         if params.skin == 0.0 && particles.id.windows(2).any(|w| w[0] > w[1]) {
@@ -702,7 +704,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             let mobile = (0..particles.len()).filter(|&i| !particles.frozen[i]);
             grid.balance(&grid.histograms(mobile.map(|i| particles.pos[i])));
         }
-        let width = 2.0 * particles.max_radius() + params.skin;
+        let width = 2.0 * r_max + params.skin;
         let legacy = crate::sim::legacy_materials(&params, &particles);
         // the whole system, as if one sender owned it: this rank's parcel
         let all: FxHashSet<u64> = particles.id.iter().copied().collect();
@@ -1144,7 +1146,61 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             self.map_slots();
         }
         self.refresh_ghosts();
+        if !self.sim.params().inserters.is_empty() {
+            self.insert_due();
+        }
         Ok(StepReport { escaped })
+    }
+
+    /// The insertion events due at this step, on the whole system: for
+    /// each inserter due, every rank gives the others its own particles
+    /// near the region ([`Simulation::near_inserter`]), so that each
+    /// places the undivided run's new particles (the same draws, tested
+    /// against the same neighbours) and keeps those in its subdomain;
+    /// then a list build (an exchange) and the forces of the new state,
+    /// as the undivided run evaluates them. Collective.
+    fn insert_due(&mut self) {
+        let (me, n) = (self.comm.rank(), self.comm.size());
+        let words = D::DIM + 1;
+        let mut added = false;
+        for k in 0..self.sim.params().inserters.len() {
+            // the same on every rank: the step, the time and the counts
+            let need = self.sim.insertion_need(k);
+            if need == 0 {
+                continue;
+            }
+            let mut mine = Vec::new();
+            for (x, r) in self.sim.near_inserter(k) {
+                push_vec(&mut mine, x);
+                mine.push(r);
+            }
+            self.traffic.bytes += 8 * (mine.len() * (n - 1)) as u64;
+            let t = std::time::Instant::now();
+            let got = self.comm.exchange_f64(vec![mine; n]);
+            self.traffic.seconds += t.elapsed().as_secs_f64();
+            self.traffic.calls += 1;
+            let mut near = Vec::with_capacity(got.iter().map(|v| v.len() / words).sum());
+            for v in &got {
+                let mut j = 0;
+                while j < v.len() {
+                    let x = take_vec::<D::Vector>(v, &mut j);
+                    near.push((x, v[j]));
+                    j += 1;
+                }
+            }
+            let new = self.sim.place_inserted(k, need, &near);
+            added |= !new.is_empty();
+            let grid = &self.grid;
+            self.sim.add_inserted(k, new, |x| grid.owner(x) == me);
+        }
+        if added {
+            // the new particles to their ghosts' holders, and the forces
+            let store = self.sim.stash();
+            let store = self.exchange(store);
+            self.sim.compute_forces_from(Some(&store));
+            self.map_slots();
+            self.refresh_ghosts();
+        }
     }
 
     /// Runs `n` steps, stopping at the first error.

@@ -305,7 +305,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         max_overlap,
         max_overlap_rel,
         escaped: escapes.len(),
-        inserted: None,
+        inserted: (!params.inserters.is_empty()).then(|| rank.sim.inserted().iter().sum()),
         mobile_end: end.particles,
         coordination: None,
         discharged: discharged.map(|d| d.iter().fold((0, 0.0), |(n, m), &(a, b)| (n + a, m + b))),

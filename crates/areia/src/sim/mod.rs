@@ -20,7 +20,7 @@ use crate::integrate::{self, Integrator};
 use crate::math::{Angular, Dim, Vector};
 use crate::neighbor::{CellGrid, Pair, Search};
 use crate::pairlist::{PairList, moved_too_far};
-use crate::particles::{FieldOp, Particles, Permute, Retain};
+use crate::particles::{FieldOp, ParticleInit, Particles, Permute, Retain};
 use granular::HistArrays;
 use passes::TALLY_BLOCK;
 use rayon::prelude::*;
@@ -1165,7 +1165,8 @@ impl<D: Dim> Simulation<D> {
                 suggested_dt: self.advice_dt(),
             });
         }
-        if !self.params.inserters.is_empty() {
+        // a subdomain's insertion events are its rank's (collective)
+        if !self.params.inserters.is_empty() && self.counted.is_none() {
             self.insert_due();
         }
         self.measure_servos();
@@ -1209,67 +1210,117 @@ impl<D: Dim> Simulation<D> {
     /// what brings it to its target, clear of every particle, wall and
     /// other new particle; the forces of the new state are then evaluated
     /// (the list is rebuilt for the new particles), so the next step is an
-    /// ordinary one and the ledger's predicted work holds.
+    /// ordinary one and the ledger's predicted work holds. (A subdomain's
+    /// events are its [`crate::domain::Rank`]'s, which sees every
+    /// subdomain's particles: the same pieces, collectively.)
     fn insert_due(&mut self) {
-        let step = self.step;
-        let t = self.time;
-        self.inserted.resize(self.params.inserters.len(), 0);
         let mut added = 0;
         for k in 0..self.params.inserters.len() {
-            let ins = &self.params.inserters[k];
-            if step % ins.every != 0 {
-                continue;
-            }
-            let need = ins.target(t).saturating_sub(self.inserted[k]);
+            let need = self.insertion_need(k);
             if need == 0 {
                 continue;
             }
-            // the particles that may reach into the region
-            let p = &self.particles;
-            let reach = ins.max_radius() + p.max_radius();
-            let (mut lo, mut hi) = (ins.min, ins.max);
-            for a in 0..D::DIM {
-                lo.set(a, lo.get(a) - reach);
-                hi.set(a, hi.get(a) + reach);
-            }
-            // with their periodic images: a grain just across a periodic
-            // face is a neighbour too
-            let lengths = self.params.periodicity().lengths;
-            let mut shifts = vec![D::Vector::ZERO];
-            for a in 0..D::DIM {
-                let l = lengths.get(a);
-                if l > 0.0 {
-                    let mut more = Vec::new();
-                    for s in &shifts {
-                        for sign in [-1.0, 1.0] {
-                            let mut t = *s;
-                            t.set(a, sign * l);
-                            more.push(t);
-                        }
-                    }
-                    shifts.extend(more);
-                }
-            }
-            let near: Vec<(D::Vector, f64)> = (0..p.len())
-                .flat_map(|i| shifts.iter().map(move |&t| (p.pos[i] + t, p.radius[i])))
-                .filter(|&(x, _)| x.within(lo, hi))
-                .collect();
-            let walls = &self.params.walls;
-            let clear = |x: D::Vector, r: f64| walls.iter().all(|w| w.distance(x) >= r);
-            let new = ins.place(k, step, need, &near, &clear);
-            for init in new {
-                self.particles.push(init);
-                let i = self.particles.len() - 1;
-                let (kin, rot, pot) = self.particle_energy(i, self.particles.vel[i]);
-                self.inserted_energy += kin + rot + pot;
-                self.inserted[k] += 1;
-                added += 1;
-            }
+            let near = self.near_inserter(k);
+            let new = self.place_inserted(k, need, &near);
+            added += self.add_inserted(k, new, |_| true);
         }
         if added > 0 {
             self.grow_aux();
             self.compute_forces();
         }
+    }
+
+    /// How many particles inserter `k` places at this step: none unless
+    /// an event of it is due, else what brings it to its target.
+    pub(crate) fn insertion_need(&mut self, k: usize) -> u64 {
+        self.inserted.resize(self.params.inserters.len(), 0);
+        let ins = &self.params.inserters[k];
+        if self.step % ins.every != 0 {
+            return 0;
+        }
+        ins.target(self.time).saturating_sub(self.inserted[k])
+    }
+
+    /// The particles `(x, r)` this simulation counts (in a subdomain, its
+    /// own) that may reach into the region of inserter `k`, with their
+    /// periodic images: a grain just across a periodic face is a neighbour
+    /// too. A superset of those that can touch a new particle: what lies
+    /// farther never refuses one, so subdomains that each give theirs
+    /// together give what the undivided system places.
+    pub(crate) fn near_inserter(&self, k: usize) -> Vec<(D::Vector, f64)> {
+        let ins = &self.params.inserters[k];
+        let p = &self.particles;
+        let reach = ins.max_radius() + p.max_radius();
+        let (mut lo, mut hi) = (ins.min, ins.max);
+        for a in 0..D::DIM {
+            lo.set(a, lo.get(a) - reach);
+            hi.set(a, hi.get(a) + reach);
+        }
+        let lengths = self.params.periodicity().lengths;
+        let mut shifts = vec![D::Vector::ZERO];
+        for a in 0..D::DIM {
+            let l = lengths.get(a);
+            if l > 0.0 {
+                let mut more = Vec::new();
+                for s in &shifts {
+                    for sign in [-1.0, 1.0] {
+                        let mut t = *s;
+                        t.set(a, sign * l);
+                        more.push(t);
+                    }
+                }
+                shifts.extend(more);
+            }
+        }
+        (0..p.len())
+            .filter(|&i| self.counts(p.id[i]))
+            .flat_map(|i| shifts.iter().map(move |&t| (p.pos[i] + t, p.radius[i])))
+            .filter(|&(x, _)| x.within(lo, hi))
+            .collect()
+    }
+
+    /// The particles inserter `k` places at this step (up to `need`),
+    /// clear of `near` ([`Self::near_inserter`]'s, of every subdomain),
+    /// of the walls and of each other ([`crate::insert::Inserter::place`]).
+    pub(crate) fn place_inserted(
+        &self,
+        k: usize,
+        need: u64,
+        near: &[(D::Vector, f64)],
+    ) -> Vec<ParticleInit<D::Vector>> {
+        let walls = &self.params.walls;
+        let clear = |x: D::Vector, r: f64| walls.iter().all(|w| w.distance(x) >= r);
+        self.params.inserters[k].place(k, self.step, need, near, &clear)
+    }
+
+    /// Adds the particles `new` of inserter `k` with the next ids, those
+    /// at positions `keep` accepts into this simulation (every one, or a
+    /// subdomain's own: the others' ids are taken all the same, and the
+    /// ledger counts the energy of those kept). Returns how many it kept.
+    pub(crate) fn add_inserted(
+        &mut self,
+        k: usize,
+        new: Vec<ParticleInit<D::Vector>>,
+        keep: impl Fn(D::Vector) -> bool,
+    ) -> usize {
+        let mut kept = 0;
+        for init in new {
+            self.inserted[k] += 1;
+            if !keep(init.pos) {
+                let next = self.particles.next_id() + 1;
+                self.particles.reserve_ids(next);
+                continue;
+            }
+            let id = self.particles.push(init);
+            if let Some(own) = &mut self.counted {
+                own.insert(id);
+            }
+            let i = self.particles.len() - 1;
+            let (kin, rot, pot) = self.particle_energy(i, self.particles.vel[i]);
+            self.inserted_energy += kin + rot + pot;
+            kept += 1;
+        }
+        kept
     }
 
     /// Extends the integrator's per-particle arrays that are in use to
@@ -1787,6 +1838,7 @@ impl<D: Dim> Simulation<D> {
             contacts,
             ledger,
             escapes,
+            inserted: self.inserted(),
             step: self.step,
             time: self.time,
             started: self.started,
@@ -1816,6 +1868,7 @@ impl<D: Dim> Simulation<D> {
             work_next: self.work_next,
             contact_count: self.contact_count,
             interval: [self.interval_overlap, self.interval_rel],
+            inserted_energy: self.inserted_energy,
         }
     }
 
@@ -1844,6 +1897,9 @@ impl<D: Dim> Simulation<D> {
         self.work_next = c.work_next;
         self.contact_count = c.contact_count;
         [self.interval_overlap, self.interval_rel] = c.interval;
+        self.inserted_energy = c.inserted_energy;
+        // the counts are the whole system's, on every subdomain
+        self.inserted.clone_from(&s.inserted);
     }
 
     /// The current contact histories, keyed by particle ids, for a list
@@ -1998,20 +2054,31 @@ impl<D: Dim> Simulation<D> {
     /// pair list up to date, sets every force to its body force, then runs
     /// the scatter pass (no kick, no ledger work, no history update).
     fn compute_forces(&mut self) {
-        let skin = self.params.skin;
-        let p = &self.particles;
-        let stale = if parallel(p.len()) {
-            self.list.stale_par(&p.pos, p.generation(), skin)
+        self.compute_forces_from(None);
+    }
+
+    /// [`Self::compute_forces`], the list rebuilt first with the
+    /// histories of `store` when given: a subdomain after its particles
+    /// were exchanged ([`Self::replace_particles`]).
+    pub(crate) fn compute_forces_from(&mut self, store: Option<&ContactStore<D::Vector>>) {
+        if let Some(s) = store {
+            self.rebuild_list(Some(s));
         } else {
-            self.list.stale(&p.pos, p.generation(), skin)
-        };
-        if stale {
-            let store = self.stash();
-            self.rebuild_list(Some(&store));
-        } else if self.kernel != self.choose_kernel() {
-            self.kernel = self.choose_kernel();
-            self.compile_laws();
-            self.unstash(&ContactStore::new());
+            let skin = self.params.skin;
+            let p = &self.particles;
+            let stale = if parallel(p.len()) {
+                self.list.stale_par(&p.pos, p.generation(), skin)
+            } else {
+                self.list.stale(&p.pos, p.generation(), skin)
+            };
+            if stale {
+                let store = self.stash();
+                self.rebuild_list(Some(&store));
+            } else if self.kernel != self.choose_kernel() {
+                self.kernel = self.choose_kernel();
+                self.compile_laws();
+                self.unstash(&ContactStore::new());
+            }
         }
         let n = self.particles.len();
         let vv = self.params.integrator == Integrator::VelocityVerlet;

@@ -224,6 +224,8 @@ pub(crate) struct CutLedger {
     pub work_next: [f64; 3],
     pub contact_count: usize,
     pub interval: [f64; 2],
+    /// energy brought in by the inserted particles this subdomain owned
+    pub inserted_energy: f64,
 }
 
 impl CutLedger {
@@ -241,6 +243,7 @@ impl CutLedger {
         self.wall_work += o.wall_work;
         self.wall_work_next += o.wall_work_next;
         self.contact_count += o.contact_count;
+        self.inserted_energy += o.inserted_energy;
         for k in 0..2 {
             self.interval[k] = self.interval[k].max(o.interval[k]);
         }
@@ -254,6 +257,8 @@ pub(crate) struct CutParts<D: Dim> {
     pub contacts: ContactStore<D::Vector>,
     pub ledger: CutLedger,
     pub escapes: Vec<Escape<D::Vector>>,
+    /// the particles each inserter placed (in the whole system)
+    pub inserted: Vec<u64>,
     pub step: u64,
     pub time: f64,
     pub started: bool,
@@ -285,8 +290,8 @@ impl<D: Dim> SimState<D> {
             springs: l.springs,
             dissipated: l.dissipated,
             removed: l.removed,
-            inserted: Vec::new(),
-            inserted_energy: 0.0,
+            inserted: c.inserted,
+            inserted_energy: l.inserted_energy,
             wall_work: l.wall_work,
             wall_work_next: l.wall_work_next,
             wall_ref: c.wall_ref,
@@ -315,6 +320,7 @@ impl<D: Dim> SimState<D> {
             work_next: self.work_next,
             contact_count: self.contact_count,
             interval: [self.interval_overlap, self.interval_rel],
+            inserted_energy: self.inserted_energy,
         }
     }
 

@@ -369,6 +369,22 @@ impl<V: Vector> PairList<V> {
         bounds: Bounds<V>,
         skin: f64,
     ) {
+        self.rebuild_keeping(p, search, bounds, skin, None);
+    }
+
+    /// [`Self::rebuild`], keeping with `keep` only the pairs of which at
+    /// least one particle's slot it marks: a subdomain leaves out the
+    /// pairs of two ghosts, whose forces it would compute only for their
+    /// owners to overwrite.
+    pub(crate) fn rebuild_keeping<D: Dim<Vector = V>>(
+        &mut self,
+        p: &Particles<D>,
+        search: &mut Search<D>,
+        bounds: Bounds<V>,
+        skin: f64,
+        keep: Option<&[bool]>,
+    ) {
+        let kept = |pair: &Pair| keep.is_none_or(|k| k[pair[0] as usize] || k[pair[1] as usize]);
         if bounds.periodic.any() {
             search.pairs_periodic(p, skin, &bounds.periodic, &mut self.found, &mut self.images);
             let mut both: Vec<(Pair, u8)> = self
@@ -376,6 +392,7 @@ impl<V: Vector> PairList<V> {
                 .iter()
                 .copied()
                 .zip(self.images.iter().copied())
+                .filter(|(pair, _)| kept(pair))
                 .collect();
             both.sort_unstable();
             self.found.clear();
@@ -387,6 +404,9 @@ impl<V: Vector> PairList<V> {
         } else {
             self.images.clear();
             search.pairs(p, skin, &mut self.found);
+            if keep.is_some() {
+                self.found.retain(kept);
+            }
             self.found.sort_unstable();
         }
         if self.found.capacity() > self.found.len() + self.found.len() / 4 {

@@ -1338,7 +1338,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let me = self.comm.rank();
         self.sim.wrap();
         self.rebalance();
-        let (out, owners) = Self::parcels(
+        let (mut out, owners) = Self::parcels(
             &self.grid,
             self.width,
             &self.sim.particles,
@@ -1346,18 +1346,30 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             &store,
         );
         self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
-        let bufs: Vec<Vec<u8>> = out.iter().map(encode).collect();
-        self.traffic.bytes += bufs
+        // what stays here (its own particles that stay and its ghosts)
+        // is not serialised: only the others' parcels travel
+        let mut kept = Some(std::mem::take(&mut out[me]));
+        let bufs: Vec<Vec<u8>> = out
             .iter()
             .enumerate()
-            .filter(|&(d, _)| d != me)
-            .map(|(_, b)| b.len() as u64)
-            .sum::<u64>();
+            .map(|(d, p)| if d == me { Vec::new() } else { encode(p) })
+            .collect();
+        self.traffic.bytes += bufs.iter().map(|b| b.len() as u64).sum::<u64>();
         let t = std::time::Instant::now();
         let got = self.comm.exchange(bufs);
         self.traffic.seconds += t.elapsed().as_secs_f64();
         self.traffic.calls += 1;
-        let parcels: Vec<Parcel<D>> = got.iter().map(|b| decode(b)).collect();
+        let parcels: Vec<Parcel<D>> = got
+            .iter()
+            .enumerate()
+            .map(|(d, b)| {
+                if d == me {
+                    kept.take().expect("one parcel for this rank")
+                } else {
+                    decode(b)
+                }
+            })
+            .collect();
         let next_id = self.sim.particles.next_id();
         let a = Self::assemble(parcels, next_id);
         self.conflicts += a.conflicts;

@@ -1776,11 +1776,18 @@ impl<D: Dim> Simulation<D> {
                 self.aux.visit(&mut Permute(&order));
             }
         }
-        self.list.rebuild(
+        // a subdomain's pairs of two ghosts are left out (their owners
+        // compute them)
+        let own: Option<Vec<bool>> = self
+            .counted
+            .as_ref()
+            .map(|c| self.particles.id.iter().map(|id| c.contains(id)).collect());
+        self.list.rebuild_keeping(
             &self.particles,
             &mut self.search,
             self.params.bounds(),
             skin,
+            own.as_deref(),
         );
         self.wall_ref = self.params.walls.iter().map(|w| w.point).collect();
         self.list_time = self.time;

@@ -863,14 +863,27 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
         rmax = rmax.max(p.radius[i]);
     }
     let prm = &s.params;
+    // the grains the inserters pour in count as mobile ones
+    for ins in &prm.inserters {
+        let mass = |r: f64| ins.mass_coefficient * r.powi(ins.mass_power);
+        mmin = mmin.min(mass(ins.radius[0]));
+        mmax = mmax.max(mass(ins.radius[1]));
+        rmin = rmin.min(ins.radius[0]);
+        rmax = rmax.max(ins.radius[1]);
+    }
     println!("scenario is valid ({}D)", D::DIM);
     println!(
         "particles        {} mobile, {} frozen",
         mobile.len(),
         p.len() - mobile.len()
     );
-    println!("radius           {rmin:e} .. {rmax:e} m");
-    println!("mass             {mmin:e} .. {mmax:e} kg");
+    let poured = if prm.inserters.is_empty() {
+        ""
+    } else {
+        " (with the inserted grains)"
+    };
+    println!("radius           {rmin:e} .. {rmax:e} m{poured}");
+    println!("mass             {mmin:e} .. {mmax:e} kg{poured}");
     println!("integrator       {}", prm.integrator.name());
     println!(
         "time step        {:e} s, {} steps ({:.6e} s), diagnostics every {} steps",
@@ -962,6 +975,7 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     let vmax = mobile
         .iter()
         .map(|&i| p.vel[i].length())
+        .chain(prm.inserters.iter().map(|ins| ins.velocity.length()))
         .fold(0.0, f64::max);
     let v = vmax
         .max((2.0 * prm.fields.gravity.length() * h).sqrt())

@@ -141,6 +141,42 @@ fn an_inserter_stops_at_its_count() {
     assert_eq!(s.particles.len() + s.escapes().len(), 11);
 }
 
+#[test]
+fn an_empty_box_filled_by_its_inserter() {
+    // the hopper without its first grain: the inserter's grains set the
+    // contact time (the lightest of them, 6.1e-5 kg at r = 1.8 mm)
+    let start = POUR.find("[[particles]]").unwrap();
+    let text = &POUR[..start];
+    let mut s = sim(text);
+    assert_eq!(s.particles.len(), 0);
+    let tc = s.estimate_contact_time();
+    assert!(tc.is_finite() && tc > 0.0, "contact time {tc}");
+    // with the first grain, the poured ones are still the lightest
+    assert_eq!(tc, sim(POUR).estimate_contact_time());
+    // the first grain alone (r = 2 mm) is heavier: a longer contact
+    let (a, b) = (POUR.find("[[insert]]").unwrap(), start);
+    let alone = format!("{}{}", &POUR[..a], &POUR[b..]);
+    let t_alone = sim(&alone).estimate_contact_time();
+    assert!(tc < t_alone, "{tc} < {t_alone}");
+    s.run((0.05 / s.params().dt).round() as u64).unwrap();
+    assert_eq!(s.inserted(), vec![20]);
+    assert_eq!(s.particles.len(), 20);
+    // no inserter and no particles: still an error naming the field
+    let bare = text.replace("[[insert]]", "[[unused]]");
+    let e = load_str(
+        &bare[..bare.find("[[unused]]").unwrap()],
+        "bare.toml",
+        std::path::Path::new("."),
+    )
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(
+        e.contains("particles") && e.contains("no particle source"),
+        "{e}"
+    );
+}
+
 /// Stopped at any step and continued from its state, the pour inserts the
 /// same particles at the same places: positions, velocities and ids
 /// bitwise equal to the uninterrupted run's.

@@ -861,11 +861,12 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
     }
 
     // particles
-    if raw.particles.is_empty() {
+    // a box filled by its inserters may start empty
+    if raw.particles.is_empty() && raw.insert.is_empty() {
         return Err(cx.err(
             0..0,
             "particles",
-            "no particle source: add a [[particles]] table",
+            "no particle source: add a [[particles]] table (or an [[insert]] table that pours them in)",
         ));
     }
     let mut particles = Particles::<D>::new();

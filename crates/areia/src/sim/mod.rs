@@ -2528,6 +2528,13 @@ pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) ->
             vmax = vmax.max(p.vel[i].length());
         }
     }
+    // the grains the inserters will pour in (a box filled by them may
+    // start empty)
+    for ins in &params.inserters {
+        m_min = m_min.min(ins.mass_coefficient * ins.radius[0].powi(ins.mass_power));
+        r_min = r_min.min(ins.radius[0]);
+        vmax = vmax.max(ins.velocity.length());
+    }
     if !m_min.is_finite() {
         return f64::INFINITY;
     }

@@ -865,9 +865,8 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
     let prm = &s.params;
     // the grains the inserters pour in count as mobile ones
     for ins in &prm.inserters {
-        let mass = |r: f64| ins.mass_coefficient * r.powi(ins.mass_power);
-        mmin = mmin.min(mass(ins.radius[0]));
-        mmax = mmax.max(mass(ins.radius[1]));
+        mmin = mmin.min(ins.mass(ins.radius[0]));
+        mmax = mmax.max(ins.mass(ins.radius[1]));
         rmin = rmin.min(ins.radius[0]);
         rmax = rmax.max(ins.radius[1]);
     }
@@ -966,8 +965,8 @@ fn check<D: Dim>(s: &Setup<D>) -> ExitCode {
             i.rate,
             i.radius[0],
             i.radius[1],
-            i.mass_coefficient * i.radius[0].powi(i.mass_power),
-            i.mass_coefficient * i.radius[1].powi(i.mass_power),
+            i.mass(i.radius[0]),
+            i.mass(i.radius[1]),
             i.every
         );
     }

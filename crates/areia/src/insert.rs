@@ -78,7 +78,7 @@ impl<V: Vector> Inserter<V> {
     /// input; the scenario reader builds only valid ones).
     pub fn check(&self) -> Result<(), String> {
         let [r0, r1] = self.radius;
-        let m = self.mass_coefficient * r0.powi(self.mass_power);
+        let m = self.mass(r0);
         let ok = self.min.is_finite()
             && self.max.is_finite()
             && (0..V::DIM).all(|k| self.max.get(k) - self.min.get(k) >= 2.0 * r1)
@@ -90,7 +90,7 @@ impl<V: Vector> Inserter<V> {
             && r1.is_finite()
             && matches!(self.mass_power, 2 | 3)
             && m > 0.0
-            && (self.mass_coefficient * r1.powi(self.mass_power)).is_finite()
+            && self.mass(r1).is_finite()
             && self.inertia_factor >= 0.0
             && self.inertia_factor.is_finite()
             && self.velocity.is_finite()
@@ -106,6 +106,12 @@ impl<V: Vector> Inserter<V> {
                     .into(),
             )
         }
+    }
+
+    /// The mass of a grain of radius `r` (kg):
+    /// `mass_coefficient · r^mass_power`.
+    pub fn mass(&self, r: f64) -> f64 {
+        self.mass_coefficient * r.powi(self.mass_power)
     }
 
     /// The largest radius it inserts (m).
@@ -149,7 +155,7 @@ impl<V: Vector> Inserter<V> {
         let n = n.min(MAX_PER_EVENT);
         let attempts = 20 * n + 100;
         let mut tries = 0;
-        let mass = |r: f64| self.mass_coefficient * r.powi(self.mass_power);
+        let mass = |r: f64| self.mass(r);
         let mut next = None;
         while (out.len() as u64) < n && tries < attempts {
             tries += 1;

@@ -541,8 +541,8 @@ pub struct Rank<D: Dim, C: Comm> {
 /// when the largest exceeds `threshold` times the mean the planes between
 /// subdomains move to equalise them ([`Grid::balance`]), as LAMMPS's `fix
 /// balance` with the `shift` style does; the particles then move to their
-/// new owners in the same exchange. At the start the planes are placed so
-/// from the particles given. A rebalance that left the imbalance where it
+/// new owners in the same exchange. At the start the planes are placed
+/// for the particles given. A rebalance that left the imbalance where it
 /// was (a grid cut along several axes balances its slabs, not always its
 /// cells) is not repeated until the imbalance grows by 5 %.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -667,11 +667,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         }
         // the largest radius now or inserted later (as the undivided run's
         // grid takes it)
-        let r_max = params
-            .inserters
-            .iter()
-            .map(|i| i.max_radius())
-            .fold(particles.max_radius(), f64::max);
+        let r_max = crate::sim::largest_radius(&params, &particles);
         let cell = match params.search {
             SearchKind::CellGrid { cell_size } => cell_size.unwrap_or(2.0 * r_max + params.skin),
             SearchKind::BruteForce => return unsupported("the brute-force search"),
@@ -760,13 +756,16 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         &self.sim
     }
 
-    /// This subdomain's own mobile particles.
-    fn owned_mobile(&self) -> usize {
+    /// The slots of this subdomain's own mobile particles.
+    fn own_mobile(&self) -> impl Iterator<Item = usize> + '_ {
         let p = &self.sim.particles;
         let own = self.owned();
-        (0..p.len())
-            .filter(|&i| !p.frozen[i] && own.contains(&p.id[i]))
-            .count()
+        (0..p.len()).filter(move |&i| !p.frozen[i] && own.contains(&p.id[i]))
+    }
+
+    /// This subdomain's own mobile particles.
+    fn owned_mobile(&self) -> usize {
+        self.own_mobile().count()
     }
 
     /// The load balance so far.
@@ -894,11 +893,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
 
     /// The ranks' rows `s` (this one's) summed on rank 0.
     fn sum_rows(&self, mut s: Sample) -> Option<Sample> {
-        let p = &self.sim.particles;
-        let owned = self.owned();
-        s.particles = (0..p.len())
-            .filter(|&i| !p.frozen[i] && owned.contains(&p.id[i]))
-            .count();
+        s.particles = self.owned_mobile();
         s.escaped = self.escapes.len();
         let got = self.to_root(encode(&s))?;
         let mut all = got.iter().map(|b| decode::<Sample>(b));
@@ -1418,11 +1413,8 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             return;
         }
         let t = std::time::Instant::now();
+        let mine: Vec<usize> = self.own_mobile().collect();
         let p = &self.sim.particles;
-        let own = self.owned();
-        let mine: Vec<usize> = (0..p.len())
-            .filter(|&i| !p.frozen[i] && own.contains(&p.id[i]))
-            .collect();
         let mut counts = vec![0.0; n];
         counts[me] = mine.len() as f64;
         let counts = self.comm.sum_f64(counts);

@@ -708,12 +708,7 @@ impl<D: Dim> Simulation<D> {
             return Err(SetupError::BadSkin(params.skin));
         }
         // particles inserted later must fit the grid too
-        let r_max = params
-            .inserters
-            .iter()
-            .map(|i| i.max_radius())
-            .fold(particles.max_radius(), f64::max);
-        let two_r = 2.0 * r_max + params.skin;
+        let two_r = 2.0 * largest_radius(params, particles) + params.skin;
         let search = match params.search {
             SearchKind::BruteForce => (Search::BruteForce, None),
             SearchKind::CellGrid { cell_size } => {
@@ -1777,17 +1772,17 @@ impl<D: Dim> Simulation<D> {
             }
         }
         // a subdomain's pairs of two ghosts are left out (their owners
-        // compute them)
-        let own: Option<Vec<bool>> = self
-            .counted
-            .as_ref()
-            .map(|c| self.particles.id.iter().map(|id| c.contains(id)).collect());
+        // compute them); the mask of its own slots is the scatter pass's
+        let g = self.particles.generation();
+        let own = self.counted.as_ref();
+        self.counted_slots.refresh(g, &self.particles.id, own);
+        let keep = own.map(|_| &self.counted_slots.mask[..]);
         self.list.rebuild_keeping(
             &self.particles,
             &mut self.search,
             self.params.bounds(),
             skin,
-            own.as_deref(),
+            keep,
         );
         self.wall_ref = self.params.walls.iter().map(|w| w.point).collect();
         self.list_time = self.time;
@@ -2531,7 +2526,7 @@ pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) ->
     // the grains the inserters will pour in (a box filled by them may
     // start empty)
     for ins in &params.inserters {
-        m_min = m_min.min(ins.mass_coefficient * ins.radius[0].powi(ins.mass_power));
+        m_min = m_min.min(ins.mass(ins.radius[0]));
         r_min = r_min.min(ins.radius[0]);
         vmax = vmax.max(ins.velocity.length());
     }
@@ -2564,6 +2559,17 @@ pub fn estimate_contact_time<D: Dim>(params: &SimParams<D>, p: &Particles<D>) ->
         }
     }
     tc
+}
+
+/// The largest radius of `particles` and of those the inserters of
+/// `params` will place (m): what the cell grid and a subdomain's ghost
+/// layer are sized for.
+pub(crate) fn largest_radius<D: Dim>(params: &SimParams<D>, particles: &Particles<D>) -> f64 {
+    params
+        .inserters
+        .iter()
+        .map(|i| i.max_radius())
+        .fold(particles.max_radius(), f64::max)
 }
 
 /// The history of a contact that touches nothing.

@@ -2,7 +2,7 @@
 """Compares the output folders of `mpirun -np N areia run` for several N.
 
 The state files (state_*.csv, particles_*.vtp, the frames, escapes.csv)
-must be byte for byte the first folder's. In diagnostics.csv, walls.csv
+and stress.csv (exact sums) must be byte for byte the first folder's. In diagnostics.csv, walls.csv
 and outlets.csv the counts (steps, contacts, particles, escapes,
 discharged grains) must be equal, and every
 other number within 2e-14 of the row's largest: the ledger's sums taken
@@ -29,7 +29,10 @@ def main():
         p.relative_to(first)
         for p in first.rglob("*")
         if p.is_file()
-        and (p.name.startswith(("state_", "particles_", "frame_")) or p.name == "escapes.csv")
+        and (
+            p.name.startswith(("state_", "particles_", "frame_"))
+            or p.name in ("escapes.csv", "stress.csv")
+        )
     )
     assert any(str(p).startswith("state_") for p in same), f"{first}: no state files"
     for o in others:

@@ -62,49 +62,277 @@ impl SlabStress {
 /// 2 = z), and each slab's stress and solid fraction at the current state.
 /// A branch segment that leaves the box through a periodic face is wrapped
 /// back. `None` when `axis` is not an axis of the space or `bins` is 0.
+///
+/// Every sum is exact and rounded once ([`SlabMass`], [`SlabSums`]), so the
+/// result does not depend on the order of the particles and contacts: a
+/// decomposed run's [`crate::domain::Rank::slab_stress`], which adds up
+/// each subdomain's share, gives the same bits.
 pub fn slab_stress<D: Dim>(
     sim: &Simulation<D>,
     axis: usize,
     bins: usize,
 ) -> Option<Vec<SlabStress>> {
-    if axis >= D::DIM || bins == 0 {
-        return None;
+    let slabs = Slabs::new(sim.params(), axis, bins)?;
+    let p = &sim.particles;
+    let mobile = || (0..p.len()).filter(|&i| p.inv_mass[i] != 0.0);
+    let mut mass = SlabMass::new(&slabs);
+    for i in mobile() {
+        mass.add::<D>(&slabs, p, i);
     }
-    let prm = sim.params();
-    let (lo, hi) = (prm.box_min.get(axis), prm.box_max.get(axis));
-    let length = hi - lo;
-    let h = length / bins as f64;
-    let mut cross = 1.0;
-    for d in 0..D::DIM {
-        if d != axis {
-            cross *= prm.box_max.get(d) - prm.box_min.get(d);
+    let velocity = mass.velocities();
+    let mut sums = SlabSums::new(&slabs);
+    for c in sim.contacts() {
+        sums.add_contact(&slabs, &c);
+    }
+    for i in mobile() {
+        sums.add_fluctuation::<D>(&slabs, p, i, &velocity);
+    }
+    Some(slabs.finish(&mass, &sums))
+}
+
+/// The slabs of [`slab_stress`]: the box cut into `bins` equal slabs
+/// across `axis`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Slabs {
+    axis: usize,
+    bins: usize,
+    /// Lower and upper bound of the box along the axis (m).
+    lo: f64,
+    hi: f64,
+    /// Slab thickness (m).
+    h: f64,
+    /// A slab's volume (m³; m² in 2D): thickness × cross-section.
+    volume: f64,
+    periodic: bool,
+}
+
+impl Slabs {
+    /// The slabs of the box of `prm`; `None` when `axis` is not an axis of
+    /// the space or `bins` is 0.
+    pub fn new<D: Dim>(prm: &crate::sim::SimParams<D>, axis: usize, bins: usize) -> Option<Self> {
+        if axis >= D::DIM || bins == 0 {
+            return None;
+        }
+        let (lo, hi) = (prm.box_min.get(axis), prm.box_max.get(axis));
+        let h = (hi - lo) / bins as f64;
+        let mut cross = 1.0;
+        for d in 0..D::DIM {
+            if d != axis {
+                cross *= prm.box_max.get(d) - prm.box_min.get(d);
+            }
+        }
+        Some(Self {
+            axis,
+            bins,
+            lo,
+            hi,
+            h,
+            volume: h * cross,
+            periodic: prm.periodic[axis],
+        })
+    }
+
+    /// Bounds of slab `k` along the axis (m).
+    fn bounds(&self, k: usize) -> (f64, f64) {
+        let lo = self.lo + k as f64 * self.h;
+        let hi = if k + 1 == self.bins {
+            self.hi
+        } else {
+            self.lo + (k + 1) as f64 * self.h
+        };
+        (lo, hi)
+    }
+
+    /// The slab holding a centre at `z` along the axis, if inside the box.
+    fn bin(&self, z: f64) -> Option<usize> {
+        if !(self.lo..=self.hi).contains(&z) {
+            return None;
+        }
+        Some((((z - self.lo) / self.h) as usize).min(self.bins - 1))
+    }
+
+    /// Each slab's stress from the merged sums of every particle and
+    /// contact: each sum rounded once, then divided by the slab's volume.
+    pub fn finish(&self, mass: &SlabMass, sums: &SlabSums) -> Vec<SlabStress> {
+        let velocity = mass.velocities();
+        (0..self.bins)
+            .map(|k| {
+                let (lo, hi) = self.bounds(k);
+                let per = |s: &[SumF64; 9]| -> [[f64; 3]; 3] {
+                    std::array::from_fn(|a| {
+                        std::array::from_fn(|b| s[3 * a + b].value() / self.volume)
+                    })
+                };
+                SlabStress {
+                    lo,
+                    hi,
+                    contact: per(&sums.slabs[k].contact),
+                    kinetic: per(&sums.slabs[k].kinetic),
+                    solid_fraction: mass.slabs[k].volume.value() / self.volume,
+                    particles: mass.slabs[k].particles as usize,
+                    velocity: velocity[k],
+                }
+            })
+            .collect()
+    }
+}
+
+/// One exact sum (a superaccumulator, `bitrep::SumF64`): the same bits
+/// whatever the order of its terms and however they are split and merged.
+type SumF64 = bitrep::SumF64;
+
+/// Appends the bytes of `sums` to `out`.
+fn put(out: &mut Vec<u8>, sums: &[SumF64]) {
+    for s in sums {
+        out.extend_from_slice(&s.to_bytes());
+    }
+}
+
+/// Reads `n` sums from `b` at `*at`; `None` when the bytes end early or
+/// are not a sum's.
+fn take(b: &[u8], at: &mut usize, sums: &mut [SumF64]) -> Option<()> {
+    for s in sums {
+        let bytes = b.get(*at..*at + SumF64::BYTES)?;
+        *s = SumF64::from_bytes(bytes.try_into().ok()?)?;
+        *at += SumF64::BYTES;
+    }
+    Some(())
+}
+
+/// The first of [`slab_stress`]'s two passes, per slab: the mobile
+/// particles whose centres lie in it, their mass, momentum and volume, as
+/// exact sums. Mergeable across subdomains ([`SlabMass::merge`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlabMass {
+    slabs: Vec<MassSums>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+struct MassSums {
+    particles: u64,
+    mass: SumF64,
+    momentum: [SumF64; 3],
+    volume: SumF64,
+}
+
+impl SlabMass {
+    /// Empty sums for `slabs`.
+    pub fn new(slabs: &Slabs) -> Self {
+        Self {
+            slabs: vec![MassSums::default(); slabs.bins],
         }
     }
-    let volume = h * cross;
-    let periodic = prm.periodic[axis];
-    let mut out: Vec<SlabStress> = (0..bins)
-        .map(|k| SlabStress {
-            lo: lo + k as f64 * h,
-            hi: if k + 1 == bins {
-                hi
-            } else {
-                lo + (k + 1) as f64 * h
-            },
-            contact: [[0.0; 3]; 3],
-            kinetic: [[0.0; 3]; 3],
-            solid_fraction: 0.0,
-            particles: 0,
-            velocity: [0.0; 3],
-        })
-        .collect();
-    // contacts: f ⊗ l by the fraction of the segment in each slab
-    for c in sim.contacts() {
+
+    /// Adds the mobile particle in slot `i` of `p` to its slab (none when
+    /// its centre lies outside the box).
+    pub fn add<D: Dim>(&mut self, slabs: &Slabs, p: &crate::particles::Particles<D>, i: usize) {
+        let Some(k) = slabs.bin(p.pos[i].get(slabs.axis)) else {
+            return;
+        };
+        let s = &mut self.slabs[k];
+        let m = p.mass[i];
+        s.particles += 1;
+        s.mass.add(m);
+        for (sum, v) in s.momentum.iter_mut().zip(p.vel[i].to_array3()) {
+            sum.add(m * v);
+        }
+        let r = p.radius[i];
+        s.volume.add(if D::DIM == 2 {
+            std::f64::consts::PI * r * r
+        } else {
+            4.0 / 3.0 * std::f64::consts::PI * r * r * r
+        });
+    }
+
+    /// Each slab's mass-weighted mean velocity (m/s, padded to 3; zero in
+    /// an empty slab), from the exact sums.
+    pub fn velocities(&self) -> Vec<[f64; 3]> {
+        self.slabs
+            .iter()
+            .map(|s| {
+                let m = s.mass.value();
+                if m > 0.0 {
+                    s.momentum.each_ref().map(|p| p.value() / m)
+                } else {
+                    [0.0; 3]
+                }
+            })
+            .collect()
+    }
+
+    /// Adds `other`'s sums (another subdomain's particles) to these.
+    pub fn merge(&mut self, other: &Self) {
+        for (s, o) in self.slabs.iter_mut().zip(&other.slabs) {
+            s.particles += o.particles;
+            s.mass.merge(&o.mass);
+            for (a, b) in s.momentum.iter_mut().zip(&o.momentum) {
+                a.merge(b);
+            }
+            s.volume.merge(&o.volume);
+        }
+    }
+
+    /// The sums as bytes, for [`SlabMass::from_bytes`] on another rank.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        for s in &self.slabs {
+            out.extend_from_slice(&s.particles.to_le_bytes());
+            put(&mut out, std::slice::from_ref(&s.mass));
+            put(&mut out, &s.momentum);
+            put(&mut out, std::slice::from_ref(&s.volume));
+        }
+        out
+    }
+
+    /// The sums of [`SlabMass::to_bytes`] for `slabs`; `None` when `b` is
+    /// not such bytes.
+    pub fn from_bytes(slabs: &Slabs, b: &[u8]) -> Option<Self> {
+        let mut out = Self::new(slabs);
+        let mut at = 0;
+        for s in &mut out.slabs {
+            s.particles = u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?);
+            at += 8;
+            take(b, &mut at, std::slice::from_mut(&mut s.mass))?;
+            take(b, &mut at, &mut s.momentum)?;
+            take(b, &mut at, std::slice::from_mut(&mut s.volume))?;
+        }
+        (at == b.len()).then_some(out)
+    }
+}
+
+/// The second of [`slab_stress`]'s passes, per slab: the contact terms
+/// `f_a l_b w` and the kinetic terms `m u_a u_b` (row-major, 3 × 3), as
+/// exact sums. Mergeable across subdomains ([`SlabSums::merge`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlabSums {
+    slabs: Vec<StressTerms>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+struct StressTerms {
+    contact: [SumF64; 9],
+    kinetic: [SumF64; 9],
+}
+
+impl SlabSums {
+    /// Empty sums for `slabs`.
+    pub fn new(slabs: &Slabs) -> Self {
+        Self {
+            slabs: vec![StressTerms::default(); slabs.bins],
+        }
+    }
+
+    /// Adds contact `c`'s `f ⊗ l` to the slabs its branch segment crosses,
+    /// by the fraction of the segment in each (see the module docs).
+    pub fn add_contact<V: Vector>(&mut self, slabs: &Slabs, c: &crate::sim::ContactForce<V>) {
+        let (lo, hi, h, bins) = (slabs.lo, slabs.hi, slabs.h, slabs.bins);
+        let length = hi - lo;
         let f = c.force.to_array3();
         let l = (c.xa - c.xb).to_array3();
-        let (za, zb) = (c.xa.get(axis), c.xb.get(axis));
+        let (za, zb) = (c.xa.get(slabs.axis), c.xb.get(slabs.axis));
         let (z0, z1) = (za.min(zb), za.max(zb));
         let span = z1 - z0;
-        let shifts: &[f64] = if periodic {
+        let shifts: &[f64] = if slabs.periodic {
             &[-length, 0.0, length]
         } else {
             &[0.0]
@@ -116,9 +344,10 @@ pub fn slab_stress<D: Dim>(
             }
             let first = (((a - lo) / h).floor().max(0.0) as usize).min(bins - 1);
             let last = (((b - lo) / h).floor().max(0.0) as usize).min(bins - 1);
-            for (k, slab) in out.iter_mut().enumerate().take(last + 1).skip(first) {
+            for k in first..=last {
+                let (slo, shi) = slabs.bounds(k);
                 let w = if span > 0.0 {
-                    (b.min(slab.hi) - a.max(slab.lo)).max(0.0) / span
+                    (b.min(shi) - a.max(slo)).max(0.0) / span
                 } else if k == first {
                     // a segment across the axis lies in one slab
                     1.0
@@ -128,64 +357,72 @@ pub fn slab_stress<D: Dim>(
                 if w == 0.0 {
                     continue;
                 }
-                for (row, fa) in slab.contact.iter_mut().zip(f) {
+                let sums = &mut self.slabs[k].contact;
+                for (row, fa) in sums.chunks_exact_mut(3).zip(f) {
                     for (x, lb) in row.iter_mut().zip(l) {
-                        *x += fa * lb * w / volume;
+                        x.add(fa * lb * w);
                     }
                 }
             }
         }
     }
-    // particles: solid fraction, mean velocity, velocity fluctuations
-    let p = &sim.particles;
-    let bin_of = |i: usize| -> Option<usize> {
-        let z = p.pos[i].get(axis);
-        if !(lo..=hi).contains(&z) {
-            return None;
-        }
-        Some((((z - lo) / h) as usize).min(bins - 1))
-    };
-    let mut mass = vec![0.0; bins];
-    let mut momentum = vec![[0.0; 3]; bins];
-    let unit_volume = |r: f64| {
-        if D::DIM == 2 {
-            std::f64::consts::PI * r * r
-        } else {
-            4.0 / 3.0 * std::f64::consts::PI * r * r * r
-        }
-    };
-    for i in 0..p.len() {
-        if p.inv_mass[i] == 0.0 {
-            continue;
-        }
-        let Some(k) = bin_of(i) else { continue };
-        mass[k] += p.mass[i];
-        for (m, v) in momentum[k].iter_mut().zip(p.vel[i].to_array3()) {
-            *m += p.mass[i] * v;
-        }
-        out[k].solid_fraction += unit_volume(p.radius[i]) / volume;
-        out[k].particles += 1;
-    }
-    for (k, slab) in out.iter_mut().enumerate() {
-        if mass[k] > 0.0 {
-            slab.velocity = momentum[k].map(|m| m / mass[k]);
-        }
-    }
-    for i in 0..p.len() {
-        if p.inv_mass[i] == 0.0 {
-            continue;
-        }
-        let Some(k) = bin_of(i) else { continue };
+
+    /// Adds the mobile particle in slot `i`'s `m u ⊗ u`, `u` its velocity
+    /// less its slab's mean `velocity` ([`SlabMass::velocities`]).
+    pub fn add_fluctuation<D: Dim>(
+        &mut self,
+        slabs: &Slabs,
+        p: &crate::particles::Particles<D>,
+        i: usize,
+        velocity: &[[f64; 3]],
+    ) {
+        let Some(k) = slabs.bin(p.pos[i].get(slabs.axis)) else {
+            return;
+        };
         let v = p.vel[i].to_array3();
-        let u: [f64; 3] = std::array::from_fn(|d| v[d] - out[k].velocity[d]);
+        let u: [f64; 3] = std::array::from_fn(|d| v[d] - velocity[k][d]);
         let m = p.mass[i];
-        for (row, ua) in out[k].kinetic.iter_mut().zip(u) {
+        let sums = &mut self.slabs[k].kinetic;
+        for (row, ua) in sums.chunks_exact_mut(3).zip(u) {
             for (x, ub) in row.iter_mut().zip(u) {
-                *x += m * ua * ub / volume;
+                x.add(m * ua * ub);
             }
         }
     }
-    Some(out)
+
+    /// Adds `other`'s sums (another subdomain's contacts and particles).
+    pub fn merge(&mut self, other: &Self) {
+        for (s, o) in self.slabs.iter_mut().zip(&other.slabs) {
+            for (a, b) in s.contact.iter_mut().zip(&o.contact) {
+                a.merge(b);
+            }
+            for (a, b) in s.kinetic.iter_mut().zip(&o.kinetic) {
+                a.merge(b);
+            }
+        }
+    }
+
+    /// The sums as bytes, for [`SlabSums::from_bytes`] on another rank.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        for s in &self.slabs {
+            put(&mut out, &s.contact);
+            put(&mut out, &s.kinetic);
+        }
+        out
+    }
+
+    /// The sums of [`SlabSums::to_bytes`] for `slabs`; `None` when `b` is
+    /// not such bytes.
+    pub fn from_bytes(slabs: &Slabs, b: &[u8]) -> Option<Self> {
+        let mut out = Self::new(slabs);
+        let mut at = 0;
+        for s in &mut out.slabs {
+            take(b, &mut at, &mut s.contact)?;
+            take(b, &mut at, &mut s.kinetic)?;
+        }
+        (at == b.len()).then_some(out)
+    }
 }
 
 /// The tilt of the bed in a rotating drum (rad): the angle, about the
@@ -343,5 +580,142 @@ mod tests {
         p.push(ParticleInit::new(DVec2::new(0.0, -0.5 + r * 0.999), r, 1.0));
         let sim = Simulation::new(prm, p).unwrap();
         assert_eq!(coordination(&sim).unwrap().mean, 1.0);
+    }
+}
+
+#[cfg(test)]
+mod stress_tests {
+    use super::*;
+    use crate::contact::{Damping, NormalLaw};
+    use crate::math::D2;
+    use crate::particles::{ParticleInit, Particles};
+    use crate::sim::SimParams;
+    use glam::DVec2;
+
+    /// A packed, agitated layer of discs in a box periodic along x, with
+    /// overlaps of a few percent and velocities of mixed signs.
+    fn packed() -> Simulation<D2> {
+        let law = NormalLaw::linear(1e4, Damping::None);
+        let mut prm = SimParams::<D2>::new(DVec2::ZERO, DVec2::new(0.4, 0.3), 1e-5, law.into());
+        prm.periodic = [true, false, false];
+        let mut p = Particles::new();
+        let (r, a) = (0.01, 0.0195);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for row in 0..12 {
+            for col in 0..20 {
+                let x = DVec2::new(
+                    (col as f64 + 0.5 * (row % 2) as f64) * a + r,
+                    row as f64 * a * 0.866 + r,
+                );
+                let v = DVec2::new(next(), next()) * 3.0;
+                let m = 1.0 + 0.3 * next();
+                p.push(ParticleInit::new(x, r * (1.0 + 0.05 * next()), m).with_vel(v));
+            }
+        }
+        Simulation::new(prm, p).unwrap()
+    }
+
+    /// The slab stress is the same bits in any order of the grains and
+    /// contacts and however they are split and merged (through bytes),
+    /// and equals the plain f64 sums to round-off; on this data plain sums
+    /// do depend on the order, so an order-dependent sum would fail here.
+    #[test]
+    fn slab_sums_are_exact_in_any_order_and_split() {
+        let sim = packed();
+        let (axis, bins) = (1, 7);
+        let direct = slab_stress(&sim, axis, bins).unwrap();
+        let slabs = Slabs::new(sim.params(), axis, bins).unwrap();
+        let p = &sim.particles;
+        let mut contacts = sim.contacts();
+        assert!(contacts.len() > 300, "{} contacts", contacts.len());
+        contacts.reverse();
+        let grains: Vec<usize> = (0..p.len()).rev().collect();
+        // two shards, odd and even, each through its bytes
+        let shard = |k: usize| {
+            let mut m = SlabMass::new(&slabs);
+            for &i in grains.iter().skip(k).step_by(2) {
+                m.add::<D2>(&slabs, p, i);
+            }
+            SlabMass::from_bytes(&slabs, &m.to_bytes()).unwrap()
+        };
+        let mut mass = shard(1);
+        mass.merge(&shard(0));
+        let velocity = mass.velocities();
+        let shard = |k: usize| {
+            let mut s = SlabSums::new(&slabs);
+            for c in contacts.iter().skip(k).step_by(3) {
+                s.add_contact(&slabs, c);
+            }
+            for &i in grains.iter().skip(k).step_by(3) {
+                s.add_fluctuation::<D2>(&slabs, p, i, &velocity);
+            }
+            SlabSums::from_bytes(&slabs, &s.to_bytes()).unwrap()
+        };
+        let mut sums = shard(2);
+        sums.merge(&shard(0));
+        sums.merge(&shard(1));
+        let split = slabs.finish(&mass, &sums);
+        let bits = |s: &[SlabStress]| -> Vec<u64> {
+            s.iter()
+                .flat_map(|x| {
+                    let mut v: Vec<f64> = x
+                        .contact
+                        .iter()
+                        .chain(&x.kinetic)
+                        .flatten()
+                        .copied()
+                        .collect();
+                    v.extend(x.velocity);
+                    v.push(x.solid_fraction);
+                    v.into_iter().map(f64::to_bits)
+                })
+                .collect()
+        };
+        assert_eq!(bits(&direct), bits(&split));
+        assert_eq!(
+            direct.iter().map(|s| s.particles).sum::<usize>(),
+            p.len(),
+            "every grain in a slab"
+        );
+        // the plain sums of the contact terms, forward and reversed
+        let plain = |cs: &mut dyn Iterator<Item = &crate::sim::ContactForce<DVec2>>| {
+            let mut s = vec![[0.0f64; 9]; bins];
+            for c in cs {
+                let mut one = SlabSums::new(&slabs);
+                one.add_contact(&slabs, c);
+                for (k, t) in one.slabs.iter().enumerate() {
+                    for (x, y) in s[k].iter_mut().zip(&t.contact) {
+                        *x += y.value();
+                    }
+                }
+            }
+            s
+        };
+        let (fwd, rev) = (
+            plain(&mut contacts.iter().rev()),
+            plain(&mut contacts.iter()),
+        );
+        assert_ne!(fwd, rev, "plain sums depend on the order on this data");
+        let mut worst = 0.0f64;
+        for (k, s) in direct.iter().enumerate() {
+            let scale = fwd[k].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for (a, b) in s.contact.iter().flatten().zip(&fwd[k]) {
+                let d = (a * slabs.volume - b).abs() / scale.max(f64::MIN_POSITIVE);
+                worst = worst.max(d);
+                // measured 5.8e-16
+                assert!(d <= 2e-15, "slab {k}: {a} vs {b}");
+            }
+        }
+        eprintln!("exact against plain sums: within {worst:.1e} of the slab's largest");
+        // bytes that are not a rank's sums are refused, not misread
+        let b = mass.to_bytes();
+        assert!(SlabMass::from_bytes(&slabs, &b[..b.len() - 1]).is_none());
+        assert!(SlabSums::from_bytes(&slabs, &b).is_none());
     }
 }

@@ -917,6 +917,16 @@ fn write_stress_rows<D: Dim>(
     let Some(slabs) = crate::measure::slab_stress(sim, axis, bins) else {
         return Ok(());
     };
+    stress_rows(w, (sim.step_count(), sim.time()), &slabs)
+}
+
+/// Writes the rows of `stress.csv` ([`STRESS_HEADER`]) of `slabs` at
+/// `(step, time)` and flushes them.
+pub(crate) fn stress_rows(
+    w: &mut impl Write,
+    (step, time): (u64, f64),
+    slabs: &[crate::measure::SlabStress],
+) -> std::io::Result<()> {
     for (k, s) in slabs.iter().enumerate() {
         let c = s.contact;
         let q = s.kinetic;
@@ -924,8 +934,8 @@ fn write_stress_rows<D: Dim>(
         writeln!(
             w,
             "{},{:e},{k},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-            sim.step_count(),
-            sim.time(),
+            step,
+            time,
             s.lo,
             s.hi,
             s.particles,

@@ -477,14 +477,16 @@ fn run_cut(text: &str, n: usize, root: &Path) -> std::path::PathBuf {
 #[test]
 fn a_run_cut_into_subdomains_writes_the_files_of_one() {
     // the frozen-wall drop with a skin, state files at every 200 steps:
-    // the particles' files are byte for byte the same on 1, 2 and 4
-    // subdomains; the rows of diagnostics.csv and walls.csv have the same
-    // counts and the same energies and loads to round-off
+    // the particles' files and stress.csv (exact sums) are byte for byte
+    // the same on 1, 2 and 4 subdomains; the rows of diagnostics.csv and
+    // walls.csv have the same counts and the same energies and loads to
+    // round-off
     let mut edits = FROZEN_WALL_DROP.to_vec();
     edits.extend([
         (
             "every = 100",
-            "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]",
+            "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]\n\
+             stress_axis = \"y\"\nstress_bins = 5",
         ),
         ("steps = ", "steps = 2000 #"),
     ]);
@@ -500,6 +502,7 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
                 || name.starts_with("particles")
                 || name.starts_with("dump")
                 || name == "escapes.csv"
+                || name == "stress.csv"
                 || name == "walls.vtp"
                 || name == "render.toml";
             if same {
@@ -512,6 +515,16 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
             }
         }
         assert_eq!(states, 5, "state files at steps 0, 500, ..., 2000");
+        let stress = std::fs::read_to_string(one.join("stress.csv")).unwrap();
+        // a header and 5 slabs at each of 21 rows, with contact stress
+        assert_eq!(stress.lines().count(), 1 + 5 * 21, "stress.csv rows");
+        assert!(
+            stress.lines().skip(1).any(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                c[14].parse::<f64>().unwrap() > 0.0
+            }),
+            "a slab carries a compressive contact stress cyy"
+        );
         let read = |d: &Path, f: &str| -> Vec<Vec<String>> {
             std::fs::read_to_string(d.join(f))
                 .unwrap()
@@ -695,8 +708,8 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
     for (edit, says) in [
         ("every = 100\nformats = [\"contacts\"]", "contacts"),
         (
-            "every = 100\nstress_axis = \"y\"\nstress_bins = 4",
-            "stress.csv",
+            "every = 100\nformats = [\"fields\"]\nfields_width = 0.02",
+            "fields",
         ),
     ] {
         let text = base.replace("every = 100", edit);

@@ -942,6 +942,51 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         Some((crate::sim::finish_wall_loads(sum), centroids))
     }
 
+    /// The stress and solid fraction in slabs across the box
+    /// ([`crate::measure::slab_stress`]) of the whole system on rank 0;
+    /// collective. Each rank sums its own mobile particles' mass and
+    /// momentum per slab; every rank takes the merged sums' mean
+    /// velocities and sums its own particles' fluctuations and the
+    /// contacts whose first particle (`a`) it owns, so each contact once;
+    /// rank 0 merges them. The sums are exact, so the undivided run's bits.
+    /// `None` on the other ranks, and on every rank when `axis` or `bins`
+    /// is not valid.
+    pub fn slab_stress(&self, axis: usize, bins: usize) -> Option<Vec<crate::measure::SlabStress>> {
+        use crate::measure::{SlabMass, SlabSums, Slabs};
+        let slabs = Slabs::new(self.sim.params(), axis, bins)?;
+        let p = &self.sim.particles;
+        let own = self.owned();
+        let mobile: Vec<usize> = (0..p.len())
+            .filter(|&i| p.inv_mass[i] != 0.0 && own.contains(&p.id[i]))
+            .collect();
+        let mut mass = SlabMass::new(&slabs);
+        for &i in &mobile {
+            mass.add::<D>(&slabs, p, i);
+        }
+        // every rank needs the whole system's mean velocities
+        let got = self.comm.exchange(vec![mass.to_bytes(); self.comm.size()]);
+        let mut all = SlabMass::new(&slabs);
+        for b in &got {
+            all.merge(&SlabMass::from_bytes(&slabs, b).expect("a rank's slab sums"));
+        }
+        let velocity = all.velocities();
+        let mut sums = SlabSums::new(&slabs);
+        for c in self.sim.contacts() {
+            if own.contains(&p.id[c.a]) {
+                sums.add_contact(&slabs, &c);
+            }
+        }
+        for &i in &mobile {
+            sums.add_fluctuation::<D>(&slabs, p, i, &velocity);
+        }
+        let got = self.to_root(sums.to_bytes())?;
+        let mut total = SlabSums::new(&slabs);
+        for b in &got {
+            total.merge(&SlabSums::from_bytes(&slabs, b).expect("a rank's slab sums"));
+        }
+        Some(slabs.finish(&all, &total))
+    }
+
     /// The particles discharged through each outlet so far, count and
     /// mass (kg), of the whole system on rank 0; collective.
     pub fn discharged(&self) -> Option<Vec<(u64, f64)>> {

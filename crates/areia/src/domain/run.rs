@@ -16,7 +16,10 @@
 //! ranks ([`Rank::resume`]) and goes on as the uninterrupted run would,
 //! bit for bit.
 //!
-//! Not yet: the contacts' VTK files, coarse-grained fields, `stress.csv`,
+//! `stress.csv` from the subdomains' exact slab sums
+//! ([`Rank::slab_stress`]), the undivided run's bits.
+//!
+//! Not yet: the contacts' VTK files, coarse-grained fields,
 //! custom body forces, and resuming with moving walls; a scenario asking
 //! for them is refused with a message.
 
@@ -65,9 +68,6 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     }
     if files.fields.is_some() {
         return refuse("coarse-grained fields (output.fields)");
-    }
-    if files.stress.is_some() {
-        return refuse("stress.csv (output.stress)");
     }
     if !setup.body_forces.is_empty() {
         return Err(RunError::Setup(SetupError::Decomposition(
@@ -129,8 +129,11 @@ pub fn run_decomposed<D: Dim, C: Comm>(
         } else {
             rank.discharged()
         };
+        let stress = files
+            .stress
+            .and_then(|(axis, bins)| rank.slab_stress(axis, bins));
         let r = match &s {
-            Some(s) => files_out.row(s, walls.as_ref(), outlets.as_deref()),
+            Some(s) => files_out.row(s, walls.as_ref(), outlets.as_deref(), stress.as_deref()),
             None => Ok(()),
         };
         (s, outlets, r)
@@ -341,6 +344,7 @@ struct FilesOut<'a, D: Dim> {
     diag: Option<DiagnosticsWriter<BufWriter<File>>>,
     walls_csv: Option<BufWriter<File>>,
     outlets_csv: Option<BufWriter<File>>,
+    stress_csv: Option<BufWriter<File>>,
     pvd: Vec<(f64, String)>,
     dump: Option<DumpWriter>,
 }
@@ -358,6 +362,7 @@ impl<'a, D: Dim> FilesOut<'a, D> {
             diag: None,
             walls_csv: None,
             outlets_csv: None,
+            stress_csv: None,
             pvd: Vec::new(),
             dump: None,
         }
@@ -398,6 +403,9 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         if !self.params.outlets.is_empty() {
             self.outlets_csv = Some(open("outlets.csv", OUTLETS_HEADER)?);
         }
+        if self.files.stress.is_some() {
+            self.stress_csv = Some(open("stress.csv", crate::run::STRESS_HEADER)?);
+        }
         if tally.is_some() && dir.join("walls.csv").exists() {
             self.walls_csv = Some(open("walls.csv", WALLS_HEADER)?);
         }
@@ -428,12 +436,13 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         Ok(())
     }
 
-    /// Writes a diagnostics row and its walls' and outlets' rows.
+    /// Writes a diagnostics row and its walls', outlets' and slabs' rows.
     fn row(
         &mut self,
         s: &Sample,
         walls: Option<&super::GatheredLoads<D::Vector>>,
         outlets: Option<&[(u64, f64)]>,
+        stress: Option<&[crate::measure::SlabStress]>,
     ) -> std::io::Result<()> {
         let Some(dir) = self.out else {
             return Ok(());
@@ -463,6 +472,10 @@ impl<'a, D: Dim> FilesOut<'a, D> {
                 writeln!(w, "{},{:e},{k},{n},{m:e}", s.step, s.time)
                     .map_err(at(Path::new("outlets.csv")))?;
             }
+        }
+        if let (Some(w), Some(slabs)) = (self.stress_csv.as_mut(), stress) {
+            crate::run::stress_rows(w, (s.step, s.time), slabs)
+                .map_err(at(Path::new("stress.csv")))?;
         }
         Ok(())
     }
@@ -524,9 +537,13 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         if let Some(d) = self.dump.take() {
             d.finish()?;
         }
-        for w in [self.walls_csv.as_mut(), self.outlets_csv.as_mut()]
-            .into_iter()
-            .flatten()
+        for w in [
+            self.walls_csv.as_mut(),
+            self.outlets_csv.as_mut(),
+            self.stress_csv.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
         {
             w.flush()?;
         }

@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Compares the output folders of `mpirun -np N areia run` for several N.
 
-The state files (state_*.csv, particles_*.vtp, the frames, escapes.csv)
-and stress.csv (exact sums) must be byte for byte the first folder's. In diagnostics.csv, walls.csv
+The state files (state_*.csv, particles_*.vtp, the frames, escapes.csv),
+the contacts' files and the coarse-grained fields (gathered in id order,
+contacts_*.vtp, fields_*.vti, their .pvd) and stress.csv (exact sums)
+must be byte for byte the first folder's. In diagnostics.csv, walls.csv
 and outlets.csv the counts (steps, contacts, particles, escapes,
 discharged grains) must be equal, and every
 other number within 2e-14 of the row's largest: the ledger's sums taken
@@ -30,7 +32,7 @@ def main():
         for p in first.rglob("*")
         if p.is_file()
         and (
-            p.name.startswith(("state_", "particles_", "frame_"))
+            p.name.startswith(("state_", "particles", "frame_", "contacts", "fields"))
             or p.name in ("escapes.csv", "stress.csv")
         )
     )

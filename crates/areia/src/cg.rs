@@ -274,10 +274,23 @@ impl Splat<'_> {
 /// [`grid_for`] over the simulation's box (see the module docs). `None`
 /// when the spec's width or spacing is not finite and positive.
 pub fn fields<D: Dim>(sim: &Simulation<D>, spec: &CgSpec) -> Option<Fields> {
+    fields_of(sim.params(), &sim.particles, &sim.contacts(), spec)
+}
+
+/// [`fields`] of the particles `p` and their touching `contacts` (slots
+/// into `p`) in the box of `prm`, summed in the order given: a decomposed
+/// run's rank 0 passes the gathered particles in id order and contacts in
+/// id order ([`crate::domain::Rank::gather_contacts`]), so the fields do
+/// not depend on the number of processes.
+pub fn fields_of<D: Dim>(
+    prm: &crate::sim::SimParams<D>,
+    p: &crate::particles::Particles<D>,
+    contacts: &[crate::sim::ContactForce<D::Vector>],
+    spec: &CgSpec,
+) -> Option<Fields> {
     if !(spec.width.is_finite() && spec.width > 0.0) {
         return None;
     }
-    let prm = sim.params();
     let dim = D::DIM;
     let grid = grid_for(
         prm.box_min.to_array3(),
@@ -299,7 +312,6 @@ pub fn fields<D: Dim>(sim: &Simulation<D>, spec: &CgSpec) -> Option<Fields> {
     let mut solid = vec![0.0; n];
     let mut momentum = vec![[0.0; 3]; n];
     let mut mvv = vec![[[0.0; 3]; 3]; n];
-    let p = &sim.particles;
     let unit = |r: f64| {
         if dim == 2 {
             std::f64::consts::PI * r * r
@@ -345,7 +357,7 @@ pub fn fields<D: Dim>(sim: &Simulation<D>, spec: &CgSpec) -> Option<Fields> {
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min);
-    for c in sim.contacts() {
+    for c in contacts {
         let f = c.force.to_array3();
         let l = (c.xa - c.xb).to_array3();
         let xb = c.xb.to_array3();

@@ -476,17 +476,19 @@ fn run_cut(text: &str, n: usize, root: &Path) -> std::path::PathBuf {
 
 #[test]
 fn a_run_cut_into_subdomains_writes_the_files_of_one() {
-    // the frozen-wall drop with a skin, state files at every 200 steps:
-    // the particles' files and stress.csv (exact sums) are byte for byte
-    // the same on 1, 2 and 4 subdomains; the rows of diagnostics.csv and
-    // walls.csv have the same counts and the same energies and loads to
-    // round-off
+    // the frozen-wall drop with a skin, state files at every 500 steps:
+    // the particles' files, the contacts' files and the coarse-grained
+    // fields (gathered in id order) and stress.csv (exact sums) are byte
+    // for byte the same on 1, 2 and 4 subdomains; the rows of
+    // diagnostics.csv and walls.csv have the same counts and the same
+    // energies and loads to round-off
     let mut edits = FROZEN_WALL_DROP.to_vec();
     edits.extend([
         (
             "every = 100",
-            "every = 100\nfiles_every = 500\nformats = [\"csv\", \"vtk\", \"dump\"]\n\
-             stress_axis = \"y\"\nstress_bins = 5",
+            "every = 100\nfiles_every = 500\n\
+             formats = [\"csv\", \"vtk\", \"dump\", \"contacts\", \"fields\"]\n\
+             fields_width = 0.02\nstress_axis = \"y\"\nstress_bins = 5",
         ),
         ("steps = ", "steps = 2000 #"),
     ]);
@@ -495,11 +497,13 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
     let one = run_cut(&text, 1, &root);
     for n in [2, 4] {
         let cut = run_cut(&text, n, &root);
-        let mut states = 0;
+        let (mut states, mut networks, mut grids) = (0, 0, 0);
         for e in std::fs::read_dir(&one).unwrap() {
             let name = e.unwrap().file_name().into_string().unwrap();
             let same = name.starts_with("state_")
                 || name.starts_with("particles")
+                || name.starts_with("contacts")
+                || name.starts_with("fields")
                 || name.starts_with("dump")
                 || name == "escapes.csv"
                 || name == "stress.csv"
@@ -512,9 +516,25 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
                 );
                 assert!(a.unwrap() == b.unwrap(), "{n} subdomains: {name} differs");
                 states += usize::from(name.starts_with("state_"));
+                networks += usize::from(name.starts_with("contacts_"));
+                grids += usize::from(name.starts_with("fields_"));
             }
         }
         assert_eq!(states, 5, "state files at steps 0, 500, ..., 2000");
+        assert_eq!((networks, grids), (5, 5), "contacts' and fields' files");
+        // the last network as the undivided run writes it, forces and all
+        let whole = {
+            let s = setup2(&text);
+            let mut sim = Simulation::new_by_id(s.params, s.particles).unwrap();
+            sim.run(2000).unwrap();
+            areia::output::contacts_vtp(&sim.contacts(), &sim.particles)
+        };
+        let last = std::fs::read(cut.join("contacts_00002000.vtp")).unwrap();
+        assert!(
+            last == whole,
+            "{n} subdomains: the undivided run's contacts"
+        );
+        assert!(last.len() > 20_000, "a network of some contacts");
         let stress = std::fs::read_to_string(one.join("stress.csv")).unwrap();
         // a header and 5 slabs at each of 21 rows, with contact stress
         assert_eq!(stress.lines().count(), 1 + 5 * 21, "stress.csv rows");
@@ -705,17 +725,6 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
         }
     };
     let base = scenario("s1_block2d.toml", &[]);
-    for (edit, says) in [
-        ("every = 100\nformats = [\"contacts\"]", "contacts"),
-        (
-            "every = 100\nformats = [\"fields\"]\nfields_width = 0.02",
-            "fields",
-        ),
-    ] {
-        let text = base.replace("every = 100", edit);
-        let e = refusal(&text);
-        assert!(e.contains(says) && e.contains("decomposed"), "{e}");
-    }
     // the Euler integrator (velocity Verlet only)
     let e = refusal(&base.replace("[time]", "[time]\nintegrator = \"euler\""));
     assert!(e.contains("integrators"), "{e}");

@@ -850,6 +850,58 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         Some(out)
     }
 
+    /// Every touching contact of the whole system ([`Simulation::contacts`])
+    /// on rank 0, sorted by the ids of its particles `(a, b)` (an analytic
+    /// wall `k` after the particles, by `k`), with slots into `particles`:
+    /// rank 0's [`Rank::gather_particles`] (id order). Each rank sends the
+    /// contacts whose first particle it owns, so each contact once;
+    /// collective (`particles` is read on rank 0 only).
+    pub fn gather_contacts(
+        &self,
+        particles: Option<&Particles<D>>,
+    ) -> Option<Vec<crate::sim::ContactForce<D::Vector>>> {
+        use crate::sim::Touching;
+        let p = &self.sim.particles;
+        let own = self.owned();
+        // slots become ids here and slots of the gathered particles there
+        let mine: Vec<_> = self
+            .sim
+            .contacts()
+            .into_iter()
+            .filter(|c| own.contains(&p.id[c.a]))
+            .map(|mut c| {
+                c.a = p.id[c.a] as usize;
+                if let Touching::Particle(b) = c.b {
+                    c.b = Touching::Particle(p.id[b] as usize);
+                }
+                c
+            })
+            .collect();
+        let got = self.to_root(encode(&mine))?;
+        let all = particles.expect("rank 0 has the gathered particles");
+        let slot = |id: usize| {
+            all.id
+                .binary_search(&(id as u64))
+                .expect("a contact's particle is gathered")
+        };
+        let key = |c: &crate::sim::ContactForce<D::Vector>| match c.b {
+            Touching::Particle(b) => (c.a, 0, b),
+            Touching::Wall(k) => (c.a, 1, k),
+        };
+        let mut contacts: Vec<crate::sim::ContactForce<D::Vector>> = got
+            .iter()
+            .flat_map(|b| decode::<Vec<crate::sim::ContactForce<D::Vector>>>(b))
+            .collect();
+        contacts.sort_by_key(key);
+        for c in &mut contacts {
+            c.a = slot(c.a);
+            if let Touching::Particle(b) = c.b {
+                c.b = Touching::Particle(slot(b));
+            }
+        }
+        Some(contacts)
+    }
+
     /// Every rank's escapes, by step and then id, on rank 0; collective.
     pub fn gather_escapes(&self) -> Option<Vec<Escape<D::Vector>>> {
         let got = self.to_root(encode(&self.escapes))?;

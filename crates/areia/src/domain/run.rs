@@ -17,10 +17,11 @@
 //! bit for bit.
 //!
 //! `stress.csv` from the subdomains' exact slab sums
-//! ([`Rank::slab_stress`]), the undivided run's bits.
+//! ([`Rank::slab_stress`]), the undivided run's bits; the contacts' VTK
+//! files and the coarse-grained fields from the gathered particles and
+//! contacts ([`Rank::gather_contacts`]), in id order.
 //!
-//! Not yet: the contacts' VTK files, coarse-grained fields,
-//! custom body forces, and resuming with moving walls; a scenario asking
+//! Not yet: custom body forces, and resuming with moving walls; a scenario asking
 //! for them is refused with a message.
 
 use std::fs::File;
@@ -32,8 +33,8 @@ use std::time::Instant;
 use super::{Comm, Rank};
 use crate::math::Dim;
 use crate::output::{
-    DiagnosticsWriter, DumpWriter, Frame, at, particles_vtp, pvd_bytes, read_diagnostics,
-    snapshot_csv, walls_vtp, write_atomic, write_escapes,
+    DiagnosticsWriter, DumpWriter, Frame, at, contacts_vtp, particles_vtp, pvd_bytes,
+    read_diagnostics, snapshot_csv, walls_vtp, write_atomic, write_escapes,
 };
 use crate::render;
 use crate::run::{
@@ -58,17 +59,6 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     mut progress: impl FnMut(&Sample, u64),
 ) -> Result<Option<Summary>, RunError> {
     let files = setup.files.clone();
-    let refuse = |what: &str| {
-        Err(RunError::Setup(SetupError::Decomposition(format!(
-            "a decomposed run does not write {what} yet: run it on one process, or leave it out"
-        ))))
-    };
-    if files.contacts {
-        return refuse("the contacts' files (output.contacts)");
-    }
-    if files.fields.is_some() {
-        return refuse("coarse-grained fields (output.fields)");
-    }
     if !setup.body_forces.is_empty() {
         return Err(RunError::Setup(SetupError::Decomposition(
             "a decomposed run does not support custom body forces yet".into(),
@@ -346,6 +336,8 @@ struct FilesOut<'a, D: Dim> {
     outlets_csv: Option<BufWriter<File>>,
     stress_csv: Option<BufWriter<File>>,
     pvd: Vec<(f64, String)>,
+    contacts_pvd: Vec<(f64, String)>,
+    fields_pvd: Vec<(f64, String)>,
     dump: Option<DumpWriter>,
 }
 
@@ -364,6 +356,8 @@ impl<'a, D: Dim> FilesOut<'a, D> {
             outlets_csv: None,
             stress_csv: None,
             pvd: Vec::new(),
+            contacts_pvd: Vec::new(),
+            fields_pvd: Vec::new(),
             dump: None,
         }
     }
@@ -414,12 +408,23 @@ impl<'a, D: Dim> FilesOut<'a, D> {
                 let walls: Vec<_> = self.params.walls.iter().map(|w| w.at_start()).collect();
                 let bytes = walls_vtp(&walls, self.params.box_min, self.params.box_max);
                 write_atomic(&dir.join("walls.vtp"), &bytes)?;
-                // a resumed run starts with the datasets its first part wrote
-                let dt = self.params.dt;
-                self.pvd = (0..=start)
+            }
+            // a resumed run starts with the datasets its first part wrote
+            let dt = self.params.dt;
+            let written = |name: &str, ext: &str| -> Vec<(f64, String)> {
+                (0..=start)
                     .filter(|s| tally.is_some() && s % every == 0)
-                    .map(|s| (s as f64 * dt, format!("particles_{s:08}.vtp")))
-                    .collect();
+                    .map(|s| (s as f64 * dt, format!("{name}_{s:08}.{ext}")))
+                    .collect()
+            };
+            if self.files.vtk {
+                self.pvd = written("particles", "vtp");
+            }
+            if self.files.contacts {
+                self.contacts_pvd = written("contacts", "vtp");
+            }
+            if self.files.fields.is_some() {
+                self.fields_pvd = written("fields", "vti");
             }
             if let Some(gz) = self.files.dump {
                 let name = if gz {
@@ -494,7 +499,11 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         if !files_due && !frame_due {
             return Ok(());
         }
-        let Some(p) = rank.gather_particles() else {
+        let p = rank.gather_particles();
+        let contacts = (files_due && (self.files.contacts || self.files.fields.is_some()))
+            .then(|| rank.gather_contacts(p.as_ref()))
+            .flatten();
+        let Some(p) = p else {
             return Ok(());
         };
         let Some(dir) = self.out else {
@@ -518,6 +527,21 @@ impl<'a, D: Dim> FilesOut<'a, D> {
             write_atomic(&dir.join(&name), &particles_vtp(&frame))?;
             self.pvd.push((time, name));
             write_atomic(&dir.join("particles.pvd"), &pvd_bytes(&self.pvd))?;
+        }
+        let contacts = contacts.unwrap_or_default();
+        if self.files.contacts {
+            let name = format!("contacts_{s:08}.vtp");
+            write_atomic(&dir.join(&name), &contacts_vtp(&contacts, &p))?;
+            self.contacts_pvd.push((time, name));
+            write_atomic(&dir.join("contacts.pvd"), &pvd_bytes(&self.contacts_pvd))?;
+        }
+        if let Some(spec) = &self.files.fields
+            && let Some(f) = crate::cg::fields_of(self.params, &p, &contacts, spec)
+        {
+            let name = format!("fields_{s:08}.vti");
+            write_atomic(&dir.join(&name), &crate::output::fields_vti(&f))?;
+            self.fields_pvd.push((time, name));
+            write_atomic(&dir.join("fields.pvd"), &pvd_bytes(&self.fields_pvd))?;
         }
         if let Some(d) = self.dump.as_mut() {
             d.write(&frame).map_err(at(Path::new("dump.lammpstrj")))?;

@@ -1594,7 +1594,7 @@ pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64>
 pub type WallLoads<V> = (Vec<WallLoad<V>>, Vec<(u32, WallLoad<V>)>);
 
 /// What particle `a` of a [`ContactForce`] touches.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Touching {
     /// Another particle (its slot); frozen when `a` is mobile and the pair
     /// has one frozen partner.
@@ -1606,7 +1606,8 @@ pub enum Touching {
 /// One touching contact at the current state, evaluated from the state
 /// (end-of-step velocities, the springs as the last step left them)
 /// without advancing its history: what force chains are drawn from.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "")]
 pub struct ContactForce<V: Vector> {
     /// Slot of particle `a`: the first of a mobile pair in list order, the
     /// mobile one of a pair with a frozen partner.

@@ -3,12 +3,12 @@
 
 The state files (state_*.csv, particles_*.vtp, the frames, escapes.csv),
 the contacts' files and the coarse-grained fields (gathered in id order,
-contacts_*.vtp, fields_*.vti, their .pvd) and stress.csv (exact sums)
-must be byte for byte the first folder's. In diagnostics.csv, walls.csv
+contacts_*.vtp, fields_*.vti, their .pvd), stress.csv and walls.csv
+(exact sums) must be byte for byte the first folder's. In diagnostics.csv
 and outlets.csv the counts (steps, contacts, particles, escapes,
-discharged grains) must be equal, and every
-other number within 2e-14 of the row's largest: the ledger's sums taken
-over subdomains in another order (tests/domain.rs measures 4.9e-15).
+discharged grains) must be equal, and every other number within 2e-14 of
+the row's largest: the ledger's sums taken over subdomains in another
+order (tests/domain.rs measures 4.9e-15).
 
 usage: compare_runs.py FIRST OTHER...
 """
@@ -33,7 +33,7 @@ def main():
         if p.is_file()
         and (
             p.name.startswith(("state_", "particles", "frame_", "contacts", "fields"))
-            or p.name in ("escapes.csv", "stress.csv")
+            or p.name in ("escapes.csv", "stress.csv", "walls.csv")
         )
     )
     assert any(str(p).startswith("state_") for p in same), f"{first}: no state files"
@@ -41,7 +41,7 @@ def main():
         for p in same:
             a, b = (first / p).read_bytes(), (o / p).read_bytes()
             assert a == b, f"{o / p} differs from {first / p}"
-        for name in ["diagnostics.csv", "walls.csv", "outlets.csv"]:
+        for name in ["diagnostics.csv", "outlets.csv"]:
             if not (first / name).exists():
                 continue
             a, b = rows(first / name), rows(o / name)

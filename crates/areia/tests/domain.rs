@@ -478,10 +478,10 @@ fn run_cut(text: &str, n: usize, root: &Path) -> std::path::PathBuf {
 fn a_run_cut_into_subdomains_writes_the_files_of_one() {
     // the frozen-wall drop with a skin, state files at every 500 steps:
     // the particles' files, the contacts' files and the coarse-grained
-    // fields (gathered in id order) and stress.csv (exact sums) are byte
-    // for byte the same on 1, 2 and 4 subdomains; the rows of
-    // diagnostics.csv and walls.csv have the same counts and the same
-    // energies and loads to round-off
+    // fields (gathered in id order), stress.csv and walls.csv (exact sums)
+    // are byte for byte the same on 1, 2 and 4 subdomains; the rows of
+    // diagnostics.csv have the same counts and the same energies to
+    // round-off
     let mut edits = FROZEN_WALL_DROP.to_vec();
     edits.extend([
         (
@@ -507,6 +507,7 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
                 || name.starts_with("dump")
                 || name == "escapes.csv"
                 || name == "stress.csv"
+                || name == "walls.csv"
                 || name == "walls.vtp"
                 || name == "render.toml";
             if same {
@@ -522,6 +523,8 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
         }
         assert_eq!(states, 5, "state files at steps 0, 500, ..., 2000");
         assert_eq!((networks, grids), (5, 5), "contacts' and fields' files");
+        let walls = std::fs::read_to_string(one.join("walls.csv")).unwrap();
+        assert!(walls.lines().count() > 20, "walls.csv rows");
         // the last network as the undivided run writes it, forces and all
         let whole = {
             let s = setup2(&text);
@@ -552,10 +555,7 @@ fn a_run_cut_into_subdomains_writes_the_files_of_one() {
                 .map(|l| l.split(',').map(String::from).collect())
                 .collect()
         };
-        for (file, exact) in [
-            ("diagnostics.csv", &[0usize, 1][..]),
-            ("walls.csv", &[0, 1, 2, 3, 10]),
-        ] {
+        for (file, exact) in [("diagnostics.csv", &[0usize, 1][..])] {
             let (a, b) = (read(&one, file), read(&cut, file));
             assert_eq!(a.len(), b.len(), "{file}: rows");
             assert!(a.len() > 20, "{file}: rows");

@@ -975,22 +975,15 @@ impl<D: Dim, C: Comm> Rank<D, C> {
 
     /// The load on every wall ([`Simulation::wall_loads`]) of the whole
     /// system, and the centroid of each wall of frozen particles, on rank
-    /// 0; collective. The sums of the undivided run in another order (the
-    /// same to round-off; the contact counts exact).
+    /// 0; collective. The sums are exact, so the undivided run's bits.
     pub fn wall_loads(&self) -> Option<GatheredLoads<D::Vector>> {
         let got = self.to_root(encode(&self.sim.wall_load_parts()))?;
-        let mut parts = got
-            .iter()
-            .map(|b| decode::<crate::sim::WallParts<D::Vector>>(b));
+        let mut parts = got.iter().map(|b| decode::<crate::sim::WallParts>(b));
         let mut sum = parts.next().expect("rank 0's");
         for p in parts {
             sum.add(&p);
         }
-        let centroids = sum
-            .centroids
-            .iter()
-            .map(|&(g, x, n)| (g, x * (1.0 / n)))
-            .collect();
+        let centroids = sum.centroids::<D::Vector>();
         Some((crate::sim::finish_wall_loads(sum), centroids))
     }
 

@@ -1819,30 +1819,24 @@ pub(super) fn wall_loads<V: Vector>(st: &ContactState<'_, V>, wall_of: &[u32]) -
 /// The sums [`wall_loads`] is made of, over the contacts whose particle
 /// (the mobile one, first in the list's order) passes `own` and the frozen
 /// particles that pass it: the loads with the frozen walls' torques about
-/// the origin, and each frozen wall's sum of positions and count. The
-/// parts of a cut system's subdomains add up to the whole system's.
+/// the origin, and each frozen wall's sum of positions and count. The sums
+/// are exact ([`LoadSums`]), so the parts of a cut system's subdomains add
+/// up to the whole system's, bit for bit.
 pub(crate) fn wall_load_parts<V: Vector>(
     st: &ContactState<'_, V>,
     wall_of: &[u32],
     own: impl Fn(usize) -> bool,
-) -> WallParts<V> {
-    let zero = WallLoad {
-        force: V::ZERO,
-        torque: V::Angular::ZERO,
-        contacts: 0,
-    };
-    let mut planes = vec![zero; st.walls.len()];
-    let mut groups: Vec<(u32, WallLoad<V>)> = Vec::new();
+) -> WallParts {
+    let mut planes = vec![LoadSums::default(); st.walls.len()];
+    let mut groups: Vec<(u32, LoadSums)> = Vec::new();
     for c in contacts(st) {
         if !own(c.a) {
             continue;
         }
         match c.b {
             Touching::Wall(w) => {
-                let l = &mut planes[w];
-                l.force -= c.force;
-                l.torque += (c.point - st.walls[w].point).cross(-c.force);
-                l.contacts += 1;
+                let lever = c.point - st.walls[w].point;
+                planes[w].add(-c.force, lever.cross(-c.force).to_array3());
             }
             Touching::Particle(b) => {
                 if st.inv_mass[b] != 0.0 {
@@ -1855,18 +1849,16 @@ pub(crate) fn wall_load_parts<V: Vector>(
                 let e = match groups.iter_mut().position(|e| e.0 == g) {
                     Some(p) => &mut groups[p],
                     None => {
-                        groups.push((g, zero));
+                        groups.push((g, LoadSums::default()));
                         groups.last_mut().expect("pushed")
                     }
                 };
-                e.1.force -= c.force;
-                e.1.torque += c.point.cross(-c.force);
-                e.1.contacts += 1;
+                e.1.add(-c.force, c.point.cross(-c.force).to_array3());
             }
         }
     }
     // every wall of frozen particles gets its row, touched or not
-    let mut centroids: Vec<(u32, V, f64)> = Vec::new();
+    let mut centroids: Vec<(u32, [SumF64; 3], u64)> = Vec::new();
     for (f, &g) in wall_of.iter().enumerate() {
         if g == crate::particles::NO_WALL || !own(f) {
             continue;
@@ -1874,12 +1866,14 @@ pub(crate) fn wall_load_parts<V: Vector>(
         let e = match centroids.iter_mut().position(|e| e.0 == g) {
             Some(p) => &mut centroids[p],
             None => {
-                centroids.push((g, V::ZERO, 0.0));
+                centroids.push((g, Default::default(), 0));
                 centroids.last_mut().expect("pushed")
             }
         };
-        e.1 += st.pos[f];
-        e.2 += 1.0;
+        for (s, x) in e.1.iter_mut().zip(st.pos[f].to_array3()) {
+            s.add(x);
+        }
+        e.2 += 1;
     }
     centroids.sort_by_key(|e| e.0);
     WallParts {
@@ -1889,64 +1883,126 @@ pub(crate) fn wall_load_parts<V: Vector>(
     }
 }
 
-/// The parts of [`wall_loads`] ([`wall_load_parts`]).
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-#[serde(bound = "")]
-pub(crate) struct WallParts<V: Vector> {
-    /// the analytic walls' loads, in order
-    pub planes: Vec<WallLoad<V>>,
-    /// the frozen walls' loads, torques about the origin
-    pub groups: Vec<(u32, WallLoad<V>)>,
-    /// per frozen wall: the sum of its particles' positions, and their
-    /// number
-    pub centroids: Vec<(u32, V, f64)>,
+/// One exact sum (`bitrep::SumF64`, a superaccumulator rounded once): the
+/// same bits in any order of its terms and any split of them.
+type SumF64 = bitrep::SumF64;
+
+/// A wall's load as exact sums: force and torque components (padded to
+/// three) and the contacts.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub(crate) struct LoadSums {
+    force: [SumF64; 3],
+    torque: [SumF64; 3],
+    contacts: usize,
 }
 
-impl<V: Vector> WallParts<V> {
+impl LoadSums {
+    /// Adds one contact's force and torque on the wall.
+    fn add<V: Vector>(&mut self, force: V, torque: [f64; 3]) {
+        for (s, x) in self.force.iter_mut().zip(force.to_array3()) {
+            s.add(x);
+        }
+        for (s, x) in self.torque.iter_mut().zip(torque) {
+            s.add(x);
+        }
+        self.contacts += 1;
+    }
+
+    /// Adds another subdomain's sums.
+    fn merge(&mut self, o: &Self) {
+        for (a, b) in self.force.iter_mut().zip(&o.force) {
+            a.merge(b);
+        }
+        for (a, b) in self.torque.iter_mut().zip(&o.torque) {
+            a.merge(b);
+        }
+        self.contacts += o.contacts;
+    }
+
+    /// The load, each sum rounded once.
+    fn value<V: Vector>(&self) -> WallLoad<V> {
+        let mut force = V::ZERO;
+        for (a, s) in self.force.iter().enumerate().take(V::DIM) {
+            force.set(a, s.value());
+        }
+        WallLoad {
+            force,
+            torque: V::Angular::from_array3(self.torque.each_ref().map(SumF64::value)),
+            contacts: self.contacts,
+        }
+    }
+}
+
+/// The parts of [`wall_loads`] ([`wall_load_parts`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub(crate) struct WallParts {
+    /// the analytic walls' loads, in order
+    pub planes: Vec<LoadSums>,
+    /// the frozen walls' loads, torques about the origin
+    pub groups: Vec<(u32, LoadSums)>,
+    /// per frozen wall: the sums of its particles' positions, and their
+    /// number
+    pub centroids: Vec<(u32, [SumF64; 3], u64)>,
+}
+
+impl WallParts {
     /// Adds another subdomain's parts.
     pub fn add(&mut self, o: &Self) {
         for (a, b) in self.planes.iter_mut().zip(&o.planes) {
-            a.force += b.force;
-            a.torque += b.torque;
-            a.contacts += b.contacts;
+            a.merge(b);
         }
-        for &(g, l) in &o.groups {
-            match self.groups.iter_mut().find(|e| e.0 == g) {
-                Some(e) => {
-                    e.1.force += l.force;
-                    e.1.torque += l.torque;
-                    e.1.contacts += l.contacts;
-                }
-                None => self.groups.push((g, l)),
+        for (g, l) in &o.groups {
+            match self.groups.iter_mut().find(|e| e.0 == *g) {
+                Some(e) => e.1.merge(l),
+                None => self.groups.push((*g, l.clone())),
             }
         }
-        for &(g, x, n) in &o.centroids {
-            match self.centroids.iter_mut().find(|e| e.0 == g) {
+        for (g, x, n) in &o.centroids {
+            match self.centroids.iter_mut().find(|e| e.0 == *g) {
                 Some(e) => {
-                    e.1 += x;
+                    for (a, b) in e.1.iter_mut().zip(x) {
+                        a.merge(b);
+                    }
                     e.2 += n;
                 }
-                None => self.centroids.push((g, x, n)),
+                None => self.centroids.push((*g, x.clone(), *n)),
             }
         }
         self.centroids.sort_by_key(|e| e.0);
+    }
+
+    /// Each frozen wall's centroid (m), by wall index.
+    pub fn centroids<V: Vector>(&self) -> Vec<(u32, V)> {
+        self.centroids
+            .iter()
+            .map(|(g, sum, n)| {
+                let mut c = V::ZERO;
+                for (a, s) in sum.iter().enumerate().take(V::DIM) {
+                    c.set(a, s.value() * (1.0 / *n as f64));
+                }
+                (*g, c)
+            })
+            .collect()
     }
 }
 
 /// The loads of [`wall_loads`] from its parts: every frozen wall's torque
 /// about its centroid, `T_c = T_0 − c × F`.
-pub(crate) fn finish_wall_loads<V: Vector>(parts: WallParts<V>) -> WallLoads<V> {
+pub(crate) fn finish_wall_loads<V: Vector>(parts: WallParts) -> WallLoads<V> {
     let zero = WallLoad {
         force: V::ZERO,
         torque: V::Angular::ZERO,
         contacts: 0,
     };
     let mut out = Vec::with_capacity(parts.centroids.len());
-    for (g, sum, n) in parts.centroids {
-        let c = sum * (1.0 / n);
-        let mut l = parts.groups.iter().find(|e| e.0 == g).map_or(zero, |e| e.1);
+    for (g, c) in parts.centroids::<V>() {
+        let mut l = parts
+            .groups
+            .iter()
+            .find(|e| e.0 == g)
+            .map_or(zero, |e| e.1.value());
         l.torque -= c.cross(l.force);
         out.push((g, l));
     }
-    (parts.planes, out)
+    (parts.planes.iter().map(LoadSums::value).collect(), out)
 }

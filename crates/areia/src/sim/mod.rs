@@ -824,7 +824,7 @@ impl<D: Dim> Simulation<D> {
     /// The sums [`Self::wall_loads`] is made of, over the contacts and
     /// frozen particles the ledger counts (a subdomain's own: its parts
     /// and the other subdomains' add up to the whole system's).
-    pub(crate) fn wall_load_parts(&self) -> granular::WallParts<D::Vector> {
+    pub(crate) fn wall_load_parts(&self) -> granular::WallParts {
         let id = &self.particles.id;
         self.with_contact_state(|st| {
             granular::wall_load_parts(st, &self.particles.wall, |i| self.counts(id[i]))

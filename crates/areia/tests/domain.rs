@@ -745,3 +745,98 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
         "{e}"
     );
 }
+
+/// A harmonic trap about the box's centre whose stiffness depends on the
+/// particle's id, and a drag that depends on the time: a user force of
+/// the library API, with its potential.
+struct Trap;
+
+impl BodyForce<D2> for Trap {
+    fn force(&self, p: &BodyInput<DVec2>) -> DVec2 {
+        let k = 40.0 * (1.0 + (p.id % 3) as f64 / 10.0);
+        let d = p.pos - DVec2::new(0.165, 0.12);
+        -d * (k * p.mass) - p.vel * (p.mass * 0.2 * p.time)
+    }
+    fn potential(&self, p: &BodyInput<DVec2>) -> f64 {
+        let k = 40.0 * (1.0 + (p.id % 3) as f64 / 10.0);
+        let d = p.pos - DVec2::new(0.165, 0.12);
+        0.5 * k * p.mass * d.length_squared()
+    }
+}
+
+#[test]
+fn a_user_body_force_acts_in_every_subdomain() {
+    // the frozen-wall drop pulled by the trap: the final state on 2 and 4
+    // subdomains is the undivided run's (with the same force) byte for
+    // byte, and the trap's potential enters the summed ledger
+    use areia::domain::{ThreadComm, run_decomposed};
+    let mut edits = FROZEN_WALL_DROP.to_vec();
+    edits.extend([
+        (
+            "every = 100",
+            "every = 100\nfiles_every = 1500\nformats = [\"csv\"]",
+        ),
+        ("steps = ", "steps = 1500 #"),
+    ]);
+    let text = scenario("s1_block2d.toml", &edits);
+    let setup = || {
+        let mut s = setup2(&text);
+        s.add_body_force(Trap);
+        s
+    };
+    let whole = {
+        let s = setup();
+        let mut sim = Simulation::new_by_id(s.params.clone(), s.particles.clone()).unwrap();
+        sim.add_body_force(Box::new(Trap));
+        let u0 = sim.energies().potential;
+        sim.run(1500).unwrap();
+        let mut p = sim.particles.clone();
+        let mut order: Vec<u32> = (0..p.len() as u32).collect();
+        order.sort_by_key(|&i| p.id[i as usize]);
+        p.permute(&order);
+        (areia::output::snapshot_csv(&p), u0, sim.energies())
+    };
+    let root = std::env::temp_dir().join(format!("areia-domain-trap-{}", std::process::id()));
+    for n in [1, 2, 4] {
+        let dir = root.join(format!("np{n}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = ThreadComm::group(n)
+                .into_iter()
+                .map(|comm| {
+                    let dir = dir.clone();
+                    let s = setup();
+                    scope.spawn(move || {
+                        run_decomposed(s, comm, None, None, Some(&dir), None, |_, _| {}).unwrap()
+                    })
+                })
+                .collect();
+            for h in handles {
+                h.join().unwrap();
+            }
+        });
+        let last = std::fs::read(dir.join("state_00001500.csv")).unwrap();
+        assert!(last == whole.0, "{n} subdomains: the undivided run's state");
+        // the potential column at the first and last rows
+        let diag = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
+        let potential = |line: &str| line.split(',').nth(3).unwrap().parse::<f64>().unwrap();
+        let rows: Vec<&str> = diag.lines().skip(1).collect();
+        let (first, end) = (potential(rows[0]), potential(rows[rows.len() - 1]));
+        let scale = whole.1.abs().max(whole.2.potential.abs());
+        assert!(
+            (first - whole.1).abs() <= LEDGER_TOL * scale,
+            "{first} vs {}",
+            whole.1
+        );
+        assert!(
+            (end - whole.2.potential).abs() <= LEDGER_TOL * scale,
+            "{end} vs {}",
+            whole.2.potential
+        );
+    }
+    // the trap's energy is in the ledger: gravity alone would give a
+    // different potential at the start
+    let plain = Simulation::new_by_id(setup2(&text).params, setup2(&text).particles).unwrap();
+    assert!((plain.energies().potential - whole.1).abs() > 1e-3 * whole.1.abs());
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -738,6 +738,16 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         Ok(rank)
     }
 
+    /// Adds a user-defined body force to this subdomain's simulation
+    /// ([`Simulation::add_body_force`]: the current forces and energies
+    /// evaluated again with it) and gives the ghosts their owners' new
+    /// forces. Collective: every rank adds the same force, in the same
+    /// order, as the undivided run would.
+    pub fn add_body_force(&mut self, f: Box<dyn crate::body::BodyForce<D>>) {
+        self.sim.add_body_force(f);
+        self.refresh_ghosts();
+    }
+
     /// The ids of the particles this subdomain owns.
     fn owned(&self) -> &FxHashSet<u64> {
         self.sim

@@ -21,8 +21,12 @@
 //! files and the coarse-grained fields from the gathered particles and
 //! contacts ([`Rank::gather_contacts`]), in id order.
 //!
-//! Not yet: custom body forces, and resuming with moving walls; a scenario asking
-//! for them is refused with a message.
+//! User-defined body forces ([`Setup::add_body_force`]) act in every
+//! subdomain ([`Rank::add_body_force`]).
+//!
+//! Not yet: resuming with moving walls, and what [`Rank::with_balance`]
+//! refuses (rigid bodies, servo walls, integrators other than velocity
+//! Verlet); a scenario asking for them is refused with a message.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -41,7 +45,7 @@ use crate::run::{
     OUTLETS_HEADER, Pictures, RunError, RunTally, Summary, WALLS_HEADER, keep_rows_up_to, wall_rows,
 };
 use crate::scenario::Setup;
-use crate::sim::{Sample, SetupError, SimState};
+use crate::sim::{Sample, SimState};
 
 /// Runs `setup` for its number of steps (from `resume`, a cut state and
 /// its tally, if given) cut into subdomains (`counts` per axis, or
@@ -59,17 +63,13 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     mut progress: impl FnMut(&Sample, u64),
 ) -> Result<Option<Summary>, RunError> {
     let files = setup.files.clone();
-    if !setup.body_forces.is_empty() {
-        return Err(RunError::Setup(SetupError::Decomposition(
-            "a decomposed run does not support custom body forces yet".into(),
-        )));
-    }
     let (steps, output_every) = (setup.steps, setup.output_every);
     let (settle, stop_when) = (setup.settle, setup.stop_when.clone());
     let params = setup.params.clone();
     // what a checkpoint holds besides the state
     let shell = setup.shell();
     let resumed = resume.is_some();
+    let body_forces = setup.body_forces;
     let (mut rank, tally) = match resume {
         None => (
             Rank::new(comm, setup.params, setup.particles, counts)?,
@@ -80,6 +80,9 @@ pub fn run_decomposed<D: Dim, C: Comm>(
             Some(tally),
         ),
     };
+    for f in body_forces {
+        rank.add_body_force(Box::new(f));
+    }
     let start_step = rank.sim.step_count();
     let root = rank.comm.rank() == 0;
     // rank 0 writes; the others only take part in the gathers

@@ -425,6 +425,66 @@ impl SlabSums {
     }
 }
 
+/// The mobile particles' count, mass and momentum: what a decomposed run
+/// must not lose ([`totals`], [`crate::domain::Rank::totals`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Totals {
+    /// Mobile particles.
+    pub count: u64,
+    /// Their mass (kg).
+    pub mass: f64,
+    /// Their momentum `Σ m v` (kg m/s; kg m/s in 2D too), padded to 3.
+    pub momentum: [f64; 3],
+}
+
+/// The exact sums behind [`Totals`], mergeable across subdomains.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TotalSums {
+    count: u64,
+    mass: SumF64,
+    momentum: [SumF64; 3],
+}
+
+impl TotalSums {
+    /// Adds the particle in slot `i` of `p`.
+    pub fn add<D: Dim>(&mut self, p: &crate::particles::Particles<D>, i: usize) {
+        let m = p.mass[i];
+        self.count += 1;
+        self.mass.add(m);
+        for (s, v) in self.momentum.iter_mut().zip(p.vel[i].to_array3()) {
+            s.add(m * v);
+        }
+    }
+
+    /// Adds another subdomain's sums.
+    pub fn merge(&mut self, o: &Self) {
+        self.count += o.count;
+        self.mass.merge(&o.mass);
+        for (a, b) in self.momentum.iter_mut().zip(&o.momentum) {
+            a.merge(b);
+        }
+    }
+
+    /// The totals, each sum rounded once.
+    pub fn value(&self) -> Totals {
+        Totals {
+            count: self.count,
+            mass: self.mass.value(),
+            momentum: self.momentum.each_ref().map(SumF64::value),
+        }
+    }
+}
+
+/// The totals of the mobile particles of `p`, as exact sums: the same bits
+/// in any order and any split into subdomains.
+pub fn totals<D: Dim>(p: &crate::particles::Particles<D>) -> Totals {
+    let mut s = TotalSums::default();
+    for i in (0..p.len()).filter(|&i| p.inv_mass[i] != 0.0) {
+        s.add(p, i);
+    }
+    s.value()
+}
+
 /// The tilt of the bed in a rotating drum (rad): the angle, about the
 /// drum's axis `axis` (unit; ignored in 2D, where it is z) and
 /// right-handed, from the direction of `gravity` to the direction from

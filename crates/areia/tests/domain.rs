@@ -53,10 +53,12 @@ where
     // the diagnostics rows run_in_threads takes
     let every = (steps / 10).max(1);
     let mut rows = vec![whole.sample()];
+    let mut totals = vec![areia::measure::totals(&whole.particles)];
     for k in 1..=steps {
         whole.step().unwrap();
         if k % every == 0 || k == steps {
             rows.push(whole.sample());
+            totals.push(areia::measure::totals(&whole.particles));
         }
     }
     assert!(
@@ -95,6 +97,9 @@ where
         );
         assert_eq!(d.conflicts, 0, "grid {counts:?}: no history differed");
         assert_eq!(d.samples.len(), rows.len());
+        // nothing lost at any row: count, mass and momentum (exact sums)
+        // over the subdomains are the undivided run's bits
+        assert_eq!(d.totals, totals, "grid {counts:?}: count, mass, momentum");
         let mut worst: f64 = 0.0;
         for (a, b) in d.samples.iter().zip(&rows) {
             let at = format!("grid {counts:?}, step {}", b.step);

@@ -1042,6 +1042,24 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         Some(slabs.finish(&all, &total))
     }
 
+    /// The whole system's mobile particles' count, mass and momentum
+    /// ([`crate::measure::totals`]) on rank 0, summed exactly over each
+    /// rank's own particles: the undivided run's bits; collective.
+    pub fn totals(&self) -> Option<crate::measure::Totals> {
+        let p = &self.sim.particles;
+        let own = self.owned();
+        let mut mine = crate::measure::TotalSums::default();
+        for i in (0..p.len()).filter(|&i| p.inv_mass[i] != 0.0 && own.contains(&p.id[i])) {
+            mine.add(p, i);
+        }
+        let got = self.to_root(encode(&mine))?;
+        let mut sum = crate::measure::TotalSums::default();
+        for b in &got {
+            sum.merge(&decode(b));
+        }
+        Some(sum.value())
+    }
+
     /// The particles discharged through each outlet so far, count and
     /// mass (kg), of the whole system on rank 0; collective.
     pub fn discharged(&self) -> Option<Vec<(u64, f64)>> {
@@ -1653,6 +1671,9 @@ pub struct Outcome<D: Dim> {
     /// The whole system's diagnostics ([`Rank::sample`]) at the start and
     /// every `max(steps / 10, 1)` steps, and at the end.
     pub samples: Vec<Sample>,
+    /// The mobile particles' count, mass and momentum ([`Rank::totals`])
+    /// at the rows of `samples`.
+    pub totals: Vec<crate::measure::Totals>,
     /// The load balance at the end (the same on every rank).
     pub balance: Balance,
     /// Per rank: owned mobile particles at the start (after the planes
@@ -1684,10 +1705,12 @@ pub fn run_in_threads<D: Dim>(
                     let start = rank.to_root(encode(&rank.owned_mobile()));
                     let every = (steps / 10).max(1);
                     let mut samples: Vec<Sample> = rank.sample().into_iter().collect();
+                    let mut totals: Vec<_> = rank.totals().into_iter().collect();
                     for k in 1..=steps {
                         rank.step().map_err(|e| e.to_string())?;
                         if k % every == 0 || k == steps {
                             samples.extend(rank.sample());
+                            totals.extend(rank.totals());
                         }
                     }
                     let sizes = rank.to_root(encode(&rank.size()));
@@ -1708,6 +1731,7 @@ pub fn run_in_threads<D: Dim>(
                             conflicts,
                             sizes: s.iter().map(|b| decode(b)).collect(),
                             samples,
+                            totals,
                             balance: rank.balance(),
                             start_sizes: start.iter().map(|b| decode(b)).collect(),
                         }),

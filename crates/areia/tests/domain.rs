@@ -212,6 +212,26 @@ fn a_skin_and_walls_of_frozen_particles() {
 }
 
 #[test]
+fn the_euler_integrator_cut_into_subdomains() {
+    // the frozen-wall drop and the frictional chute stepped by explicit
+    // Euler, whose ledger reads each particle's displacement and rotation
+    // of the step after the list build that moved it between subdomains
+    let mut edits = FROZEN_WALL_DROP.to_vec();
+    edits.push(("[time]", "[time]\nintegrator = \"euler\""));
+    let s = setup2(&scenario("s1_block2d.toml", &edits));
+    assert_eq!(s.params.integrator, Integrator::Euler);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2000);
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/domain_chute3d.toml"),
+    )
+    .unwrap()
+    .replace("[time]", "[time]\nintegrator = \"euler\"")
+    .replace("dt = 1e-4", "dt = 5e-5");
+    let s = setup3(&text);
+    compare(&s.params, &s.particles, &[[2, 1, 1], [2, 1, 2]], 3000);
+}
+
+#[test]
 fn a_spray_escaping_through_the_box() {
     // no walls: the block flies out through the right face and the floor
     let text = scenario(
@@ -730,9 +750,9 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
         }
     };
     let base = scenario("s1_block2d.toml", &[]);
-    // the Euler integrator (velocity Verlet only)
-    let e = refusal(&base.replace("[time]", "[time]\nintegrator = \"euler\""));
-    assert!(e.contains("integrators"), "{e}");
+    // the central-difference integrator
+    let e = refusal(&base.replace("[time]", "[time]\nintegrator = \"central-difference\""));
+    assert!(e.contains("central-difference"), "{e}");
     // a state a decomposed run wrote does not resume undivided
     let s = setup2(&base);
     let state = on_ranks(2, |c| {

@@ -469,6 +469,11 @@ pub struct Parcel<D: Dim> {
     pub owned: Vec<bool>,
     /// The histories of their contacts, by ids.
     pub store: ContactStore<D::Vector>,
+    /// Under the Euler integrator, per particle the step's displacement and
+    /// rotation, flat (`DIM` + 3 numbers each), which the step's ledger
+    /// reads after the build; empty otherwise.
+    #[serde(default)]
+    pub motion: Vec<f64>,
 }
 
 impl<D: Dim> Default for Parcel<D> {
@@ -477,8 +482,14 @@ impl<D: Dim> Default for Parcel<D> {
             particles: Particles::new(),
             owned: Vec::new(),
             store: ContactStore::new(),
+            motion: Vec::new(),
         }
     }
+}
+
+/// The numbers of one particle's entry in [`Parcel::motion`].
+fn motion_words<D: Dim>() -> usize {
+    D::DIM + 3
 }
 
 /// One rank's share of a cut state ([`Rank::gather_state`]).
@@ -500,6 +511,8 @@ struct Assembled<D: Dim> {
     store: ContactStore<D::Vector>,
     /// copies that differed from the first
     conflicts: u64,
+    /// [`Parcel::motion`] in the assembled order (empty without it)
+    motion: Vec<f64>,
 }
 
 /// One subdomain of a decomposed system: its [`Simulation`] (owned
@@ -656,8 +669,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 "a decomposed run does not support {what} yet"
             )))
         };
-        if params.integrator != Integrator::VelocityVerlet {
-            return unsupported("integrators other than velocity Verlet");
+        if params.integrator == Integrator::CentralDifference {
+            // its previous positions and velocities would have to travel
+            // with the particles and to the ghosts
+            return unsupported("the central-difference integrator");
         }
         if !params.bodies.is_empty() {
             return unsupported("rigid bodies");
@@ -704,7 +719,8 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let legacy = crate::sim::legacy_materials(&params, &particles);
         // the whole system, as if one sender owned it: this rank's parcel
         let all: FxHashSet<u64> = particles.id.iter().copied().collect();
-        let (mut parcels, _) = Self::parcels(&grid, width, &particles, &all, &ContactStore::new());
+        let (mut parcels, _) =
+            Self::parcels(&grid, width, &particles, &all, &ContactStore::new(), None);
         let mine = std::mem::take(&mut parcels[comm.rank()]);
         let a = Self::assemble(vec![mine], particles.next_id());
         let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true, Some(a.owned));
@@ -1355,6 +1371,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         p: &Particles<D>,
         owned: &FxHashSet<u64>,
         store: &ContactStore<D::Vector>,
+        motion: Option<&[f64]>,
     ) -> (Vec<Parcel<D>>, Vec<usize>) {
         let n = grid.len();
         let mut out: Vec<Parcel<D>> = (0..n).map(|_| Parcel::default()).collect();
@@ -1370,6 +1387,10 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 if d == o || grid.reaches(d, x, width) {
                     parcel.particles.push_from(p, i);
                     parcel.owned.push(d == o);
+                    if let Some(m) = motion {
+                        let w = motion_words::<D>();
+                        parcel.motion.extend_from_slice(&m[i * w..(i + 1) * w]);
+                    }
                 }
             }
         }
@@ -1404,11 +1425,16 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let mut p = Particles::new();
         p.reserve_ids(next_id);
         let mut owned = FxHashSet::default();
+        let mut motion = Vec::new();
+        let words = motion_words::<D>();
         for &(id, k, i) in &slots {
             // a particle arrives once, owned or as a ghost (one sender owns it)
             p.push_from(&parcels[k].particles, i);
             if parcels[k].owned[i] {
                 owned.insert(id);
+            }
+            if let Some(m) = parcels[k].motion.get(i * words..(i + 1) * words) {
+                motion.extend_from_slice(m);
             }
         }
         let mut store = ContactStore::new();
@@ -1440,6 +1466,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             owned,
             store,
             conflicts,
+            motion,
         }
     }
 
@@ -1451,12 +1478,14 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let me = self.comm.rank();
         self.sim.wrap();
         self.rebalance();
+        let motion = self.sim.step_motion();
         let (mut out, owners) = Self::parcels(
             &self.grid,
             self.width,
             &self.sim.particles,
             self.owned(),
             &store,
+            motion.as_deref(),
         );
         self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
         // what stays here (its own particles that stay and its ghosts)
@@ -1487,6 +1516,9 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let a = Self::assemble(parcels, next_id);
         self.conflicts += a.conflicts;
         self.sim.replace_particles(a.particles);
+        if motion.is_some() {
+            self.sim.set_step_motion(&a.motion);
+        }
         self.sim.counted = Some(a.owned);
         self.routes();
         a.store

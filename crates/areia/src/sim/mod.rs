@@ -1800,13 +1800,61 @@ impl<D: Dim> Simulation<D> {
     /// after the particles crossed between subdomains. Velocity Verlet
     /// only, whose per-particle arrays between steps are scratch.
     pub(crate) fn replace_particles(&mut self, mut p: Particles<D>) {
-        debug_assert_eq!(self.params.integrator, Integrator::VelocityVerlet);
+        debug_assert_ne!(self.params.integrator, Integrator::CentralDifference);
         p.succeed(self.particles.generation());
         p.touch();
         self.particles = p;
         self.aux = Aux::default();
         let rot = self.kernel == Kernel::Granular;
-        self.resize_aux(self.particles.len(), true, rot);
+        let vv = self.params.integrator == Integrator::VelocityVerlet;
+        self.resize_aux(self.particles.len(), vv, rot);
+    }
+
+    /// Under the Euler integrator, in the middle of a step (after
+    /// [`Self::step_begin`]), each slot's displacement and rotation of the
+    /// step, which the closing scatter pass's ledger reads, flat: `DIM`
+    /// numbers and 3 per slot. What a decomposed run's list build carries
+    /// with the particles ([`Self::set_step_motion`]). `None` under
+    /// velocity Verlet, which takes them from the velocities.
+    pub(crate) fn step_motion(&self) -> Option<Vec<f64>> {
+        if self.params.integrator != Integrator::Euler {
+            return None;
+        }
+        let a = &self.aux;
+        let mut out = Vec::with_capacity(self.particles.len() * (D::DIM + 3));
+        for i in 0..self.particles.len() {
+            let d = a.disp[i];
+            out.extend((0..D::DIM).map(|k| d.get(k)));
+            let t = a.dtheta.get(i).copied().unwrap_or(D::Angular::ZERO);
+            out.extend_from_slice(&t.to_array3());
+        }
+        Some(out)
+    }
+
+    /// Sets the step's displacements and rotations of the current slots
+    /// from `flat` ([`Self::step_motion`] of their previous holders, in
+    /// the current slot order).
+    pub(crate) fn set_step_motion(&mut self, flat: &[f64]) {
+        let n = self.particles.len();
+        debug_assert_eq!(flat.len(), n * (D::DIM + 3));
+        let rot = self.kernel == Kernel::Granular;
+        let (mut disp, mut dtheta) = (Vec::with_capacity(n), Vec::new());
+        for m in flat.chunks_exact(D::DIM + 3) {
+            let mut d = D::Vector::ZERO;
+            for (k, &x) in m[..D::DIM].iter().enumerate() {
+                d.set(k, x);
+            }
+            disp.push(d);
+            if rot {
+                dtheta.push(D::Angular::from_array3([
+                    m[D::DIM],
+                    m[D::DIM + 1],
+                    m[D::DIM + 2],
+                ]));
+            }
+        }
+        self.aux.disp = disp;
+        self.aux.dtheta = dtheta;
     }
 
     /// The escapes logged so far, for a decomposed run to take those of

@@ -736,6 +736,10 @@ fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
     );
     let s = setup2(&spray);
     resume_across(&s.params, &s.particles, 2, &[3, 1, 4], (1100, 2500));
+    // under explicit Euler
+    let s = setup2(&spray.replace("[time]", "[time]\nintegrator = \"euler\""));
+    assert_eq!(s.params.integrator, Integrator::Euler);
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1100, 2500));
 }
 
 #[test]

@@ -1016,12 +1016,13 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// The stress and solid fraction in slabs across the box
     /// ([`crate::measure::slab_stress`]) of the whole system on rank 0;
     /// collective. Each rank sums its own mobile particles' mass and
-    /// momentum per slab; every rank takes the merged sums' mean
-    /// velocities and sums its own particles' fluctuations and the
-    /// contacts whose first particle (`a`) it owns, so each contact once;
-    /// rank 0 merges them. The sums are exact, so the undivided run's bits.
-    /// `None` on the other ranks, and on every rank when `axis` or `bins`
-    /// is not valid.
+    /// momentum per slab and sends the sums to rank 0, which merges them
+    /// and sends every rank the slabs' mean velocities (3 numbers per
+    /// slab); each rank then sums its own particles' fluctuations and the
+    /// contacts whose first particle (`a`) it owns, so each contact once,
+    /// and rank 0 merges them. The sums are exact, so the undivided run's
+    /// bits. `None` on the other ranks, and on every rank when `axis` or
+    /// `bins` is not valid.
     pub fn slab_stress(&self, axis: usize, bins: usize) -> Option<Vec<crate::measure::SlabStress>> {
         use crate::measure::{SlabMass, SlabSums, Slabs};
         let slabs = Slabs::new(self.sim.params(), axis, bins)?;
@@ -1034,13 +1035,25 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         for &i in &mobile {
             mass.add::<D>(&slabs, p, i);
         }
-        // every rank needs the whole system's mean velocities
-        let got = self.comm.exchange(vec![mass.to_bytes(); self.comm.size()]);
-        let mut all = SlabMass::new(&slabs);
-        for b in &got {
-            all.merge(&SlabMass::from_bytes(&slabs, b).expect("a rank's slab sums"));
-        }
-        let velocity = all.velocities();
+        // every rank needs the whole system's mean velocities: rank 0
+        // merges the sums and sends them
+        let merged = self.to_root(mass.to_bytes()).map(|got| {
+            let mut all = SlabMass::new(&slabs);
+            for b in &got {
+                all.merge(&SlabMass::from_bytes(&slabs, b).expect("a rank's slab sums"));
+            }
+            all
+        });
+        let n = self.comm.size();
+        let out = match &merged {
+            Some(all) => {
+                let v: Vec<f64> = all.velocities().into_iter().flatten().collect();
+                vec![v; n]
+            }
+            None => vec![Vec::new(); n],
+        };
+        let got = self.comm.exchange_f64(out);
+        let velocity: Vec<[f64; 3]> = got[0].chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
         let mut sums = SlabSums::new(&slabs);
         for c in self.sim.contacts() {
             if own.contains(&p.id[c.a]) {
@@ -1055,7 +1068,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         for b in &got {
             total.merge(&SlabSums::from_bytes(&slabs, b).expect("a rank's slab sums"));
         }
-        Some(slabs.finish(&all, &total))
+        Some(slabs.finish(&merged.expect("rank 0 merged the mass"), &total))
     }
 
     /// The whole system's mobile particles' count, mass and momentum

@@ -177,37 +177,19 @@ impl Slabs {
     }
 }
 
-/// One exact sum (a superaccumulator, `bitrep::SumF64`): the same bits
-/// whatever the order of its terms and however they are split and merged.
-type SumF64 = bitrep::SumF64;
-
-/// Appends the bytes of `sums` to `out`.
-fn put(out: &mut Vec<u8>, sums: &[SumF64]) {
-    for s in sums {
-        out.extend_from_slice(&s.to_bytes());
-    }
-}
-
-/// Reads `n` sums from `b` at `*at`; `None` when the bytes end early or
-/// are not a sum's.
-fn take(b: &[u8], at: &mut usize, sums: &mut [SumF64]) -> Option<()> {
-    for s in sums {
-        let bytes = b.get(*at..*at + SumF64::BYTES)?;
-        *s = SumF64::from_bytes(bytes.try_into().ok()?)?;
-        *at += SumF64::BYTES;
-    }
-    Some(())
-}
+// one exact sum (a superaccumulator): the same bits whatever the order
+// of its terms and however they are split and merged
+use bitrep::SumF64;
 
 /// The first of [`slab_stress`]'s two passes, per slab: the mobile
 /// particles whose centres lie in it, their mass, momentum and volume, as
 /// exact sums. Mergeable across subdomains ([`SlabMass::merge`]).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SlabMass {
     slabs: Vec<MassSums>,
 }
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct MassSums {
     particles: u64,
     mass: SumF64,
@@ -272,43 +254,29 @@ impl SlabMass {
         }
     }
 
-    /// The sums as bytes, for [`SlabMass::from_bytes`] on another rank.
+    /// The sums as bytes (MessagePack), for [`SlabMass::from_bytes`] on
+    /// another rank.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::new();
-        for s in &self.slabs {
-            out.extend_from_slice(&s.particles.to_le_bytes());
-            put(&mut out, std::slice::from_ref(&s.mass));
-            put(&mut out, &s.momentum);
-            put(&mut out, std::slice::from_ref(&s.volume));
-        }
-        out
+        rmp_serde::to_vec(self).expect("sums serialise")
     }
 
     /// The sums of [`SlabMass::to_bytes`] for `slabs`; `None` when `b` is
     /// not such bytes.
     pub fn from_bytes(slabs: &Slabs, b: &[u8]) -> Option<Self> {
-        let mut out = Self::new(slabs);
-        let mut at = 0;
-        for s in &mut out.slabs {
-            s.particles = u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?);
-            at += 8;
-            take(b, &mut at, std::slice::from_mut(&mut s.mass))?;
-            take(b, &mut at, &mut s.momentum)?;
-            take(b, &mut at, std::slice::from_mut(&mut s.volume))?;
-        }
-        (at == b.len()).then_some(out)
+        let out: Self = rmp_serde::from_slice(b).ok()?;
+        (out.slabs.len() == slabs.bins).then_some(out)
     }
 }
 
 /// The second of [`slab_stress`]'s passes, per slab: the contact terms
 /// `f_a l_b w` and the kinetic terms `m u_a u_b` (row-major, 3 × 3), as
 /// exact sums. Mergeable across subdomains ([`SlabSums::merge`]).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SlabSums {
     slabs: Vec<StressTerms>,
 }
 
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct StressTerms {
     contact: [SumF64; 9],
     kinetic: [SumF64; 9],
@@ -402,26 +370,17 @@ impl SlabSums {
         }
     }
 
-    /// The sums as bytes, for [`SlabSums::from_bytes`] on another rank.
+    /// The sums as bytes (MessagePack), for [`SlabSums::from_bytes`] on
+    /// another rank.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::new();
-        for s in &self.slabs {
-            put(&mut out, &s.contact);
-            put(&mut out, &s.kinetic);
-        }
-        out
+        rmp_serde::to_vec(self).expect("sums serialise")
     }
 
     /// The sums of [`SlabSums::to_bytes`] for `slabs`; `None` when `b` is
     /// not such bytes.
     pub fn from_bytes(slabs: &Slabs, b: &[u8]) -> Option<Self> {
-        let mut out = Self::new(slabs);
-        let mut at = 0;
-        for s in &mut out.slabs {
-            take(b, &mut at, &mut s.contact)?;
-            take(b, &mut at, &mut s.kinetic)?;
-        }
-        (at == b.len()).then_some(out)
+        let out: Self = rmp_serde::from_slice(b).ok()?;
+        (out.slabs.len() == slabs.bins).then_some(out)
     }
 }
 

@@ -487,11 +487,6 @@ impl<D: Dim> Default for Parcel<D> {
     }
 }
 
-/// The numbers of one particle's entry in [`Parcel::motion`].
-fn motion_words<D: Dim>() -> usize {
-    D::DIM + 3
-}
-
 /// One rank's share of a cut state ([`Rank::gather_state`]).
 #[derive(serde::Serialize, serde::Deserialize)]
 #[serde(bound = "")]
@@ -1026,11 +1021,9 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     pub fn slab_stress(&self, axis: usize, bins: usize) -> Option<Vec<crate::measure::SlabStress>> {
         use crate::measure::{SlabMass, SlabSums, Slabs};
         let slabs = Slabs::new(self.sim.params(), axis, bins)?;
+        let mobile: Vec<usize> = self.own_mobile().collect();
         let p = &self.sim.particles;
         let own = self.owned();
-        let mobile: Vec<usize> = (0..p.len())
-            .filter(|&i| p.inv_mass[i] != 0.0 && own.contains(&p.id[i]))
-            .collect();
         let mut mass = SlabMass::new(&slabs);
         for &i in &mobile {
             mass.add::<D>(&slabs, p, i);
@@ -1075,11 +1068,9 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// ([`crate::measure::totals`]) on rank 0, summed exactly over each
     /// rank's own particles: the undivided run's bits; collective.
     pub fn totals(&self) -> Option<crate::measure::Totals> {
-        let p = &self.sim.particles;
-        let own = self.owned();
         let mut mine = crate::measure::TotalSums::default();
-        for i in (0..p.len()).filter(|&i| p.inv_mass[i] != 0.0 && own.contains(&p.id[i])) {
-            mine.add(p, i);
+        for i in self.own_mobile() {
+            mine.add(&self.sim.particles, i);
         }
         let got = self.to_root(encode(&mine))?;
         let mut sum = crate::measure::TotalSums::default();
@@ -1401,7 +1392,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                     parcel.particles.push_from(p, i);
                     parcel.owned.push(d == o);
                     if let Some(m) = motion {
-                        let w = motion_words::<D>();
+                        let w = Simulation::<D>::MOTION_WORDS;
                         parcel.motion.extend_from_slice(&m[i * w..(i + 1) * w]);
                     }
                 }
@@ -1439,7 +1430,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         p.reserve_ids(next_id);
         let mut owned = FxHashSet::default();
         let mut motion = Vec::new();
-        let words = motion_words::<D>();
+        let words = Simulation::<D>::MOTION_WORDS;
         for &(id, k, i) in &slots {
             // a particle arrives once, owned or as a ghost (one sender owns it)
             p.push_from(&parcels[k].particles, i);

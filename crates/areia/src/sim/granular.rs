@@ -1883,9 +1883,9 @@ pub(crate) fn wall_load_parts<V: Vector>(
     }
 }
 
-/// One exact sum (`bitrep::SumF64`, a superaccumulator rounded once): the
-/// same bits in any order of its terms and any split of them.
-type SumF64 = bitrep::SumF64;
+// one exact sum (a superaccumulator rounded once): the same bits in any
+// order of its terms and any split of them
+use bitrep::SumF64;
 
 /// A wall's load as exact sums: force and torque components (padded to
 /// three) and the contacts.

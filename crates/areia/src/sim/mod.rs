@@ -1797,8 +1797,10 @@ impl<D: Dim> Simulation<D> {
 
     /// Replaces the particles between [`Self::step_escapes`] and
     /// [`Self::step_end`] (which must then rebuild the list): a subdomain
-    /// after the particles crossed between subdomains. Velocity Verlet
-    /// only, whose per-particle arrays between steps are scratch.
+    /// after the particles crossed between subdomains. Velocity Verlet or
+    /// Euler, whose per-particle arrays between steps are scratch (Euler's
+    /// step motion in the middle of a step is set again with
+    /// [`Self::set_step_motion`]).
     pub(crate) fn replace_particles(&mut self, mut p: Particles<D>) {
         debug_assert_ne!(self.params.integrator, Integrator::CentralDifference);
         p.succeed(self.particles.generation());
@@ -1809,6 +1811,9 @@ impl<D: Dim> Simulation<D> {
         let vv = self.params.integrator == Integrator::VelocityVerlet;
         self.resize_aux(self.particles.len(), vv, rot);
     }
+
+    /// The numbers per slot of [`Self::step_motion`]: `DIM` and 3.
+    pub(crate) const MOTION_WORDS: usize = D::DIM + 3;
 
     /// Under the Euler integrator, in the middle of a step (after
     /// [`Self::step_begin`]), each slot's displacement and rotation of the
@@ -1821,7 +1826,7 @@ impl<D: Dim> Simulation<D> {
             return None;
         }
         let a = &self.aux;
-        let mut out = Vec::with_capacity(self.particles.len() * (D::DIM + 3));
+        let mut out = Vec::with_capacity(self.particles.len() * Self::MOTION_WORDS);
         for i in 0..self.particles.len() {
             let d = a.disp[i];
             out.extend((0..D::DIM).map(|k| d.get(k)));
@@ -1836,10 +1841,10 @@ impl<D: Dim> Simulation<D> {
     /// the current slot order).
     pub(crate) fn set_step_motion(&mut self, flat: &[f64]) {
         let n = self.particles.len();
-        debug_assert_eq!(flat.len(), n * (D::DIM + 3));
+        debug_assert_eq!(flat.len(), n * Self::MOTION_WORDS);
         let rot = self.kernel == Kernel::Granular;
         let (mut disp, mut dtheta) = (Vec::with_capacity(n), Vec::new());
-        for m in flat.chunks_exact(D::DIM + 3) {
+        for m in flat.chunks_exact(Self::MOTION_WORDS) {
             let mut d = D::Vector::ZERO;
             for (k, &x) in m[..D::DIM].iter().enumerate() {
                 d.set(k, x);

@@ -232,6 +232,27 @@ fn the_euler_integrator_cut_into_subdomains() {
 }
 
 #[test]
+fn the_central_difference_cut_into_subdomains() {
+    // the same under the report's two-step central difference, whose
+    // previous positions, velocities and ω (and rotation of the step)
+    // travel with the particles and are stepped on the ghosts
+    let mut edits = FROZEN_WALL_DROP.to_vec();
+    edits.push(("[time]", "[time]\nintegrator = \"central-difference\""));
+    let s = setup2(&scenario("s1_block2d.toml", &edits));
+    assert_eq!(s.params.integrator, Integrator::CentralDifference);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2000);
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/domain_chute3d.toml"),
+    )
+    .unwrap()
+    .replace("[time]", "[time]\nintegrator = \"central-difference\"")
+    .replace("dt = 1e-4", "dt = 5e-5");
+    let s = setup3(&text);
+    assert_eq!(s.params.integrator, Integrator::CentralDifference);
+    compare(&s.params, &s.particles, &[[2, 1, 1], [2, 1, 2]], 3000);
+}
+
+#[test]
 fn a_spray_escaping_through_the_box() {
     // no walls: the block flies out through the right face and the floor
     let text = scenario(
@@ -740,6 +761,14 @@ fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
     let s = setup2(&spray.replace("[time]", "[time]\nintegrator = \"euler\""));
     assert_eq!(s.params.integrator, Integrator::Euler);
     resume_across(&s.params, &s.particles, 2, &[3, 1], (1100, 2500));
+    // under the central difference (its previous step in the state)
+    let cd = "[time]\nintegrator = \"central-difference\"";
+    let s = setup2(&spray.replace("[time]", cd));
+    assert_eq!(s.params.integrator, Integrator::CentralDifference);
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1100, 2500));
+    // and the frictional chute, with rotation
+    let s = setup3(&chute.replace("[time]", cd));
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
 }
 
 #[test]
@@ -753,10 +782,10 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
             Ok(_) => panic!("ran"),
         }
     };
+    // servo walls
+    let e = refusal(&scenario("compression_2d.toml", &[]));
+    assert!(e.contains("servo walls"), "{e}");
     let base = scenario("s1_block2d.toml", &[]);
-    // the central-difference integrator
-    let e = refusal(&base.replace("[time]", "[time]\nintegrator = \"central-difference\""));
-    assert!(e.contains("central-difference"), "{e}");
     // a state a decomposed run wrote does not resume undivided
     let s = setup2(&base);
     let state = on_ranks(2, |c| {

@@ -29,15 +29,16 @@
 //! the same in both ([`Rank::history_conflicts`] counts any that differ;
 //! the tests require none).
 //!
-//! Supported: velocity Verlet, the cell grid, every contact law, analytic
+//! Supported: the three integrators (what Euler and the central
+//! difference hold per particle travels with it,
+//! [`Simulation::carried`]), the cell grid, every contact law, analytic
 //! and frozen-particle walls (at rest or moving), escapes and outlets,
-//! periodic axes (cut or not), and the run loop with its outputs
-//! ([`run_decomposed`]: `mpirun areia run`). Each subdomain's ledger
-//! counts its own share ([`Rank::sample`]: every contact in exactly one
-//! subdomain), so the summed rows have the undivided run's counts and
-//! largest overlaps exactly and its energies to round-off. Not yet:
-//! inserters, rigid bodies, servo walls, the other integrators (their
-//! per-particle history would have to travel too), and resuming with
+//! inserters, user body forces, periodic axes (cut or not), and the run
+//! loop with its outputs ([`run_decomposed`]: `mpirun areia run`). Each
+//! subdomain's ledger counts its own share ([`Rank::sample`]: every
+//! contact in exactly one subdomain), so the summed rows have the
+//! undivided run's counts and largest overlaps exactly and its energies
+//! to round-off. Not yet: rigid bodies, servo walls, and resuming with
 //! moving walls. Checkpoints are cut states ([`Rank::gather_state`],
 //! [`Rank::resume`]) that resume on any number of ranks bit for bit.
 //!
@@ -50,7 +51,6 @@
 use rustc_hash::{FxHashMap, FxHashSet};
 
 use crate::contact::store::ContactStore;
-use crate::integrate::Integrator;
 use crate::math::{Angular, Dim, Vector};
 use crate::particles::Particles;
 use crate::sim::{
@@ -469,11 +469,16 @@ pub struct Parcel<D: Dim> {
     pub owned: Vec<bool>,
     /// The histories of their contacts, by ids.
     pub store: ContactStore<D::Vector>,
-    /// Under the Euler integrator, per particle the step's displacement and
-    /// rotation, flat (`DIM` + 3 numbers each), which the step's ledger
-    /// reads after the build; empty otherwise.
+    /// Per particle what its integrator holds ([`Simulation::carried`]):
+    /// under Euler the step's displacement and rotation, which the step's
+    /// ledger reads after the build, under the central difference also the
+    /// previous step's position, velocity and ω; flat, `words` numbers
+    /// each; empty under velocity Verlet.
     #[serde(default)]
     pub motion: Vec<f64>,
+    /// The numbers per particle in `motion`.
+    #[serde(default)]
+    pub words: usize,
 }
 
 impl<D: Dim> Default for Parcel<D> {
@@ -483,6 +488,7 @@ impl<D: Dim> Default for Parcel<D> {
             owned: Vec::new(),
             store: ContactStore::new(),
             motion: Vec::new(),
+            words: 0,
         }
     }
 }
@@ -496,6 +502,8 @@ struct Piece<D: Dim> {
     store: ContactStore<D::Vector>,
     ledger: crate::sim::CutLedger,
     escapes: Vec<Escape<D::Vector>>,
+    /// the particles' [`Simulation::carried`] numbers (empty without)
+    carried: Vec<f64>,
 }
 
 /// One subdomain's particles as assembled from the parcels it received.
@@ -664,11 +672,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 "a decomposed run does not support {what} yet"
             )))
         };
-        if params.integrator == Integrator::CentralDifference {
-            // its previous positions and velocities would have to travel
-            // with the particles and to the ghosts
-            return unsupported("the central-difference integrator");
-        }
         if !params.bodies.is_empty() {
             return unsupported("rigid bodies");
         }
@@ -1120,9 +1123,15 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         mine.sort_unstable();
         let mut part = Particles::new();
         let mut ref_pos = Vec::with_capacity(mine.len());
+        // the central difference's previous step (the same on every rank)
+        let carry = self.sim.carried().is_some();
+        let mut carried = Vec::new();
         for &(_, i) in &mine {
             part.push_from(p, i);
             ref_pos.push(refs.get(i).copied().unwrap_or(p.pos[i]));
+            if carry {
+                self.sim.push_carried(self.sim.aux(), i, &mut carried);
+            }
         }
         let piece = Piece {
             particles: part,
@@ -1130,6 +1139,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             store: self.sim.stash_all(),
             ledger: self.sim.cut_ledger(),
             escapes: self.escapes.clone(),
+            carried,
         };
         let got = self.to_root(encode(&piece))?;
         let pieces: Vec<Piece<D>> = got.iter().map(|b| decode(b)).collect();
@@ -1147,9 +1157,14 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let mut particles = Particles::new();
         particles.reserve_ids(self.sim.particles.next_id());
         let mut ref_pos = Vec::with_capacity(slots.len());
+        let words = self.sim.carried_words();
+        let mut carried = Vec::new();
         for &(_, k, i) in &slots {
             particles.push_from(&pieces[k].particles, i);
             ref_pos.push(pieces[k].ref_pos[i]);
+            if let Some(c) = pieces[k].carried.get(i * words..(i + 1) * words) {
+                carried.extend_from_slice(c);
+            }
         }
         // a history held by two subdomains (a pair across a cut) is the
         // same in both: the first copy
@@ -1176,7 +1191,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         escapes.sort_by_key(|e: &Escape<D::Vector>| (e.step, e.id));
         let parts = self
             .sim
-            .cut_parts(particles, ref_pos, store, ledger, escapes);
+            .cut_parts(particles, ref_pos, store, ledger, escapes, &carried);
         Some(SimState::cut(parts))
     }
 
@@ -1231,6 +1246,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             p.torque[i] = now.torque[k];
             p.unwrap[i] = now.unwrap[k];
         }
+        rank.sim.resume_carried(&state.aux, &index, n)?;
         if ledger {
             rank.escapes = state.escapes.clone();
         }
@@ -1375,10 +1391,16 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         p: &Particles<D>,
         owned: &FxHashSet<u64>,
         store: &ContactStore<D::Vector>,
-        motion: Option<&[f64]>,
+        motion: Option<(&[f64], usize)>,
     ) -> (Vec<Parcel<D>>, Vec<usize>) {
         let n = grid.len();
-        let mut out: Vec<Parcel<D>> = (0..n).map(|_| Parcel::default()).collect();
+        let words = motion.map_or(0, |(_, w)| w);
+        let mut out: Vec<Parcel<D>> = (0..n)
+            .map(|_| Parcel {
+                words,
+                ..Parcel::default()
+            })
+            .collect();
         let mut owners = Vec::new();
         for i in 0..p.len() {
             if !owned.contains(&p.id[i]) {
@@ -1391,8 +1413,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 if d == o || grid.reaches(d, x, width) {
                     parcel.particles.push_from(p, i);
                     parcel.owned.push(d == o);
-                    if let Some(m) = motion {
-                        let w = Simulation::<D>::MOTION_WORDS;
+                    if let Some((m, w)) = motion {
                         parcel.motion.extend_from_slice(&m[i * w..(i + 1) * w]);
                     }
                 }
@@ -1430,8 +1451,8 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         p.reserve_ids(next_id);
         let mut owned = FxHashSet::default();
         let mut motion = Vec::new();
-        let words = Simulation::<D>::MOTION_WORDS;
         for &(id, k, i) in &slots {
+            let words = parcels[k].words;
             // a particle arrives once, owned or as a ghost (one sender owns it)
             p.push_from(&parcels[k].particles, i);
             if parcels[k].owned[i] {
@@ -1482,14 +1503,15 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let me = self.comm.rank();
         self.sim.wrap();
         self.rebalance();
-        let motion = self.sim.step_motion();
+        let motion = self.sim.carried();
+        let words = self.sim.carried_words();
         let (mut out, owners) = Self::parcels(
             &self.grid,
             self.width,
             &self.sim.particles,
             self.owned(),
             &store,
-            motion.as_deref(),
+            motion.as_deref().map(|m| (m, words)),
         );
         self.crossings += owners.iter().filter(|&&o| o != me).count() as u64;
         // what stays here (its own particles that stay and its ghosts)
@@ -1521,7 +1543,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         self.conflicts += a.conflicts;
         self.sim.replace_particles(a.particles);
         if motion.is_some() {
-            self.sim.set_step_motion(&a.motion);
+            self.sim.set_carried(&a.motion);
         }
         self.sim.counted = Some(a.owned);
         self.routes();

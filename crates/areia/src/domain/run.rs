@@ -25,8 +25,8 @@
 //! subdomain ([`Rank::add_body_force`]).
 //!
 //! Not yet: resuming with moving walls, and what [`Rank::with_balance`]
-//! refuses (rigid bodies, servo walls, the central-difference
-//! integrator); a scenario asking for them is refused with a message.
+//! refuses (rigid bodies, servo walls); a scenario asking for them is
+//! refused with a message.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

@@ -1797,12 +1797,10 @@ impl<D: Dim> Simulation<D> {
 
     /// Replaces the particles between [`Self::step_escapes`] and
     /// [`Self::step_end`] (which must then rebuild the list): a subdomain
-    /// after the particles crossed between subdomains. Velocity Verlet or
-    /// Euler, whose per-particle arrays between steps are scratch (Euler's
-    /// step motion in the middle of a step is set again with
-    /// [`Self::set_step_motion`]).
+    /// after the particles crossed between subdomains. The integrator's
+    /// per-particle arrays start empty: the caller sets what travels with
+    /// the particles ([`Self::set_carried`]).
     pub(crate) fn replace_particles(&mut self, mut p: Particles<D>) {
-        debug_assert_ne!(self.params.integrator, Integrator::CentralDifference);
         p.succeed(self.particles.generation());
         p.touch();
         self.particles = p;
@@ -1812,54 +1810,145 @@ impl<D: Dim> Simulation<D> {
         self.resize_aux(self.particles.len(), vv, rot);
     }
 
-    /// The numbers per slot of [`Self::step_motion`]: `DIM` and 3.
-    pub(crate) const MOTION_WORDS: usize = D::DIM + 3;
+    /// The numbers per slot of [`Self::carried`]: none under velocity
+    /// Verlet; the step's displacement and rotation under Euler (`DIM` +
+    /// 3); and the previous step's position, velocity and ω as well under
+    /// the central difference (`3 DIM` + 6). A rotation or ω takes 3
+    /// numbers in 2D too.
+    pub(crate) fn carried_words(&self) -> usize {
+        match self.params.integrator {
+            Integrator::VelocityVerlet => 0,
+            Integrator::Euler => D::DIM + 3,
+            Integrator::CentralDifference => 3 * D::DIM + 6,
+        }
+    }
 
-    /// Under the Euler integrator, in the middle of a step (after
-    /// [`Self::step_begin`]), each slot's displacement and rotation of the
-    /// step, which the closing scatter pass's ledger reads, flat: `DIM`
-    /// numbers and 3 per slot. What a decomposed run's list build carries
-    /// with the particles ([`Self::set_step_motion`]). `None` under
-    /// velocity Verlet, which takes them from the velocities.
-    pub(crate) fn step_motion(&self) -> Option<Vec<f64>> {
-        if self.params.integrator != Integrator::Euler {
+    /// What the integrator holds per slot that a particle must take along
+    /// when it moves to another subdomain, flat ([`Self::carried_words`]
+    /// per slot), or `None` when it holds nothing: under Euler the
+    /// displacement and rotation of the step, which the closing scatter
+    /// pass's ledger reads after a list build in the middle of a step
+    /// (after [`Self::step_begin`]); under the central difference these
+    /// and the previous step's position, velocity and ω, which the next
+    /// step starts from (its rotation also enters the next step's). The
+    /// central difference before its first step (a velocity-Verlet step)
+    /// holds nothing.
+    pub(crate) fn carried(&self) -> Option<Vec<f64>> {
+        let cd = self.params.integrator == Integrator::CentralDifference;
+        let n = self.particles.len();
+        if self.carried_words() == 0 || (cd && self.aux.x_prev.len() != n) {
             return None;
         }
-        let a = &self.aux;
-        let mut out = Vec::with_capacity(self.particles.len() * Self::MOTION_WORDS);
-        for i in 0..self.particles.len() {
-            let d = a.disp[i];
-            out.extend((0..D::DIM).map(|k| d.get(k)));
-            let t = a.dtheta.get(i).copied().unwrap_or(D::Angular::ZERO);
-            out.extend_from_slice(&t.to_array3());
+        let mut out = Vec::with_capacity(n * self.carried_words());
+        for i in 0..n {
+            self.push_carried(&self.aux, i, &mut out);
         }
         Some(out)
     }
 
-    /// Sets the step's displacements and rotations of the current slots
-    /// from `flat` ([`Self::step_motion`] of their previous holders, in
-    /// the current slot order).
-    pub(crate) fn set_step_motion(&mut self, flat: &[f64]) {
-        let n = self.particles.len();
-        debug_assert_eq!(flat.len(), n * Self::MOTION_WORDS);
+    /// Appends slot `i`'s [`Self::carried`] numbers in `a` (this
+    /// simulation's arrays, or a state's) to `out`.
+    pub(crate) fn push_carried(&self, a: &Aux<D>, i: usize, out: &mut Vec<f64>) {
+        let ang = |v: &[D::Angular]| v.get(i).copied().unwrap_or(D::Angular::ZERO);
+        let d = a.disp[i];
+        out.extend((0..D::DIM).map(|k| d.get(k)));
+        out.extend_from_slice(&ang(&a.dtheta).to_array3());
+        if self.params.integrator == Integrator::CentralDifference {
+            let (x, v) = (a.x_prev[i], a.v_prev[i]);
+            out.extend((0..D::DIM).map(|k| x.get(k)));
+            out.extend((0..D::DIM).map(|k| v.get(k)));
+            out.extend_from_slice(&ang(&a.w_prev).to_array3());
+        }
+    }
+
+    /// The integrator's arrays that [`Self::carried`] numbers `flat` (of
+    /// any number of slots) give; the others empty.
+    pub(crate) fn carried_aux(&self, flat: &[f64]) -> Aux<D> {
+        let words = self.carried_words();
         let rot = self.kernel == Kernel::Granular;
-        let (mut disp, mut dtheta) = (Vec::with_capacity(n), Vec::new());
-        for m in flat.chunks_exact(Self::MOTION_WORDS) {
+        let cd = self.params.integrator == Integrator::CentralDifference;
+        let mut a = Aux::default();
+        if words == 0 {
+            return a;
+        }
+        let vector = |m: &[f64]| {
             let mut d = D::Vector::ZERO;
-            for (k, &x) in m[..D::DIM].iter().enumerate() {
+            for (k, &x) in m.iter().enumerate() {
                 d.set(k, x);
             }
-            disp.push(d);
+            d
+        };
+        let angular = |m: &[f64]| D::Angular::from_array3([m[0], m[1], m[2]]);
+        let slots = || flat.chunks_exact(words);
+        let (dim, three) = (D::DIM, D::DIM + 3);
+        a.disp = slots().map(|m| vector(&m[..dim])).collect();
+        if rot {
+            a.dtheta = slots().map(|m| angular(&m[dim..three])).collect();
+        }
+        if cd {
+            let (x, v) = (three + dim, three + 2 * dim);
+            a.x_prev = slots().map(|m| vector(&m[three..x])).collect();
+            a.v_prev = slots().map(|m| vector(&m[x..v])).collect();
             if rot {
-                dtheta.push(D::Angular::from_array3([
-                    m[D::DIM],
-                    m[D::DIM + 1],
-                    m[D::DIM + 2],
-                ]));
+                a.w_prev = slots().map(|m| angular(&m[v..v + 3])).collect();
             }
         }
-        self.aux.disp = disp;
-        self.aux.dtheta = dtheta;
+        a
+    }
+
+    /// Sets the current slots' [`Self::carried`] arrays from a cut
+    /// state's (`aux`, in the order of its `n` particles; `index` maps an
+    /// id to it), for a resumed subdomain; a state whose arrays do not fit
+    /// (a checkpoint is input) is refused. Only the central difference
+    /// keeps them between steps.
+    pub(crate) fn resume_carried(
+        &mut self,
+        aux: &Aux<D>,
+        index: &rustc_hash::FxHashMap<u64, usize>,
+        n: usize,
+    ) -> Result<(), SetupError> {
+        if self.params.integrator != Integrator::CentralDifference || !self.started {
+            return Ok(());
+        }
+        let rot = self.kernel == Kernel::Granular;
+        let want = |rotation: bool| if rotation && !rot { 0 } else { n };
+        let lens = [
+            ("x_prev", aux.x_prev.len(), want(false)),
+            ("v_prev", aux.v_prev.len(), want(false)),
+            ("disp", aux.disp.len(), want(false)),
+            ("w_prev", aux.w_prev.len(), want(true)),
+            ("dtheta", aux.dtheta.len(), want(true)),
+        ];
+        for (name, len, want) in lens {
+            if len != want {
+                return Err(SetupError::BadState(format!(
+                    "the central difference's {name} has {len} entries for {n} particles"
+                )));
+            }
+        }
+        let mut flat = Vec::with_capacity(self.particles.len() * self.carried_words());
+        for i in 0..self.particles.len() {
+            let k = index[&self.particles.id[i]];
+            self.push_carried(aux, k, &mut flat);
+        }
+        self.set_carried(&flat);
+        Ok(())
+    }
+
+    /// Sets what [`Self::carried`] gives, for the current slots, from
+    /// `flat` (the previous holders' [`Self::carried`] in the current slot
+    /// order).
+    pub(crate) fn set_carried(&mut self, flat: &[f64]) {
+        debug_assert_eq!(flat.len(), self.particles.len() * self.carried_words());
+        let c = self.carried_aux(flat);
+        let a = &mut self.aux;
+        a.disp = c.disp;
+        a.dtheta = c.dtheta;
+        if self.params.integrator == Integrator::CentralDifference {
+            a.x_prev = c.x_prev;
+            a.v_prev = c.v_prev;
+            a.w_prev = c.w_prev;
+        }
     }
 
     /// The escapes logged so far, for a decomposed run to take those of
@@ -1886,6 +1975,7 @@ impl<D: Dim> Simulation<D> {
         contacts: ContactStore<D::Vector>,
         ledger: CutLedger,
         escapes: Vec<Escape<D::Vector>>,
+        carried: &[f64],
     ) -> CutParts<D> {
         CutParts {
             particles,
@@ -1893,6 +1983,7 @@ impl<D: Dim> Simulation<D> {
             contacts,
             ledger,
             escapes,
+            aux: self.carried_aux(carried),
             inserted: self.inserted(),
             step: self.step,
             time: self.time,
@@ -1903,6 +1994,11 @@ impl<D: Dim> Simulation<D> {
             suggested_dt: self.suggested_dt,
             cell_size: self.cell_size,
         }
+    }
+
+    /// The integrator's per-particle arrays, by slot.
+    pub(crate) fn aux(&self) -> &Aux<D> {
+        &self.aux
     }
 
     /// The particles' positions at the last list build, by slot.

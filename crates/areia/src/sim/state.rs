@@ -257,6 +257,9 @@ pub(crate) struct CutParts<D: Dim> {
     pub contacts: ContactStore<D::Vector>,
     pub ledger: CutLedger,
     pub escapes: Vec<Escape<D::Vector>>,
+    /// the integrator's arrays that travel with the particles
+    /// ([`super::Simulation::carried_aux`]), in the particles' order
+    pub aux: super::Aux<D>,
     /// the particles each inserter placed (in the whole system)
     pub inserted: Vec<u64>,
     pub step: u64,
@@ -280,7 +283,7 @@ impl<D: Dim> SimState<D> {
             list_ref_pos: c.ref_pos,
             list_builds: c.list_builds,
             contacts: c.contacts,
-            aux: Default::default(),
+            aux: c.aux,
             work_next: l.work_next,
             work_generation: 0,
             started: c.started,

@@ -772,6 +772,54 @@ fn a_state_gathered_on_two_subdomains_resumes_on_three_and_on_one() {
 }
 
 #[test]
+fn a_state_with_moving_walls_resumes_on_other_counts() {
+    // the shaker's floor (oscillating faster, so that it triggers list
+    // builds) moved since the last build when the state is gathered, and
+    // the drum's turning cylinder: their contacts' candidates at the last
+    // build and their places now are the uninterrupted run's
+    let shaker = scenario(
+        "shaker_2d.toml",
+        &[
+            ("frequency = 15.0", "frequency = 60.0"),
+            ("region_min = [0.0, 0.025]", "region_min = [0.0, 0.022]"),
+            ("region_max = [0.1, 0.15]", "region_max = [0.1, 0.1]"),
+            ("count = 250", "count = 150\nvelocity = [0.0, -1.5]"),
+        ],
+    );
+    let s = setup2(&shaker);
+    assert!(s.params.walls.iter().any(|w| w.is_moving()));
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (2900, 5000));
+    // resumed with the floor raised (an edited scenario), grains lie
+    // behind it at the last build: refused, not dropped
+    let state = on_ranks(2, |c| {
+        let mut r =
+            areia::domain::Rank::new(c, s.params.clone(), s.particles.clone(), None).unwrap();
+        r.run(2900).unwrap();
+        r.gather_state()
+    });
+    let raised = shaker
+        .replace("point = [0.0, 0.0]", "point = [0.0, 0.006]")
+        .replace("pos = [0.05, 0.011]", "pos = [0.05, 0.09]")
+        .replace("count = 150", "count = 4");
+    let raised = setup2(&raised);
+    for n in [1, 2] {
+        let e = on_ranks(n, |c| {
+            let r = areia::domain::Rank::resume(c, raised.params.clone(), state.clone(), None);
+            let e = r.err().expect("refused").to_string();
+            Some(e)
+        });
+        eprintln!("refused on {n}: {e}");
+        assert!(
+            e.contains("lies behind wall") && e.contains("last list build"),
+            "{e}"
+        );
+    }
+    let s = setup2(&scenario("drum_2d.toml", &[]));
+    assert!(s.params.walls.iter().any(|w| w.is_moving()));
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
+}
+
+#[test]
 fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
     use areia::domain::{ThreadComm, run_decomposed};
     let refusal = |text: &str| -> String {

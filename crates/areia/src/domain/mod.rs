@@ -38,9 +38,10 @@
 //! subdomain's ledger counts its own share ([`Rank::sample`]: every
 //! contact in exactly one subdomain), so the summed rows have the
 //! undivided run's counts and largest overlaps exactly and its energies
-//! to round-off. Not yet: rigid bodies, servo walls, and resuming with
-//! moving walls. Checkpoints are cut states ([`Rank::gather_state`],
-//! [`Rank::resume`]) that resume on any number of ranks bit for bit.
+//! to round-off. Not yet: rigid bodies and servo walls. Checkpoints are
+//! cut states ([`Rank::gather_state`], [`Rank::resume`]) that resume on
+//! any number of ranks bit for bit, moving walls included (the
+//! subdomains are built at the time of the last list build).
 //!
 //! **Load balance.** Since the results do not depend on the cut, the
 //! planes between subdomains may go anywhere: they are placed at the
@@ -662,10 +663,24 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// the same.
     pub fn with_balance(
         comm: C,
+        params: SimParams<D>,
+        particles: Particles<D>,
+        counts: Option<[usize; 3]>,
+        balance: Option<f64>,
+    ) -> Result<Self, SetupError> {
+        Self::build(comm, params, particles, counts, balance, 0.0)
+    }
+
+    /// [`Rank::with_balance`] with the walls and bodies placed, and the
+    /// escapes removed, at `time` (s): 0 for a new system, the time of
+    /// the last list build for a resumed one ([`Rank::resume`]).
+    fn build(
+        comm: C,
         mut params: SimParams<D>,
         particles: Particles<D>,
         counts: Option<[usize; 3]>,
         balance: Option<f64>,
+        time: f64,
     ) -> Result<Self, SetupError> {
         let unsupported = |what: &str| {
             Err(SetupError::Decomposition(format!(
@@ -721,7 +736,8 @@ impl<D: Dim, C: Comm> Rank<D, C> {
             Self::parcels(&grid, width, &particles, &all, &ContactStore::new(), None);
         let mine = std::mem::take(&mut parcels[comm.rank()]);
         let a = Self::assemble(vec![mine], particles.next_id());
-        let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true, Some(a.owned));
+        let owned = Some(a.owned);
+        let sim = Simulation::new_pinned(params, a.particles, Some(legacy), true, owned, time);
         let sim = agree(&comm, sim).map_err(SetupError::Decomposition)?;
         let n = comm.size();
         let mut rank = Self {
@@ -1198,8 +1214,11 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// This rank's subdomain of a system resumed from a cut state `state`
     /// ([`Rank::gather_state`], written on any number of ranks): the
     /// subdomains and their lists are built where the last list build
-    /// found the particles (so they are the uninterrupted run's), then the
-    /// particles take their current states. Collective.
+    /// found the particles, with the walls where it found them (so they
+    /// are the uninterrupted run's), then the particles take their current
+    /// states and the walls their current places. A state with a particle
+    /// outside the box or behind a wall at that build is refused.
+    /// Collective.
     pub fn resume(
         comm: C,
         mut params: SimParams<D>,
@@ -1209,11 +1228,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         if !state.is_cut() {
             return Err(SetupError::Decomposition(
                 "this state was written by a run on one process: resume it on one process".into(),
-            ));
-        }
-        if params.walls.iter().any(|w| w.is_moving()) {
-            return Err(SetupError::Decomposition(
-                "a decomposed run does not resume with moving walls yet".into(),
             ));
         }
         let n = state.particles.len();
@@ -1228,9 +1242,30 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         {
             params.search = SearchKind::CellGrid { cell_size: Some(c) };
         }
+        // at the last list build: the particles where it found them, and
+        // the moving walls there too (none of the particles behind them)
         let mut at_build = state.particles.clone();
         at_build.pos.clone_from(&state.list_ref_pos);
-        let mut rank = Self::new(comm, params, at_build, counts)?;
+        let balance = Some(BALANCE_THRESHOLD);
+        let mut rank = Self::build(comm, params, at_build, counts, balance, state.list_time)?;
+        // none was outside the box or behind a wall there (the run had
+        // removed it at that step): a state that says otherwise is refused,
+        // not thinned
+        let lost = match rank.escapes.first() {
+            Some(e) => {
+                let place = match e.through {
+                    crate::sim::EscapeRoute::Box => "outside the box".to_string(),
+                    crate::sim::EscapeRoute::Wall(k) => format!("behind wall {k}"),
+                    crate::sim::EscapeRoute::Outlet(k) => format!("in outlet {k}"),
+                };
+                Err(format!(
+                    "particle id {} lies {place} where the state's last list build (t = {:e} s) placed it",
+                    e.id, state.list_time
+                ))
+            }
+            None => Ok(()),
+        };
+        agree(&rank.comm, lost).map_err(SetupError::BadState)?;
         let ledger = rank.comm.rank() == 0;
         rank.sim.continue_cut(&state, ledger);
         let now = &state.particles;

@@ -269,7 +269,7 @@ impl<D: Dim> Simulation<D> {
     /// Mobile particles already outside the box or behind a wall are removed
     /// as escapes of step 0.
     pub fn new(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        Self::new_pinned(params, particles, None, false, None)
+        Self::new_pinned(params, particles, None, false, None, 0.0)
     }
 
     /// [`Self::new`], with the list builds' cell sort breaking ties in a
@@ -280,19 +280,24 @@ impl<D: Dim> Simulation<D> {
     /// the sums are ordered differently, so a chaotic run follows another
     /// realisation than [`Self::new`]'s after some thousands of steps.
     pub fn new_by_id(params: SimParams<D>, particles: Particles<D>) -> Result<Self, SetupError> {
-        Self::new_pinned(params, particles, None, true, None)
+        Self::new_pinned(params, particles, None, true, None, 0.0)
     }
 
     /// [`Self::new`] (or [`Self::new_by_id`]), with the materials
     /// condition of the pass choice given
     /// (`legacy`: see [`legacy_materials`]) rather than read off
-    /// these particles: one subdomain of a decomposed system.
+    /// these particles: one subdomain of a decomposed system. The walls
+    /// and bodies are placed, the escapes removed and the forces evaluated
+    /// at `time` (s): 0 for a new system; for a subdomain of a resumed
+    /// one, the time of its last list build, whose positions it is given
+    /// ([`Self::continue_cut`]).
     pub(crate) fn new_pinned(
         params: SimParams<D>,
         particles: Particles<D>,
         legacy: Option<bool>,
         id_order: bool,
         counted: Option<rustc_hash::FxHashSet<u64>>,
+        time: f64,
     ) -> Result<Self, SetupError> {
         Self::check_materials(&params, &particles)?;
         let (search, cell_size) = Self::make_search(&params, &particles, None)?;
@@ -300,6 +305,7 @@ impl<D: Dim> Simulation<D> {
         sim.legacy_pin = legacy;
         sim.id_order = id_order;
         sim.counted = counted;
+        sim.time = time;
         sim.move_walls(false);
         sim.move_bodies()
             .map_err(|e| SetupError::BadState(e.to_string()))?;
@@ -519,21 +525,10 @@ impl<D: Dim> Simulation<D> {
         }
         Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
-        // the wall candidates as the last build found them: the walls
-        // where they were then (a turning wall as the time of the build
-        // places it, a translating one at its point then), so that a
+        // the wall candidates as the last build found them, so that a
         // mesh's candidates, and with them its contacts' hand-over of
         // springs, are the uninterrupted run's
-        let built: Vec<crate::wall::Wall<D::Vector>> = params
-            .walls
-            .iter()
-            .enumerate()
-            .map(|(k, w)| match (w.turn, s.wall_ref.get(k)) {
-                (Some(_), _) => w.at_time(s.list_time),
-                (None, Some(&p)) if w.translates() => crate::wall::Wall { point: p, ..*w },
-                _ => *w,
-            })
-            .collect();
+        let built = Self::walls_at_build(&params.walls, &s.wall_ref, s.list_time);
         let mut list = PairList::new();
         list.restore(
             s.pairs,
@@ -579,6 +574,26 @@ impl<D: Dim> Simulation<D> {
         sim.compile_laws();
         sim.unstash(&s.contacts);
         Ok(sim)
+    }
+
+    /// The walls `walls` where the last list build of a saved state
+    /// found them: a turning wall as the time of the build (`list_time`)
+    /// places it, a translating one at its point then (`wall_ref`), the
+    /// others as they are.
+    fn walls_at_build(
+        walls: &[crate::wall::Wall<D::Vector>],
+        wall_ref: &[D::Vector],
+        list_time: f64,
+    ) -> Vec<crate::wall::Wall<D::Vector>> {
+        walls
+            .iter()
+            .enumerate()
+            .map(|(k, w)| match (w.turn, wall_ref.get(k)) {
+                (Some(_), _) => w.at_time(list_time),
+                (None, Some(&p)) if w.translates() => crate::wall::Wall { point: p, ..*w },
+                _ => *w,
+            })
+            .collect()
     }
 
     /// Refuses a state that cannot belong to these parameters: every
@@ -2028,6 +2043,11 @@ impl<D: Dim> Simulation<D> {
     /// histories, then the counters, and (`ledger`, on one subdomain) the
     /// state's ledger; the caller sets the particles' current states.
     pub(crate) fn continue_cut(&mut self, s: &SimState<D>, ledger: bool) {
+        // built at the time of the last list build (Self::new_pinned), the
+        // walls are where that build found them: the list has the
+        // uninterrupted run's wall candidates; then the walls are placed
+        // by the current time
+        debug_assert_eq!(self.time.to_bits(), s.list_time.to_bits());
         self.rebuild_list(Some(&s.contacts));
         self.list.set_builds(s.list_builds);
         self.started = s.started;
@@ -2051,6 +2071,7 @@ impl<D: Dim> Simulation<D> {
         self.inserted_energy = c.inserted_energy;
         // the counts are the whole system's, on every subdomain
         self.inserted.clone_from(&s.inserted);
+        self.move_walls(false);
     }
 
     /// The current contact histories, keyed by particle ids, for a list

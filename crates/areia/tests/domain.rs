@@ -252,6 +252,112 @@ fn the_central_difference_cut_into_subdomains() {
     compare(&s.params, &s.particles, &[[2, 1, 1], [2, 1, 2]], 3000);
 }
 
+/// A true triaxial cell (tests/servo.rs) closing fast: three servo walls
+/// whose targets follow the other walls' places.
+const TRIAXIAL: &str = r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.04, 0.04, 0.04]
+[time]
+dt = 4e-6
+steps = 4000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+friction = 0.5
+[contact.wall]
+law = "linear"
+k_r = 1e5
+restitution = 0.3
+[[walls]]
+kind = "box"
+sides = ["x_min", "y_min", "z_min"]
+[[walls]]
+kind = "box"
+sides = ["x_max"]
+pressure = 1500.0
+max_speed = 0.5
+gain = 2.0
+[[walls]]
+kind = "box"
+sides = ["y_max"]
+pressure = 1250.0
+max_speed = 0.5
+gain = 2.0
+[[walls]]
+kind = "box"
+sides = ["z_max"]
+pressure = 1000.0
+max_speed = 0.5
+gain = 2.0
+[[particles]]
+source = "random"
+region_min = [0.002, 0.002, 0.002]
+region_max = [0.038, 0.038, 0.038]
+count = 300
+radius_range = [0.0018, 0.0022]
+density = 2500.0
+seed = 5
+velocity_jitter = 0.5
+"#;
+
+#[test]
+fn servo_walls_cut_into_subdomains() {
+    // the loads that move the servo walls are summed over the subdomains
+    // exactly, so every subdomain moves them alike and as the undivided
+    // run does: the 2D compression's lid, and the triaxial cell's three
+    // walls
+    let text = scenario(
+        "compression_2d.toml",
+        &[
+            ("dt = 1e-6", "dt = 2e-6"),
+            ("duration = 0.4", "steps = 6000"),
+            ("seed = 3", "seed = 3\nvelocity_jitter = 0.5"),
+            // a target the lid reaches within the run (below half of it
+            // the lid moves at its speed limit whatever the load)
+            ("pressure = 200.0", "pressure = 5.0"),
+        ],
+    );
+    let s = setup2(&text);
+    regulated(&s.params, &s.particles, 6000);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 6000);
+    // gathered while the lid presses (its place, speed and load in the
+    // state) and resumed on other counts
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (2500, 6000));
+    let s = setup3(TRIAXIAL);
+    regulated(&s.params, &s.particles, 4000);
+    compare(
+        &s.params,
+        &s.particles,
+        &[[2, 1, 1], [2, 2, 1], [1, 1, 3]],
+        4000,
+    );
+}
+
+/// Every servo wall of the undivided run is loaded above half its
+/// target during the run, where its speed follows the load (below, it
+/// moves at its limit whatever the load).
+fn regulated<D: Dim>(params: &SimParams<D>, particles: &Particles<D>, steps: u64) {
+    let mut whole = Simulation::new_by_id(params.clone(), particles.clone()).unwrap();
+    let servos = |sim: &Simulation<D>| -> Vec<areia::wall::Servo> {
+        let walls = sim.params().walls.iter();
+        walls.filter_map(|w| w.servo).collect()
+    };
+    let mut most = vec![0.0f64; servos(&whole).len()];
+    for _ in 0..steps {
+        whole.step().unwrap();
+        for (m, s) in most.iter_mut().zip(servos(&whole)) {
+            *m = m.max(s.load / s.target);
+        }
+    }
+    eprintln!("servo walls: largest load / target {most:.3?}");
+    assert!(most.iter().all(|&m| m > 0.5), "{most:?}");
+}
+
 #[test]
 fn a_spray_escaping_through_the_box() {
     // no walls: the block flies out through the right face and the floor
@@ -830,9 +936,16 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
             Ok(_) => panic!("ran"),
         }
     };
-    // servo walls
-    let e = refusal(&scenario("compression_2d.toml", &[]));
-    assert!(e.contains("servo walls"), "{e}");
+    // rigid bodies of frozen particles
+    let belt = scenario(
+        "s1_block2d.toml",
+        &[(
+            "[output]",
+            "[[particles]]\nsource = \"lattice\"\norigin = [0.0025, 0.0025]\ncounts = [60, 1]\nspacing = 0.005\nradius = 0.0025\ndensity = 2500.0\nmass_model = \"sphere\"\nfrozen = true\nvelocity = [0.2, 0.0]\n\n[output]",
+        )],
+    );
+    let e = refusal(&belt);
+    assert!(e.contains("rigid bodies"), "{e}");
     let base = scenario("s1_block2d.toml", &[]);
     // a state a decomposed run wrote does not resume undivided
     let s = setup2(&base);

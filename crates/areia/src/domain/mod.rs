@@ -38,7 +38,10 @@
 //! subdomain's ledger counts its own share ([`Rank::sample`]: every
 //! contact in exactly one subdomain), so the summed rows have the
 //! undivided run's counts and largest overlaps exactly and its energies
-//! to round-off. Not yet: rigid bodies and servo walls. Checkpoints are
+//! to round-off. Servo walls: their loads are exact sums over the
+//! subdomains' own contacts, merged on every rank after each step
+//! ([`Rank::step`]), so every rank moves them as the undivided run does.
+//! Not yet: rigid bodies. Checkpoints are
 //! cut states ([`Rank::gather_state`], [`Rank::resume`]) that resume on
 //! any number of ranks bit for bit, moving walls included (the
 //! subdomains are built at the time of the last list build).
@@ -690,9 +693,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         if !params.bodies.is_empty() {
             return unsupported("rigid bodies");
         }
-        if params.walls.iter().any(|w| w.servo.is_some()) {
-            return unsupported("servo walls");
-        }
         // the largest radius now or inserted later (as the undivided run's
         // grid takes it)
         let r_max = crate::sim::largest_radius(&params, &particles);
@@ -765,6 +765,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         rank.collect_escapes();
         rank.map_slots();
         rank.refresh_ghosts();
+        rank.measure_servos();
         Ok(rank)
     }
 
@@ -1246,6 +1247,12 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         // the moving walls there too (none of the particles behind them)
         let mut at_build = state.particles.clone();
         at_build.pos.clone_from(&state.list_ref_pos);
+        Simulation::check_servos(&params, &state)?;
+        for (w, &p) in params.walls.iter_mut().zip(&state.wall_ref) {
+            if w.servo.is_some() {
+                w.point = p;
+            }
+        }
         let balance = Some(BALANCE_THRESHOLD);
         let mut rank = Self::build(comm, params, at_build, counts, balance, state.list_time)?;
         // none was outside the box or behind a wall there (the run had
@@ -1333,7 +1340,34 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         if !self.sim.params().inserters.is_empty() {
             self.insert_due();
         }
+        self.measure_servos();
         Ok(StepReport { escaped })
+    }
+
+    /// Each servo wall's load at the end of the step, over every
+    /// subdomain: each rank's exact sums over its own contacts, merged on
+    /// every rank (the undivided run's bits, so every rank moves the
+    /// walls alike). Collective; nothing without servo walls.
+    fn measure_servos(&mut self) {
+        if !self.sim.has_servos() {
+            return;
+        }
+        let mine = encode(&self.sim.servo_load_sums());
+        let n = self.comm.size();
+        self.traffic.bytes += (mine.len() * (n - 1)) as u64;
+        let t = std::time::Instant::now();
+        let got = self.comm.exchange(vec![mine; n]);
+        self.traffic.seconds += t.elapsed().as_secs_f64();
+        self.traffic.calls += 1;
+        let mut parts = got.iter().map(|b| decode::<Vec<bitrep::SumF64>>(b));
+        let mut sum = parts.next().expect("rank 0's");
+        for p in parts {
+            for (a, b) in sum.iter_mut().zip(&p) {
+                a.merge(b);
+            }
+        }
+        let loads: Vec<f64> = sum.iter().map(|s| s.value()).collect();
+        self.sim.set_servo_loads(&loads);
     }
 
     /// The insertion events due at this step, on the whole system: for

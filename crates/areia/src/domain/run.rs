@@ -24,8 +24,8 @@
 //! User-defined body forces ([`Setup::add_body_force`]) act in every
 //! subdomain ([`Rank::add_body_force`]).
 //!
-//! Not yet: what [`Rank::with_balance`] refuses (rigid bodies, servo
-//! walls); a scenario asking for them is refused with a message.
+//! Not yet: what [`Rank::with_balance`] refuses (rigid bodies); a
+//! scenario asking for them is refused with a message.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

@@ -1573,17 +1573,25 @@ pub struct WallLoad<V: Vector> {
 /// touching contacts of the normal law's elastic force on the particle
 /// along the wall's inward normal (positive when the particles push the
 /// wall outwards; the dashpot's share left out), evaluated as
-/// [`contacts`] evaluates them. One pass over the particles with wall
-/// candidates only.
-pub(super) fn wall_normal_loads<V: Vector>(st: &ContactState<'_, V>) -> Vec<f64> {
-    let mut loads = vec![0.0; st.walls.len()];
+/// [`contacts`] evaluates them, over the particles whose slot passes
+/// `own`. Exact sums ([`SumF64`]), so that the subdomains of a cut system
+/// add up to the whole system's bits. One pass over the particles with
+/// wall candidates only.
+pub(super) fn wall_normal_loads<V: Vector>(
+    st: &ContactState<'_, V>,
+    own: impl Fn(usize) -> bool,
+) -> Vec<SumF64> {
+    let mut loads = vec![SumF64::new(); st.walls.len()];
     for i in st.list.wall_particles() {
         let i = *i as usize;
+        if !own(i) {
+            continue;
+        }
         wall_touches(st, i, |q, w, s, inward| {
             let (o, _) = wall_contact(st, i, (q, w), (s, inward));
             // the elastic part of the normal force: the dashpot's share
             // answers the wall's own velocity at once (see `Servo`)
-            loads[w] += (o.force - o.ft - o.damp).dot(inward);
+            loads[w].add((o.force - o.ft - o.damp).dot(inward));
         });
     }
     loads

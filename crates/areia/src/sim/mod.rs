@@ -420,13 +420,7 @@ impl<D: Dim> Simulation<D> {
             wall_work_next: self.wall_work_next,
             wall_ref: self.wall_ref.clone(),
             list_time: self.list_time,
-            servo_walls: self
-                .params
-                .walls
-                .iter()
-                .filter(|w| w.servo.is_some())
-                .copied()
-                .collect(),
+            servo_walls: self.servo_walls(),
             contact_count: self.contact_count,
             worst_step: self.worst_step,
             interval_overlap: self.interval_overlap,
@@ -517,12 +511,7 @@ impl<D: Dim> Simulation<D> {
         Self::check_state(&params, &s)?;
         Self::check_walls(&params)?;
         // the servo walls where the run left them
-        let servos = params.walls.iter_mut().filter(|w| w.servo.is_some());
-        for (w, now) in servos.zip(&s.servo_walls) {
-            w.point = now.point;
-            w.velocity = now.velocity;
-            w.servo = now.servo;
-        }
+        Self::restore_servos(&mut params.walls, &s.servo_walls);
         Self::check_materials(&params, &s.particles)?;
         let (search, cell_size) = Self::make_search(&params, &s.particles, s.cell_size)?;
         // the wall candidates as the last build found them, so that a
@@ -576,6 +565,53 @@ impl<D: Dim> Simulation<D> {
         Ok(sim)
     }
 
+    /// Refuses a state whose servo walls are not the parameters' (their
+    /// count, normals and settings) or lie outside the box.
+    pub(crate) fn check_servos(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
+        let bad = |m: String| Err(SetupError::BadState(m));
+        let servos: Vec<_> = params.walls.iter().filter(|w| w.servo.is_some()).collect();
+        if s.servo_walls.len() != servos.len() {
+            return bad(format!(
+                "the state holds {} servo walls, the parameters {}",
+                s.servo_walls.len(),
+                servos.len()
+            ));
+        }
+        for (k, (w, p)) in s.servo_walls.iter().zip(servos).enumerate() {
+            let inside = w.point.within(params.box_min, params.box_max);
+            if let Err(why) = w.check() {
+                return bad(format!("servo wall {k}: {why}"));
+            }
+            if w.servo.is_none() || w.normal != p.normal || !inside {
+                return bad(format!(
+                    "servo wall {k} is not the parameters' wall, or lies outside the box"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Gives the servo walls of `walls` the states `now` (a saved state's:
+    /// point, velocity and servo, in wall order).
+    fn restore_servos(
+        walls: &mut [crate::wall::Wall<D::Vector>],
+        now: &[crate::wall::Wall<D::Vector>],
+    ) {
+        let servos = walls.iter_mut().filter(|w| w.servo.is_some());
+        for (w, now) in servos.zip(now) {
+            w.point = now.point;
+            w.velocity = now.velocity;
+            w.servo = now.servo;
+        }
+    }
+
+    /// The servo walls as they are now, in wall order (what a state
+    /// holds of them).
+    pub(crate) fn servo_walls(&self) -> Vec<crate::wall::Wall<D::Vector>> {
+        let walls = self.params.walls.iter();
+        walls.filter(|w| w.servo.is_some()).copied().collect()
+    }
+
     /// The walls `walls` where the last list build of a saved state
     /// found them: a turning wall as the time of the build (`list_time`)
     /// places it, a translating one at its point then (`wall_ref`), the
@@ -600,25 +636,7 @@ impl<D: Dim> Simulation<D> {
     /// length, index and slot checked (a checkpoint is input).
     fn check_state(params: &SimParams<D>, s: &SimState<D>) -> Result<(), SetupError> {
         let bad = |m: String| Err(SetupError::BadState(m));
-        let servos: Vec<_> = params.walls.iter().filter(|w| w.servo.is_some()).collect();
-        if s.servo_walls.len() != servos.len() {
-            return bad(format!(
-                "the state holds {} servo walls, the parameters {}",
-                s.servo_walls.len(),
-                servos.len()
-            ));
-        }
-        for (k, (w, p)) in s.servo_walls.iter().zip(servos).enumerate() {
-            let inside = w.point.within(params.box_min, params.box_max);
-            if let Err(why) = w.check() {
-                return bad(format!("servo wall {k}: {why}"));
-            }
-            if w.servo.is_none() || w.normal != p.normal || !inside {
-                return bad(format!(
-                    "servo wall {k} is not the parameters' wall, or lies outside the box"
-                ));
-            }
-        }
+        Self::check_servos(params, s)?;
         let p = &s.particles;
         let n = p.len();
         if let Some(why) = p.inconsistency() {
@@ -1186,13 +1204,33 @@ impl<D: Dim> Simulation<D> {
     /// Each servo wall's load at the current state (the sum over its
     /// contacts of the force on the particle along the wall's inward
     /// normal), for the next step's velocity ([`crate::wall::Servo`]).
+    /// A subdomain's are its rank's, which adds up every subdomain's
+    /// ([`crate::domain::Rank`], collectively).
     fn measure_servos(&mut self) {
-        if self.params.walls.iter().all(|w| w.servo.is_none()) {
+        if !self.has_servos() || self.counted.is_some() {
             return;
         }
-        let loads = self.with_contact_state(granular::wall_normal_loads);
+        let loads: Vec<f64> = self.servo_load_sums().iter().map(|s| s.value()).collect();
+        self.set_servo_loads(&loads);
+    }
+
+    /// True when a wall is a servo.
+    pub(crate) fn has_servos(&self) -> bool {
+        self.params.walls.iter().any(|w| w.servo.is_some())
+    }
+
+    /// Each analytic wall's load over this subdomain's own contacts (all
+    /// of them undivided), as exact sums ([`Self::measure_servos`]).
+    pub(crate) fn servo_load_sums(&self) -> Vec<bitrep::SumF64> {
+        let id = &self.particles.id;
+        self.with_contact_state(|st| granular::wall_normal_loads(st, |i| self.counts(id[i])))
+    }
+
+    /// Gives each servo wall its measured load (`loads`, per analytic
+    /// wall) and a pressure's target for the walls' current area.
+    pub(crate) fn set_servo_loads(&mut self, loads: &[f64]) {
         let (lo, hi) = (self.params.box_min, self.params.box_max);
-        for (k, load) in loads.into_iter().enumerate() {
+        for (k, &load) in loads.iter().enumerate() {
             let walls = &self.params.walls;
             // a pressure's target follows the walls' current area
             let target = walls[k].servo.and_then(|s| {
@@ -2006,6 +2044,7 @@ impl<D: Dim> Simulation<D> {
             list_builds: self.list.builds(),
             list_time: self.list_time,
             wall_ref: self.wall_ref.clone(),
+            servo_walls: self.servo_walls(),
             suggested_dt: self.suggested_dt,
             cell_size: self.cell_size,
         }
@@ -2071,6 +2110,7 @@ impl<D: Dim> Simulation<D> {
         self.inserted_energy = c.inserted_energy;
         // the counts are the whole system's, on every subdomain
         self.inserted.clone_from(&s.inserted);
+        Self::restore_servos(&mut self.params.walls, &s.servo_walls);
         self.move_walls(false);
     }
 

@@ -268,6 +268,8 @@ pub(crate) struct CutParts<D: Dim> {
     pub list_builds: u64,
     pub list_time: f64,
     pub wall_ref: Vec<D::Vector>,
+    /// the servo walls as they are now (the same on every subdomain)
+    pub servo_walls: Vec<crate::wall::Wall<D::Vector>>,
     pub suggested_dt: f64,
     pub cell_size: Option<f64>,
 }
@@ -299,7 +301,7 @@ impl<D: Dim> SimState<D> {
             wall_work_next: l.wall_work_next,
             wall_ref: c.wall_ref,
             list_time: c.list_time,
-            servo_walls: Vec::new(),
+            servo_walls: c.servo_walls,
             contact_count: l.contact_count,
             worst_step: Default::default(),
             interval_overlap: l.interval[0],

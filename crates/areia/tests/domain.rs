@@ -358,6 +358,231 @@ fn regulated<D: Dim>(params: &SimParams<D>, particles: &Particles<D>, steps: u64
     assert!(most.iter().all(|&m| m > 0.5), "{most:?}");
 }
 
+/// A rough belt of frozen discs sliding through the periodic faces of a
+/// channel under a frictional bed (tests/rigid.rs), and a cross of frozen
+/// discs turning in a box of grains.
+fn belt() -> String {
+    r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.06]
+periodic = ["x"]
+[time]
+dt = 2e-6
+steps = 5000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.6
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[particles]]
+source = "lattice"
+lattice = "square"
+origin = [0.0, 0.0]
+counts = [20, 1]
+spacing = 0.005
+radius = 0.0025
+density = 2500.0
+mass_model = "sphere"
+frozen = true
+velocity = [2.0, 0.0]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.0055]
+region_max = [0.1, 0.04]
+count = 120
+radius_range = [0.0018, 0.0024]
+density = 2500.0
+mass_model = "sphere"
+seed = 3
+velocity_jitter = 0.3
+"#
+    .to_string()
+}
+
+fn paddle() -> String {
+    let mut pts = Vec::new();
+    for k in -6i32..=6 {
+        pts.push(format!("{{ pos = [{:e}, 0.05] }}", 0.05 + 0.005 * k as f64));
+        if k != 0 {
+            pts.push(format!("{{ pos = [0.05, {:e}] }}", 0.05 + 0.005 * k as f64));
+        }
+    }
+    format!(
+        r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+[time]
+dt = 2e-6
+steps = 5000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.6
+friction = 0.5
+[body_forces]
+gravity = [0.0, -9.81]
+[[walls]]
+kind = "box"
+[[particles]]
+source = "list"
+particles = [{}]
+radius = 0.0025
+density = 2500.0
+mass_model = "sphere"
+frozen = true
+angular_velocity = [30.0]
+axis_point = [0.05, 0.05]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.0]
+region_max = [0.1, 0.017]
+count = 60
+radius_range = [0.0018, 0.0024]
+density = 2500.0
+mass_model = "sphere"
+seed = 3
+velocity_jitter = 0.3
+[[particles]]
+source = "random"
+region_min = [0.0, 0.085]
+region_max = [0.1, 0.098]
+count = 40
+radius_range = [0.0018, 0.0024]
+density = 2500.0
+mass_model = "sphere"
+seed = 4
+velocity = [0.0, -3.0]
+"#,
+        pts.join(", ")
+    )
+}
+
+/// The bodies of the undivided run do work on the grains (they touch).
+fn bodies_work<D: Dim>(params: &SimParams<D>, particles: &Particles<D>, steps: u64) {
+    let mut whole = Simulation::new_by_id(params.clone(), particles.clone()).unwrap();
+    whole.run(steps).unwrap();
+    let w = whole.sample().energies.wall_work;
+    eprintln!("the bodies' work: {w:e} J");
+    assert!(w.abs() > 0.0);
+}
+
+/// 3D (tests/rigid.rs): a rough plate of frozen spheres shaking under
+/// frictional spheres thrown at it, and a bar of frozen spheres turning
+/// about the tilted axis (1, 1, 1) among them.
+fn plate_and_bar() -> String {
+    let bar: Vec<String> = (-3i32..=3)
+        .map(|k| {
+            let s = 0.005 * k as f64 / 3f64.sqrt();
+            format!("{{ pos = [{:e}, {:e}, {:e}] }}", 0.02 + s, 0.02 - s, 0.016)
+        })
+        .collect();
+    format!(
+        r#"
+dimension = 3
+[box]
+min = [0.0, 0.0, 0.0]
+max = [0.04, 0.04, 0.05]
+[time]
+dt = 4e-6
+steps = 3000
+[search]
+skin = 0.0005
+[contact.particle]
+law = "linear"
+k_r = 1e5
+restitution = 0.6
+friction = 0.5
+[body_forces]
+gravity = [0.0, 0.0, -9.81]
+[[walls]]
+kind = "box"
+sides = ["x_min", "x_max", "y_min", "y_max"]
+[[particles]]
+source = "lattice"
+lattice = "cubic"
+origin = [0.0, 0.0, 0.001]
+counts = [8, 8, 1]
+spacing = 0.005
+radius = 0.0025
+density = 2500.0
+frozen = true
+amplitude = [0.0, 0.0, 0.001]
+frequency = 100.0
+[[particles]]
+source = "list"
+particles = [{}]
+radius = 0.002
+density = 2500.0
+frozen = true
+angular_velocity = [30.0, 30.0, 30.0]
+[[particles]]
+source = "random"
+region_min = [0.0, 0.0, 0.021]
+region_max = [0.04, 0.04, 0.045]
+count = 80
+radius_range = [0.0018, 0.0024]
+density = 2500.0
+seed = 7
+velocity = [0.0, 0.0, -1.0]
+velocity_jitter = 0.5
+"#,
+        bar.join(", ")
+    )
+}
+
+#[test]
+fn rigid_bodies_cut_into_subdomains() {
+    // the bodies' frozen particles are placed by the time on every rank
+    // that holds them, cross the planes between subdomains and change
+    // owners at list builds like the grains
+    let s = setup2(&belt());
+    assert!(!s.params.bodies.is_empty());
+    bodies_work(&s.params, &s.particles, 5000);
+    compare(&s.params, &s.particles, &[[2, 1, 1], [3, 2, 1]], 5000);
+    let s = setup2(&paddle());
+    bodies_work(&s.params, &s.particles, 5000);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 5000);
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (2100, 5000));
+    let s = setup3(&plate_and_bar());
+    bodies_work(&s.params, &s.particles, 3000);
+    compare(&s.params, &s.particles, &[[2, 2, 1], [1, 1, 3]], 3000);
+    resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
+    // walls.csv's rows of the turning cross (its force and the motor's
+    // torque, exact sums) and the state files are one process's bytes
+    let text = paddle().replace(
+        "steps = 5000",
+        "steps = 2000\n[output]\nevery = 200\nfiles_every = 1000\nformats = [\"csv\"]",
+    );
+    let root = std::env::temp_dir().join(format!("areia-domain-body-{}", std::process::id()));
+    let one = run_cut(&text, 1, &root);
+    let walls = std::fs::read_to_string(one.join("walls.csv")).unwrap();
+    let rows: Vec<&str> = walls.lines().filter(|l| l.contains(",body,")).collect();
+    assert_eq!(rows.len(), 11, "a body row per diagnostics row:\n{walls}");
+    assert!(
+        rows.iter()
+            .any(|r| !r.contains(",0e0,0e0,0e0,0e0,0e0,0e0,0,")),
+        "the cross is loaded"
+    );
+    for n in [2, 4] {
+        let cut = run_cut(&text, n, &root);
+        for name in ["walls.csv", "state_00001000.csv", "state_00002000.csv"] {
+            let (a, b) = (std::fs::read(one.join(name)), std::fs::read(cut.join(name)));
+            assert!(a.unwrap() == b.unwrap(), "{n} subdomains: {name} differs");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 #[test]
 fn a_spray_escaping_through_the_box() {
     // no walls: the block flies out through the right face and the floor
@@ -936,16 +1161,16 @@ fn what_a_decomposed_run_cannot_do_yet_is_refused_with_a_message() {
             Ok(_) => panic!("ran"),
         }
     };
-    // rigid bodies of frozen particles
-    let belt = scenario(
+    // the O(N²) search (the report's comparison, one process only)
+    let brute = scenario(
         "s1_block2d.toml",
         &[(
-            "[output]",
-            "[[particles]]\nsource = \"lattice\"\norigin = [0.0025, 0.0025]\ncounts = [60, 1]\nspacing = 0.005\nradius = 0.0025\ndensity = 2500.0\nmass_model = \"sphere\"\nfrozen = true\nvelocity = [0.2, 0.0]\n\n[output]",
+            "[body_forces]",
+            "[search]\nmethod = \"brute-force\"\n\n[body_forces]",
         )],
     );
-    let e = refusal(&belt);
-    assert!(e.contains("rigid bodies"), "{e}");
+    let e = refusal(&brute);
+    assert!(e.contains("brute-force search"), "{e}");
     let base = scenario("s1_block2d.toml", &[]);
     // a state a decomposed run wrote does not resume undivided
     let s = setup2(&base);

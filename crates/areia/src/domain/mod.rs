@@ -31,7 +31,7 @@
 //!
 //! Supported: the three integrators (what Euler and the central
 //! difference hold per particle travels with it,
-//! [`Simulation::carried`]), the cell grid, every contact law, analytic
+//! `Simulation::carried`), the cell grid, every contact law, analytic
 //! and frozen-particle walls (at rest or moving), escapes and outlets,
 //! inserters, user body forces, periodic axes (cut or not), and the run
 //! loop with its outputs ([`run_decomposed`]: `mpirun areia run`). Each
@@ -41,7 +41,11 @@
 //! to round-off. Servo walls: their loads are exact sums over the
 //! subdomains' own contacts, merged on every rank after each step
 //! ([`Rank::step`]), so every rank moves them as the undivided run does.
-//! Not yet: rigid bodies. Checkpoints are
+//! Rigid bodies of frozen particles: every rank places the body
+//! particles it holds by the time, as the undivided run does, and they
+//! change owners at list builds like the grains; their loads are exact
+//! sums too ([`Rank::wall_loads`]). Not yet: the brute-force search.
+//! Checkpoints are
 //! cut states ([`Rank::gather_state`], [`Rank::resume`]) that resume on
 //! any number of ranks bit for bit, moving walls included (the
 //! subdomains are built at the time of the last list build).
@@ -456,9 +460,14 @@ impl<V: Vector> Grid<V> {
     }
 }
 
-/// The loads of every wall of a cut system ([`Rank::wall_loads`]), and
-/// the centroid of each wall of frozen particles (by wall index).
-pub type GatheredLoads<V> = (WallLoads<V>, Vec<(u32, V)>);
+/// The loads of every wall of a cut system ([`Rank::wall_loads`]), the
+/// centroid of each wall of frozen particles (by wall index), and each
+/// rigid body's load with its axis point now ([`Simulation::body_loads`]).
+pub type GatheredLoads<V> = (WallLoads<V>, Vec<(u32, V)>, Vec<BodyLoad<V>>);
+
+/// A rigid body's index, load (torque about its axis point) and axis
+/// point now (m).
+pub type BodyLoad<V> = (u32, crate::sim::WallLoad<V>, V);
 
 /// What one subdomain sends another at a list build: particles (every
 /// field), which of them the receiver owns (the others are its ghosts),
@@ -473,7 +482,7 @@ pub struct Parcel<D: Dim> {
     pub owned: Vec<bool>,
     /// The histories of their contacts, by ids.
     pub store: ContactStore<D::Vector>,
-    /// Per particle what its integrator holds ([`Simulation::carried`]):
+    /// Per particle what its integrator holds (`Simulation::carried`):
     /// under Euler the step's displacement and rotation, which the step's
     /// ledger reads after the build, under the central difference also the
     /// previous step's position, velocity and ω; flat, `words` numbers
@@ -690,9 +699,6 @@ impl<D: Dim, C: Comm> Rank<D, C> {
                 "a decomposed run does not support {what} yet"
             )))
         };
-        if !params.bodies.is_empty() {
-            return unsupported("rigid bodies");
-        }
         // the largest radius now or inserted later (as the undivided run's
         // grid takes it)
         let r_max = crate::sim::largest_radius(&params, &particles);
@@ -1018,14 +1024,33 @@ impl<D: Dim, C: Comm> Rank<D, C> {
     /// system, and the centroid of each wall of frozen particles, on rank
     /// 0; collective. The sums are exact, so the undivided run's bits.
     pub fn wall_loads(&self) -> Option<GatheredLoads<D::Vector>> {
-        let got = self.to_root(encode(&self.sim.wall_load_parts()))?;
-        let mut parts = got.iter().map(|b| decode::<crate::sim::WallParts>(b));
-        let mut sum = parts.next().expect("rank 0's");
-        for p in parts {
+        let bodies = !self.sim.params().bodies.is_empty();
+        let mine = (
+            self.sim.wall_load_parts(),
+            bodies.then(|| self.sim.body_load_parts()),
+        );
+        let got = self.to_root(encode(&mine))?;
+        type Parts = (crate::sim::WallParts, Option<crate::sim::WallParts>);
+        let mut parts = got.iter().map(|b| decode::<Parts>(b));
+        let (mut sum, mut body_sum) = parts.next().expect("rank 0's");
+        for (p, b) in parts {
             sum.add(&p);
+            if let (Some(s), Some(b)) = (body_sum.as_mut(), b) {
+                s.add(&b);
+            }
         }
         let centroids = sum.centroids::<D::Vector>();
-        Some((crate::sim::finish_wall_loads(sum), centroids))
+        let time = self.sim.time();
+        let body_loads = match body_sum {
+            Some(b) => self.sim.finish_body_loads(&b),
+            None => Vec::new(),
+        };
+        let body_loads = body_loads.into_iter().map(|(b, l)| {
+            let axis = self.sim.params().bodies[b as usize].axis_at(time);
+            (b, l, axis)
+        });
+        let body_loads = body_loads.collect();
+        Some((crate::sim::finish_wall_loads(sum), centroids, body_loads))
     }
 
     /// The stress and solid fraction in slabs across the box

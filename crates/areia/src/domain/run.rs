@@ -24,8 +24,8 @@
 //! User-defined body forces ([`Setup::add_body_force`]) act in every
 //! subdomain ([`Rank::add_body_force`]).
 //!
-//! Not yet: what [`Rank::with_balance`] refuses (rigid bodies); a
-//! scenario asking for them is refused with a message.
+//! Not yet: what [`Rank::with_balance`] refuses (the brute-force
+//! search); a scenario asking for it is refused with a message.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -101,6 +101,7 @@ pub fn run_decomposed<D: Dim, C: Comm>(
     let r = files_out.start(start_step, tally.as_ref());
     failed(&rank, r)?;
     let has_walls = !params.walls.is_empty()
+        || !params.bodies.is_empty()
         || rank
             .sim
             .particles
@@ -457,7 +458,7 @@ impl<'a, D: Dim> FilesOut<'a, D> {
         if let Some(d) = self.diag.as_mut() {
             d.write(s).map_err(at(Path::new("diagnostics.csv")))?;
         }
-        if let Some((loads, centroids)) = walls {
+        if let Some((loads, centroids, bodies)) = walls {
             if self.walls_csv.is_none() {
                 let mut f = BufWriter::new(File::create(dir.join("walls.csv"))?);
                 writeln!(f, "{WALLS_HEADER}")?;
@@ -470,7 +471,7 @@ impl<'a, D: Dim> FilesOut<'a, D> {
                 &self.params.walls,
                 loads,
                 centroids,
-                &[],
+                bodies,
             )
             .map_err(at(Path::new("walls.csv")))?;
         }

@@ -1979,6 +1979,13 @@ impl WallParts {
         self.centroids.sort_by_key(|e| e.0);
     }
 
+    /// The load of frozen wall `g` (torque about the origin), `None`
+    /// when nothing touches it.
+    pub fn group<V: Vector>(&self, g: u32) -> Option<WallLoad<V>> {
+        let e = self.groups.iter().find(|e| e.0 == g)?;
+        Some(e.1.value())
+    }
+
     /// Each frozen wall's centroid (m), by wall index.
     pub fn centroids<V: Vector>(&self) -> Vec<(u32, V)> {
         self.centroids
@@ -2004,11 +2011,7 @@ pub(crate) fn finish_wall_loads<V: Vector>(parts: WallParts) -> WallLoads<V> {
     };
     let mut out = Vec::with_capacity(parts.centroids.len());
     for (g, c) in parts.centroids::<V>() {
-        let mut l = parts
-            .groups
-            .iter()
-            .find(|e| e.0 == g)
-            .map_or(zero, |e| e.1.value());
+        let mut l = parts.group(g).unwrap_or(zero);
         l.torque -= c.cross(l.force);
         out.push((g, l));
     }

@@ -872,25 +872,39 @@ impl<D: Dim> Simulation<D> {
         if self.params.bodies.is_empty() {
             return Vec::new();
         }
-        let (_, groups) =
-            self.with_contact_state(|st| granular::wall_loads(st, &self.particles.body));
-        // the torques came about each body's centroid c: T_a = T_c + (c - a) x F
-        let p = &self.particles;
-        groups
-            .into_iter()
-            .map(|(b, mut l)| {
-                let (mut sum, mut n) = (D::Vector::ZERO, 0.0);
-                for (i, &k) in p.body.iter().enumerate() {
-                    if k == b {
-                        sum += p.pos[i];
-                        n += 1.0;
-                    }
-                }
-                let axis = self.params.bodies[b as usize].axis_at(self.time);
-                l.torque += (sum * (1.0 / n) - axis).cross(l.force);
-                (b, l)
-            })
-            .collect()
+        self.finish_body_loads(&self.body_load_parts())
+    }
+
+    /// The exact sums [`Self::body_loads`] is made of, over this
+    /// subdomain's own contacts and body particles (all undivided): the
+    /// bodies' loads with torques about the origin.
+    pub(crate) fn body_load_parts(&self) -> granular::WallParts {
+        let id = &self.particles.id;
+        self.with_contact_state(|st| {
+            granular::wall_load_parts(st, &self.particles.body, |i| self.counts(id[i]))
+        })
+    }
+
+    /// [`Self::body_loads`] from its parts (of every subdomain, merged):
+    /// each body listed that has particles, its torque about its axis
+    /// point `a` now, `T_a = T_0 − a × F`.
+    pub(crate) fn finish_body_loads(
+        &self,
+        parts: &granular::WallParts,
+    ) -> Vec<(u32, WallLoad<D::Vector>)> {
+        let zero = WallLoad {
+            force: D::Vector::ZERO,
+            torque: D::Angular::ZERO,
+            contacts: 0,
+        };
+        let bodies = parts.centroids::<D::Vector>();
+        let out = bodies.into_iter().map(|(b, _)| {
+            let mut l = parts.group(b).unwrap_or(zero);
+            let axis = self.params.bodies[b as usize].axis_at(self.time);
+            l.torque -= axis.cross(l.force);
+            (b, l)
+        });
+        out.collect()
     }
 
     /// Every touching contact at the current state, evaluated as

@@ -211,45 +211,40 @@ fn a_skin_and_walls_of_frozen_particles() {
     compare(&s.params, &s.particles, &[[2, 2, 1], [4, 1, 1]], 2000);
 }
 
-#[test]
-fn the_euler_integrator_cut_into_subdomains() {
-    // the frozen-wall drop and the frictional chute stepped by explicit
-    // Euler, whose ledger reads each particle's displacement and rotation
-    // of the step after the list build that moved it between subdomains
+/// The frozen-wall drop and the frictional chute (Δt = 5e-5) stepped by
+/// `integrator` ("euler" or "central-difference"), on two grids each.
+fn integrator_cut(integrator: &str, want: Integrator) {
+    let line = format!("[time]\nintegrator = \"{integrator}\"");
     let mut edits = FROZEN_WALL_DROP.to_vec();
-    edits.push(("[time]", "[time]\nintegrator = \"euler\""));
+    edits.push(("[time]", &line));
     let s = setup2(&scenario("s1_block2d.toml", &edits));
-    assert_eq!(s.params.integrator, Integrator::Euler);
+    assert_eq!(s.params.integrator, want);
     compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2000);
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/domain_chute3d.toml"),
     )
     .unwrap()
-    .replace("[time]", "[time]\nintegrator = \"euler\"")
+    .replace("[time]", &line)
     .replace("dt = 1e-4", "dt = 5e-5");
     let s = setup3(&text);
+    assert_eq!(s.params.integrator, want);
     compare(&s.params, &s.particles, &[[2, 1, 1], [2, 1, 2]], 3000);
 }
 
 #[test]
+fn the_euler_integrator_cut_into_subdomains() {
+    // explicit Euler's ledger reads each particle's displacement and
+    // rotation of the step after the list build that moved it between
+    // subdomains: they travel with it
+    integrator_cut("euler", Integrator::Euler);
+}
+
+#[test]
 fn the_central_difference_cut_into_subdomains() {
-    // the same under the report's two-step central difference, whose
-    // previous positions, velocities and ω (and rotation of the step)
-    // travel with the particles and are stepped on the ghosts
-    let mut edits = FROZEN_WALL_DROP.to_vec();
-    edits.push(("[time]", "[time]\nintegrator = \"central-difference\""));
-    let s = setup2(&scenario("s1_block2d.toml", &edits));
-    assert_eq!(s.params.integrator, Integrator::CentralDifference);
-    compare(&s.params, &s.particles, &[[2, 2, 1], [3, 1, 1]], 2000);
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/domain_chute3d.toml"),
-    )
-    .unwrap()
-    .replace("[time]", "[time]\nintegrator = \"central-difference\"")
-    .replace("dt = 1e-4", "dt = 5e-5");
-    let s = setup3(&text);
-    assert_eq!(s.params.integrator, Integrator::CentralDifference);
-    compare(&s.params, &s.particles, &[[2, 1, 1], [2, 1, 2]], 3000);
+    // the report's two-step central difference: its previous positions,
+    // velocities and ω (and rotation of the step) travel with the
+    // particles, and the ghosts step themselves from their owners' state
+    integrator_cut("central-difference", Integrator::CentralDifference);
 }
 
 /// A true triaxial cell (tests/servo.rs) closing fast: three servo walls
@@ -359,8 +354,7 @@ fn regulated<D: Dim>(params: &SimParams<D>, particles: &Particles<D>, steps: u64
 }
 
 /// A rough belt of frozen discs sliding through the periodic faces of a
-/// channel under a frictional bed (tests/rigid.rs), and a cross of frozen
-/// discs turning in a box of grains.
+/// channel under a frictional bed (tests/rigid.rs).
 fn belt() -> String {
     r#"
 dimension = 2
@@ -405,66 +399,15 @@ velocity_jitter = 0.3
     .to_string()
 }
 
+/// A cross of frozen discs turning in a box of grains, grains thrown at
+/// it: .ci/run's, at a coarser step.
 fn paddle() -> String {
-    let mut pts = Vec::new();
-    for k in -6i32..=6 {
-        pts.push(format!("{{ pos = [{:e}, 0.05] }}", 0.05 + 0.005 * k as f64));
-        if k != 0 {
-            pts.push(format!("{{ pos = [0.05, {:e}] }}", 0.05 + 0.005 * k as f64));
-        }
-    }
-    format!(
-        r#"
-dimension = 2
-[box]
-min = [0.0, 0.0]
-max = [0.1, 0.1]
-[time]
-dt = 2e-6
-steps = 5000
-[search]
-skin = 0.0005
-[contact.particle]
-law = "linear"
-k_r = 1e5
-restitution = 0.6
-friction = 0.5
-[body_forces]
-gravity = [0.0, -9.81]
-[[walls]]
-kind = "box"
-[[particles]]
-source = "list"
-particles = [{}]
-radius = 0.0025
-density = 2500.0
-mass_model = "sphere"
-frozen = true
-angular_velocity = [30.0]
-axis_point = [0.05, 0.05]
-[[particles]]
-source = "random"
-region_min = [0.0, 0.0]
-region_max = [0.1, 0.017]
-count = 60
-radius_range = [0.0018, 0.0024]
-density = 2500.0
-mass_model = "sphere"
-seed = 3
-velocity_jitter = 0.3
-[[particles]]
-source = "random"
-region_min = [0.0, 0.085]
-region_max = [0.1, 0.098]
-count = 40
-radius_range = [0.0018, 0.0024]
-density = 2500.0
-mass_model = "sphere"
-seed = 4
-velocity = [0.0, -3.0]
-"#,
-        pts.join(", ")
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/domain_paddle2d.toml"),
     )
+    .unwrap()
+    .replace("dt = 7e-7", "dt = 2e-6")
+    .replace("steps = 9000", "steps = 5000")
 }
 
 /// The bodies of the undivided run do work on the grains (they touch).
@@ -559,10 +502,10 @@ fn rigid_bodies_cut_into_subdomains() {
     resume_across(&s.params, &s.particles, 2, &[3, 1], (1300, 3000));
     // walls.csv's rows of the turning cross (its force and the motor's
     // torque, exact sums) and the state files are one process's bytes
-    let text = paddle().replace(
-        "steps = 5000",
-        "steps = 2000\n[output]\nevery = 200\nfiles_every = 1000\nformats = [\"csv\"]",
-    );
+    let text = paddle()
+        .replace("steps = 5000", "steps = 2000")
+        .replace("files_every = 3000", "files_every = 1000")
+        .replace("\nevery = 300", "\nevery = 200");
     let root = std::env::temp_dir().join(format!("areia-domain-body-{}", std::process::id()));
     let one = run_cut(&text, 1, &root);
     let walls = std::fs::read_to_string(one.join("walls.csv")).unwrap();
@@ -575,7 +518,8 @@ fn rigid_bodies_cut_into_subdomains() {
     );
     for n in [2, 4] {
         let cut = run_cut(&text, n, &root);
-        for name in ["walls.csv", "state_00001000.csv", "state_00002000.csv"] {
+        let names = ["walls.csv", "state_00001000.csv", "contacts_00002000.vtp"];
+        for name in names {
             let (a, b) = (std::fs::read(one.join(name)), std::fs::read(cut.join(name)));
             assert!(a.unwrap() == b.unwrap(), "{n} subdomains: {name} differs");
         }

@@ -1233,18 +1233,30 @@ impl<D: Dim> Simulation<D> {
         self.params.walls.iter().any(|w| w.servo.is_some())
     }
 
-    /// Each analytic wall's load over this subdomain's own contacts (all
-    /// of them undivided), as exact sums ([`Self::measure_servos`]).
+    /// Each servo wall's load (in wall order) over this subdomain's own
+    /// contacts (all of them undivided), as exact sums
+    /// ([`Self::measure_servos`]).
     pub(crate) fn servo_load_sums(&self) -> Vec<bitrep::SumF64> {
         let id = &self.particles.id;
-        self.with_contact_state(|st| granular::wall_normal_loads(st, |i| self.counts(id[i])))
+        let all =
+            self.with_contact_state(|st| granular::wall_normal_loads(st, |i| self.counts(id[i])));
+        let walls = &self.params.walls;
+        let servo = all
+            .into_iter()
+            .zip(walls)
+            .filter(|(_, w)| w.servo.is_some());
+        servo.map(|(s, _)| s).collect()
     }
 
-    /// Gives each servo wall its measured load (`loads`, per analytic
-    /// wall) and a pressure's target for the walls' current area.
+    /// Gives each servo wall its measured load (`loads`, per servo wall in
+    /// wall order) and a pressure's target for the walls' current area.
     pub(crate) fn set_servo_loads(&mut self, loads: &[f64]) {
         let (lo, hi) = (self.params.box_min, self.params.box_max);
-        for (k, &load) in loads.iter().enumerate() {
+        let servos: Vec<usize> = (self.params.walls.iter().enumerate())
+            .filter(|(_, w)| w.servo.is_some())
+            .map(|(k, _)| k)
+            .collect();
+        for (k, &load) in servos.into_iter().zip(loads) {
             let walls = &self.params.walls;
             // a pressure's target follows the walls' current area
             let target = walls[k].servo.and_then(|s| {

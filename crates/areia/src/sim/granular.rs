@@ -1574,24 +1574,29 @@ pub struct WallLoad<V: Vector> {
 /// along the wall's inward normal (positive when the particles push the
 /// wall outwards; the dashpot's share left out), evaluated as
 /// [`contacts`] evaluates them, over the particles whose slot passes
-/// `own`. Exact sums ([`SumF64`]), so that the subdomains of a cut system
+/// `own`, of the walls numbered in `walls` (in that order). Exact sums
+/// ([`SumF64`]), so that the subdomains of a cut system
 /// add up to the whole system's bits. One pass over the particles with
 /// wall candidates only.
 pub(super) fn wall_normal_loads<V: Vector>(
     st: &ContactState<'_, V>,
     own: impl Fn(usize) -> bool,
+    walls: &[usize],
 ) -> Vec<SumF64> {
-    let mut loads = vec![SumF64::new(); st.walls.len()];
+    let mut loads = vec![SumF64::new(); walls.len()];
     for i in st.list.wall_particles() {
         let i = *i as usize;
         if !own(i) {
             continue;
         }
         wall_touches(st, i, |q, w, s, inward| {
+            let Some(k) = walls.iter().position(|&x| x == w) else {
+                return;
+            };
             let (o, _) = wall_contact(st, i, (q, w), (s, inward));
             // the elastic part of the normal force: the dashpot's share
             // answers the wall's own velocity at once (see `Servo`)
-            loads[w].add((o.force - o.ft - o.damp).dot(inward));
+            loads[k].add((o.force - o.ft - o.damp).dot(inward));
         });
     }
     loads

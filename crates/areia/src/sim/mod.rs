@@ -1238,14 +1238,14 @@ impl<D: Dim> Simulation<D> {
     /// ([`Self::measure_servos`]).
     pub(crate) fn servo_load_sums(&self) -> Vec<bitrep::SumF64> {
         let id = &self.particles.id;
-        let all =
-            self.with_contact_state(|st| granular::wall_normal_loads(st, |i| self.counts(id[i])));
-        let walls = &self.params.walls;
-        let servo = all
-            .into_iter()
-            .zip(walls)
-            .filter(|(_, w)| w.servo.is_some());
-        servo.map(|(s, _)| s).collect()
+        let walls = self.params.walls.iter().enumerate();
+        let servo: Vec<usize> = walls
+            .filter(|(_, w)| w.servo.is_some())
+            .map(|(k, _)| k)
+            .collect();
+        self.with_contact_state(|st| {
+            granular::wall_normal_loads(st, |i| self.counts(id[i]), &servo)
+        })
     }
 
     /// Gives each servo wall its measured load (`loads`, per servo wall in

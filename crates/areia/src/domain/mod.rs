@@ -1166,7 +1166,7 @@ impl<D: Dim, C: Comm> Rank<D, C> {
         let mut part = Particles::new();
         let mut ref_pos = Vec::with_capacity(mine.len());
         // the central difference's previous step (the same on every rank)
-        let carry = self.sim.carried().is_some();
+        let carry = self.sim.carries();
         let mut carried = Vec::new();
         for &(_, i) in &mine {
             part.push_from(p, i);

@@ -1238,25 +1238,26 @@ impl<D: Dim> Simulation<D> {
     /// ([`Self::measure_servos`]).
     pub(crate) fn servo_load_sums(&self) -> Vec<bitrep::SumF64> {
         let id = &self.particles.id;
-        let walls = self.params.walls.iter().enumerate();
-        let servo: Vec<usize> = walls
-            .filter(|(_, w)| w.servo.is_some())
-            .map(|(k, _)| k)
-            .collect();
+        let servo = self.servo_indices();
         self.with_contact_state(|st| {
             granular::wall_normal_loads(st, |i| self.counts(id[i]), &servo)
         })
+    }
+
+    /// The indices of the servo walls in [`SimParams::walls`], in order.
+    fn servo_indices(&self) -> Vec<usize> {
+        let walls = self.params.walls.iter().enumerate();
+        walls
+            .filter(|(_, w)| w.servo.is_some())
+            .map(|(k, _)| k)
+            .collect()
     }
 
     /// Gives each servo wall its measured load (`loads`, per servo wall in
     /// wall order) and a pressure's target for the walls' current area.
     pub(crate) fn set_servo_loads(&mut self, loads: &[f64]) {
         let (lo, hi) = (self.params.box_min, self.params.box_max);
-        let servos: Vec<usize> = (self.params.walls.iter().enumerate())
-            .filter(|(_, w)| w.servo.is_some())
-            .map(|(k, _)| k)
-            .collect();
-        for (k, &load) in servos.into_iter().zip(loads) {
+        for (k, &load) in self.servo_indices().into_iter().zip(loads) {
             let walls = &self.params.walls;
             // a pressure's target follows the walls' current area
             let target = walls[k].servo.and_then(|s| {
@@ -1913,16 +1914,23 @@ impl<D: Dim> Simulation<D> {
     /// central difference before its first step (a velocity-Verlet step)
     /// holds nothing.
     pub(crate) fn carried(&self) -> Option<Vec<f64>> {
-        let cd = self.params.integrator == Integrator::CentralDifference;
-        let n = self.particles.len();
-        if self.carried_words() == 0 || (cd && self.aux.x_prev.len() != n) {
+        if !self.carries() {
             return None;
         }
+        let n = self.particles.len();
         let mut out = Vec::with_capacity(n * self.carried_words());
         for i in 0..n {
             self.push_carried(&self.aux, i, &mut out);
         }
         Some(out)
+    }
+
+    /// True when [`Self::carried`] is `Some`: the integrator holds
+    /// something per slot (Euler; the central difference once started).
+    pub(crate) fn carries(&self) -> bool {
+        let cd = self.params.integrator == Integrator::CentralDifference;
+        let started = self.aux.x_prev.len() == self.particles.len();
+        self.carried_words() > 0 && (!cd || started)
     }
 
     /// Appends slot `i`'s [`Self::carried`] numbers in `a` (this

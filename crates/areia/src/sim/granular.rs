@@ -43,6 +43,8 @@ pub(super) trait MotionAccess<V: Vector> {
     /// Number of particles read (the per-particle arrays are cut to it,
     /// so that one bounds check on an index covers all of them).
     fn len(&self) -> usize;
+    /// The half-step velocities and angular velocities read (`len` each).
+    fn read(&self) -> (&[V], &[V::Angular]);
 }
 
 /// One range: velocities updated in place.
@@ -70,6 +72,10 @@ impl<V: Vector> MotionAccess<V> for InPlace<'_, V> {
     #[inline(always)]
     fn len(&self) -> usize {
         self.v.len()
+    }
+    #[inline(always)]
+    fn read(&self) -> (&[V], &[V::Angular]) {
+        (self.v, self.w)
     }
 }
 
@@ -104,6 +110,10 @@ impl<V: Vector> MotionAccess<V> for Split<'_, V> {
     #[inline(always)]
     fn len(&self) -> usize {
         self.rv.len()
+    }
+    #[inline(always)]
+    fn read(&self) -> (&[V], &[V::Angular]) {
+        (self.rv, self.rw)
     }
 }
 
@@ -454,12 +464,22 @@ impl Compiled {
     }
 }
 
+impl Compiled {
+    /// Some dashpot of the law goes with `√(k m*)` (the normal one's
+    /// `kvs` or the tangential one's `cts`): the loops compiled with
+    /// `ROOT = false` leave those terms out.
+    fn has_roots(&self) -> bool {
+        self.kvs != 0.0 || self.cts > 0.0
+    }
+}
+
 /// The normal force of law `c` in shape `SHAPE` at overlap `xi` and
 /// approach speed `xi_dot`: `(f_n, f_el, elastic energy, √(R* ξ))`, the
 /// last only for Hertz (0 otherwise). `f_n = −(k_v ξ^α ξ̇ + k_r ξ^β)`,
-/// capped by the law; `f_el` its spring part.
+/// capped by the law; `f_el` its spring part. `ROOT = false`: no law of
+/// the pass has a dashpot `∝ √(k_r m*)` ([`Compiled::has_roots`]).
 #[inline(always)]
-fn normal_force<const SHAPE: u8>(
+fn normal_force<const SHAPE: u8, const ROOT: bool>(
     c: &Compiled,
     xi: f64,
     xi_dot: f64,
@@ -470,7 +490,7 @@ fn normal_force<const SHAPE: u8>(
         SHAPE_LINEAR => {
             let k_r = c.k;
             let mut k_v = c.kv0 + c.kvm * m_eff;
-            if c.kvs != 0.0 {
+            if ROOT && c.kvs != 0.0 {
                 k_v += c.kvs * (k_r * m_eff).sqrt();
             }
             let f_el = -k_r * xi;
@@ -485,14 +505,14 @@ fn normal_force<const SHAPE: u8>(
             let sr = (r_eff * xi).sqrt();
             let f_el = -c.k * xi * sr;
             // the dashpot's k_v ξ^α
-            let kv_xa = if c.root_damped {
+            let kv_xa = if ROOT && c.root_damped {
                 // k_v ξ^{1/4} = c √(k √R* m*) ξ^{1/4} = c √(k m* √(R* ξ)):
                 // one square root instead of three
                 c.kvs * (c.k * m_eff * sr).sqrt()
             } else {
                 let k_r = c.k * r_eff.sqrt();
                 let mut k_v = c.kv0 + c.kvm * m_eff;
-                if c.kvs != 0.0 {
+                if ROOT && c.kvs != 0.0 {
                     k_v += c.kvs * (k_r * m_eff).sqrt();
                 }
                 let xa = if c.quarter { xi.sqrt().sqrt() } else { 1.0 };
@@ -526,10 +546,10 @@ struct Tangential<V> {
 /// of body 1 to 2 at the contact point (with spins `w`), the spring
 /// `spring` advanced by it over `dt` and turned into the tangent plane,
 /// the force `−(k_t s + c_t v_t)` capped at `μ|f_n|` by the LAMMPS or the
-/// LIGGGHTS rule.
+/// LIGGGHTS rule. `ROOT` as in [`normal_force`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn tangential<V: Vector, const SHAPE: u8>(
+fn tangential<V: Vector, const SHAPE: u8, const ROOT: bool>(
     c: &Compiled,
     n: V,
     (xi, xi_dot, f_n): (f64, f64, f64),
@@ -554,7 +574,7 @@ fn tangential<V: Vector, const SHAPE: u8>(
         c.kt
     };
     let c_t = c.ctm * m_eff
-        + if c.cts > 0.0 {
+        + if ROOT && c.cts > 0.0 {
             c.cts * (k_t * m_eff).sqrt()
         } else {
             0.0
@@ -619,7 +639,7 @@ fn contact<V: Vector, const SHAPE: u8>(
 ) -> Out<V> {
     let vrel = vi - vj;
     let xi_dot = vrel.dot(n);
-    let (f_n, f_el, elastic, sr) = normal_force::<SHAPE>(c, xi, xi_dot, m_eff, r_eff);
+    let (f_n, f_el, elastic, sr) = normal_force::<SHAPE, true>(c, xi, xi_dot, m_eff, r_eff);
     let fn_abs = f_n.abs();
     let mut out = Out {
         force: n * f_n,
@@ -636,7 +656,7 @@ fn contact<V: Vector, const SHAPE: u8>(
         overlap: xi,
     };
     if c.tan {
-        let t = tangential::<V, SHAPE>(
+        let t = tangential::<V, SHAPE, true>(
             c,
             n,
             (xi, xi_dot, f_n),
@@ -915,12 +935,13 @@ impl<V: Vector> Granular<'_, V> {
                 if !s.roll && !s.general {
                     let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
                     let mut none = Tally::default();
-                    s.lean::<A, H, SHAPE, true>(
+                    s.lean::<A, H, SHAPE, true, true>(
                         k as usize,
                         a,
                         j,
                         (lo, hi),
                         mot,
+                        list.images(),
                         hist,
                         acc,
                         &mut none,
@@ -948,7 +969,17 @@ impl<V: Vector> Granular<'_, V> {
                     if !s.roll && !s.general {
                         let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
                         let mut none = Tally::default();
-                        s.lean::<A, H, SHAPE, true>(k, a, j, (lo, hi), mot, hist, acc, &mut none);
+                        s.lean::<A, H, SHAPE, true, true>(
+                            k,
+                            a,
+                            j,
+                            (lo, hi),
+                            mot,
+                            list.images(),
+                            hist,
+                            acc,
+                            &mut none,
+                        );
                         continue;
                     }
                     let mut h = s.hist_get(hist, k);
@@ -994,43 +1025,43 @@ impl<V: Vector> Granular<'_, V> {
                 unsafe { std::hint::assert_unchecked(seg < stop && stop <= nr) };
                 let mut tl = Tally::default();
                 let (k0, k1) = (offsets[seg] as usize, offsets[stop] as usize);
-                for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
-                    let (i, j) = (i as usize, j as usize);
-                    if !s.roll && !s.general {
-                        let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
-                        s.lean::<A, H, SHAPE, false>(k, i, j, (lo, hi), mot, hist, acc, &mut tl);
-                        continue;
-                    }
-                    let mut h = s.hist_get(hist, k);
-                    let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
+                if !s.roll && !s.general {
+                    let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+                    s.lean_pairs::<A, H, SHAPE>((k0, k1), (lo, hi), mot, hist, acc, &mut tl);
+                } else {
+                    for (k, &[i, j]) in (k0..k1).zip(&pairs[k0..k1]) {
+                        let (i, j) = (i as usize, j as usize);
+                        let mut h = s.hist_get(hist, k);
+                        let Some(o) = s.pair::<A, SHAPE>(k, i, j, mot, &mut h) else {
+                            if s.update {
+                                let kept = if s.keep_open { h } else { History::default() };
+                                s.hist_put(hist, k, kept);
+                            }
+                            continue;
+                        };
                         if s.update {
-                            let kept = if s.keep_open { h } else { History::default() };
-                            s.hist_put(hist, k, kept);
+                            s.hist_put(hist, k, h);
                         }
-                        continue;
-                    };
-                    if s.update {
-                        s.hist_put(hist, k, h);
-                    }
-                    let q = i - lo;
-                    f[q] += o.force;
-                    t[q] += o.ti;
-                    fd[q] += o.damp;
-                    ft[q] += o.ft;
-                    if s.roll {
-                        tt[q] += o.tti;
-                    }
-                    if j < hi {
-                        let q = j - lo;
-                        f[q] -= o.force;
-                        t[q] += o.tj;
-                        fd[q] -= o.damp;
-                        ft[q] -= o.ft;
+                        let q = i - lo;
+                        f[q] += o.force;
+                        t[q] += o.ti;
+                        fd[q] += o.damp;
+                        ft[q] += o.ft;
                         if s.roll {
-                            tt[q] += o.ttj;
+                            tt[q] += o.tti;
                         }
+                        if j < hi {
+                            let q = j - lo;
+                            f[q] -= o.force;
+                            t[q] += o.tj;
+                            fd[q] -= o.damp;
+                            ft[q] -= o.ft;
+                            if s.roll {
+                                tt[q] += o.ttj;
+                            }
+                        }
+                        s.tally_pair(&mut tl, i, j, &o);
                     }
-                    s.tally_pair(&mut tl, i, j, &o);
                 }
                 for li in seg..stop {
                     let i = lo + li;
@@ -1357,6 +1388,151 @@ impl<V: Vector> Granular<'_, V> {
         }
     }
 
+    /// The pairs `k0..k1` of a block through [`Self::lean`], in a
+    /// function of their own (compiled for AVX2 where the CPU has it and
+    /// [`Self::avx2`] asks for it, as [`Self::range`]): the loop then has
+    /// the registers to itself instead of sharing them with the rest of
+    /// the pass (the flags, slices and law it reads stay in registers
+    /// rather than being reloaded from the stack at every pair).
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(always)]
+    fn lean_pairs<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8>(
+        &self,
+        ks: (usize, usize),
+        range: (usize, usize),
+        mot: &A,
+        hist: &mut H,
+        (f, t, fd, ft): (&mut [V], &mut [V::Angular], &mut [V], &mut [V]),
+        tl: &mut Tally,
+    ) {
+        // a law with a dashpot `∝ √(k m*)` (normal or tangential): else
+        // the loop is compiled without those terms, which would otherwise
+        // be computed and thrown away at every contact (LLVM turns the
+        // test into a select, keeping a square root on the contact's
+        // critical path)
+        let roots = self.laws.iter().any(Compiled::has_roots);
+        let (v, w) = mot.read();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 && crate::simd::avx2() {
+            // SAFETY: the CPU has AVX2 (`crate::simd::avx2` detected it)
+            return unsafe {
+                if roots {
+                    self.lean_pairs_avx2::<H, SHAPE, true>(
+                        ks,
+                        range,
+                        (v, w),
+                        hist,
+                        f,
+                        t,
+                        fd,
+                        ft,
+                        tl,
+                    )
+                } else {
+                    self.lean_pairs_avx2::<H, SHAPE, false>(
+                        ks,
+                        range,
+                        (v, w),
+                        hist,
+                        f,
+                        t,
+                        fd,
+                        ft,
+                        tl,
+                    )
+                }
+            };
+        }
+        if roots {
+            self.lean_pairs_base::<H, SHAPE, true>(ks, range, (v, w), hist, f, t, fd, ft, tl)
+        } else {
+            self.lean_pairs_base::<H, SHAPE, false>(ks, range, (v, w), hist, f, t, fd, ft, tl)
+        }
+    }
+
+    /// [`Self::lean_pairs`] for the baseline CPU (the accumulators apart,
+    /// so that the compiler knows they alias nothing else).
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(never)]
+    fn lean_pairs_base<H: HistAccess<V>, const SHAPE: u8, const ROOT: bool>(
+        &self,
+        ks: (usize, usize),
+        range: (usize, usize),
+        vw: (&[V], &[V::Angular]),
+        hist: &mut H,
+        f: &mut [V],
+        t: &mut [V::Angular],
+        fd: &mut [V],
+        ft: &mut [V],
+        tl: &mut Tally,
+    ) {
+        self.lean_pairs_body::<H, SHAPE, ROOT>(ks, range, vw, hist, (f, t, fd, ft), tl)
+    }
+
+    /// [`Self::lean_pairs`] compiled with AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(never)]
+    fn lean_pairs_avx2<H: HistAccess<V>, const SHAPE: u8, const ROOT: bool>(
+        &self,
+        ks: (usize, usize),
+        range: (usize, usize),
+        vw: (&[V], &[V::Angular]),
+        hist: &mut H,
+        f: &mut [V],
+        t: &mut [V::Angular],
+        fd: &mut [V],
+        ft: &mut [V],
+        tl: &mut Tally,
+    ) {
+        self.lean_pairs_body::<H, SHAPE, ROOT>(ks, range, vw, hist, (f, t, fd, ft), tl)
+    }
+
+    /// The loop of [`Self::lean_pairs`], with the per-particle arrays cut
+    /// to one length, and the accumulators to another (one bounds check
+    /// on an index covers each group), and the list's image codes taken
+    /// out of the list once.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[inline(always)]
+    fn lean_pairs_body<H: HistAccess<V>, const SHAPE: u8, const ROOT: bool>(
+        &self,
+        (k0, k1): (usize, usize),
+        range: (usize, usize),
+        (v, w): (&[V], &[V::Angular]),
+        hist: &mut H,
+        (f, t, fd, ft): (&mut [V], &mut [V::Angular], &mut [V], &mut [V]),
+        tl: &mut Tally,
+    ) {
+        let n_all = v.len();
+        let this = Granular {
+            pos: &self.pos[..n_all],
+            radius: &self.radius[..n_all],
+            inv_mass: &self.inv_mass[..n_all],
+            ..*self
+        };
+        let mot = Split {
+            rv: v,
+            rw: &w[..n_all],
+            ov: &mut [],
+            ow: &mut [],
+            lo: 0,
+        };
+        let nr = f.len();
+        let (t, fd, ft) = (&mut t[..nr], &mut fd[..nr], &mut ft[..nr]);
+        let images = self.list.images();
+        let pairs = &self.list.pairs()[k0..k1];
+        let mut local = *tl;
+        for (k, &[i, j]) in (k0..k1).zip(pairs) {
+            let (i, j) = (i as usize, j as usize);
+            let acc = (&mut *f, &mut *t, &mut *fd, &mut *ft);
+            this.lean::<Split<'_, V>, H, SHAPE, false, ROOT>(
+                k, i, j, range, &mot, images, hist, acc, &mut local,
+            );
+        }
+        *tl = local;
+    }
+
     /// Pair `k` = `(i, j)` of a block, for laws without rolling or
     /// twisting: [`contact`]'s arithmetic in the same order, scattered to
     /// the range's accumulators (`j` only when `j < hi`) and tallied, with
@@ -1365,18 +1541,24 @@ impl<V: Vector> Granular<'_, V> {
     /// range's to write and the tally its to count.
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
     #[inline(always)]
-    fn lean<A: MotionAccess<V>, H: HistAccess<V>, const SHAPE: u8, const INCOMING: bool>(
+    fn lean<
+        A: MotionAccess<V>,
+        H: HistAccess<V>,
+        const SHAPE: u8,
+        const INCOMING: bool,
+        const ROOT: bool,
+    >(
         &self,
         k: usize,
         i: usize,
         j: usize,
         (lo, hi): (usize, usize),
         mot: &A,
+        images: &[u8],
         hist: &mut H,
         (f, t, fd, ft): (&mut [V], &mut [V::Angular], &mut [V], &mut [V]),
         tl: &mut Tally,
     ) {
-        let images = self.list.images();
         let mut xj = self.pos[j];
         if !images.is_empty() {
             let c = images[k];
@@ -1408,13 +1590,13 @@ impl<V: Vector> Granular<'_, V> {
         let vrel = mot.v(i) - mot.v(j);
         let xi_dot = vrel.dot(n);
         let r_eff = ri * rj / rsum;
-        let (f_n, f_el, elastic, sr) = normal_force::<SHAPE>(c, xi, xi_dot, m_eff, r_eff);
+        let (f_n, f_el, elastic, sr) = normal_force::<SHAPE, ROOT>(c, xi, xi_dot, m_eff, r_eff);
         let mut force = n * f_n;
         let damp = n * (f_n - f_el);
         let (qi, qj) = (i.wrapping_sub(lo), j.wrapping_sub(lo));
         let mut ut = 0.0;
         if c.tan {
-            let tan = tangential::<V, SHAPE>(
+            let tan = tangential::<V, SHAPE, ROOT>(
                 c,
                 n,
                 (xi, xi_dot, f_n),

@@ -2582,36 +2582,36 @@ impl<D: Dim> Simulation<D> {
         let (wo, list) = (self.list.wall_offsets(), &self.list);
         if parallel(n) {
             let cuts = general_ranges(n, list.span(), rayon::current_num_threads());
-            let len = passes::range_len(n, cuts);
-            let ranges = n.div_ceil(len);
             self.vel_next.resize(vel.len(), D::Vector::ZERO);
             self.vel_next[n..].copy_from_slice(&vel[n..]);
             self.omega_next.resize(omega.len(), D::Angular::ZERO);
             self.omega_next[n..].copy_from_slice(&omega[n..]);
             self.hist_next.shape_like(&self.hist);
-            // each range's own pairs and wall candidates, contiguous
-            let bounds: Vec<(usize, usize)> = (0..ranges)
-                .map(|r| (r * len, ((r + 1) * len).min(n)))
+            // ranges of about equal work, each with its own pairs and
+            // wall candidates, contiguous
+            let bounds = balanced_bounds(list.offsets(), n, cuts);
+            let blocks: Vec<(usize, usize)> = bounds
+                .iter()
+                .map(|&(lo, hi)| (lo / TALLY_BLOCK, hi.div_ceil(TALLY_BLOCK)))
                 .collect();
             let mut hist_out = split_hist(&mut self.hist_next, list.offsets(), &bounds);
             let mut wall_out = split_hist(&mut self.wall_hist, wo, &bounds);
             let (rv, rw) = (&*vel, &*omega);
             let read = &self.hist;
-            let chunks = force[..n]
-                .par_chunks_mut(len)
-                .zip(torque[..n].par_chunks_mut(len))
-                .zip(f_damp[..n].par_chunks_mut(len))
-                .zip(f_tan[..n].par_chunks_mut(len))
-                .zip(t_tan[..n].par_chunks_mut(len))
-                .zip(self.vel_next[..n].par_chunks_mut(len))
-                .zip(self.omega_next[..n].par_chunks_mut(len))
-                .zip(self.tallies.par_chunks_mut(len / TALLY_BLOCK))
+            let chunks = bounds
+                .par_iter()
+                .zip(cut_at(&mut force[..n], &bounds))
+                .zip(cut_at(&mut torque[..n], &bounds))
+                .zip(cut_at(&mut f_damp[..n], &bounds))
+                .zip(cut_at(&mut f_tan[..n], &bounds))
+                .zip(cut_at(&mut t_tan[..n], &bounds))
+                .zip(cut_at(&mut self.vel_next[..n], &bounds))
+                .zip(cut_at(&mut self.omega_next[..n], &bounds))
+                .zip(cut_at(&mut self.tallies, &blocks))
                 .zip(hist_out.par_iter_mut())
                 .zip(wall_out.par_iter_mut());
-            chunks.enumerate().for_each(
-                |(r, (((((((((f, t), fd), ft), tt), ov), ow), tl), ho), wh))| {
-                    let lo = r * len;
-                    let hi = lo + f.len();
+            chunks.for_each(
+                |((((((((((&(lo, hi), f), t), fd), ft), tt), ov), ow), tl), ho), wh)| {
                     let acc = granular::Acc { f, t, fd, ft, tt };
                     let mut mot = granular::Split { rv, rw, ov, ow, lo };
                     let out = std::mem::replace(
@@ -2668,6 +2668,66 @@ impl<D: Dim> Simulation<D> {
         let t = self.merge_tallies();
         [t.work_new, t.work_t_new, t.work_r_new]
     }
+}
+
+/// `a` cut into the contiguous ranges `bounds` (in order, from 0), as
+/// many mutable slices.
+fn cut_at<'a, T>(a: &'a mut [T], bounds: &[(usize, usize)]) -> Vec<&'a mut [T]> {
+    let mut rest = a;
+    let mut out = Vec::with_capacity(bounds.len());
+    let mut at = 0;
+    for &(lo, hi) in bounds {
+        debug_assert_eq!(lo, at);
+        let (head, tail) = std::mem::take(&mut rest).split_at_mut(hi - lo);
+        out.push(head);
+        rest = tail;
+        at = hi;
+    }
+    out
+}
+
+/// The general pass's `ranges` ranges of particles `0..n` (whole tally
+/// blocks, the last ending at `n`) of about equal work, counted as the
+/// pairs a range's particles hold (`offsets`, the list's) plus one per
+/// particle (its integration and ledger cost about a pair's). Ranges of
+/// equal length left a thread waiting on the other where the density
+/// varies along the slots (the chute's grains at the bottom, its gas at
+/// the top); where the work cannot be split that finely, fewer ranges.
+/// The cuts never change the bits ([`passes`]).
+fn balanced_bounds(offsets: &[u32], n: usize, ranges: usize) -> Vec<(usize, usize)> {
+    let blocks = n.div_ceil(TALLY_BLOCK);
+    let work = |b: usize| {
+        let i = (b * TALLY_BLOCK).min(n);
+        offsets[i] as u64 + i as u64
+    };
+    let total = work(blocks);
+    let ranges = ranges.clamp(1, blocks.max(1));
+    let mut bounds = Vec::with_capacity(ranges);
+    let mut lo = 0usize;
+    for r in 1..ranges {
+        let target = total * r as u64 / ranges as u64;
+        // the first block boundary past `lo` whose work reaches the target
+        let (mut b, mut end) = (lo / TALLY_BLOCK + 1, blocks);
+        while b < end {
+            let mid = (b + end) / 2;
+            if work(mid) < target {
+                b = mid + 1;
+            } else {
+                end = mid;
+            }
+        }
+        // or the boundary before it, when nearer the target
+        if b > lo / TALLY_BLOCK + 1 && b <= blocks && target - work(b - 1) < work(b) - target {
+            b -= 1;
+        }
+        if b >= blocks {
+            break;
+        }
+        bounds.push((lo, b * TALLY_BLOCK));
+        lo = b * TALLY_BLOCK;
+    }
+    bounds.push((lo, n));
+    bounds
 }
 
 /// Mutable views of `h` cut at `offsets[lo]..offsets[hi]` for each range
@@ -3105,6 +3165,46 @@ seed = 4
         assert_eq!(general_ranges(100_000, 1599, 2), 6);
         // no pairs, no threads: still at least one range per thread
         assert_eq!(general_ranges(10, 0, 0), 1);
+    }
+
+    #[test]
+    fn the_general_pass_cuts_whole_blocks_of_about_equal_work() {
+        // ten blocks (the last short), six pairs per particle in the first
+        // half and one in the second: equal lengths would give the first
+        // of two ranges 2.2 times the second's work
+        let n = 10 * TALLY_BLOCK - 7;
+        let mut offsets = vec![0u32; n + 1];
+        for i in 0..n {
+            offsets[i + 1] = offsets[i] + if i < n / 2 { 6 } else { 1 };
+        }
+        let work = |i: usize| offsets[i] as u64 + i as u64;
+        let block_max = 7 * TALLY_BLOCK as u64;
+        for ranges in 1..=12 {
+            let b = balanced_bounds(&offsets, n, ranges);
+            assert!(
+                !b.is_empty() && b.len() <= ranges.min(10),
+                "{ranges}: {b:?}"
+            );
+            assert_eq!(b[0].0, 0);
+            assert_eq!(b.last().unwrap().1, n);
+            for w in b.windows(2) {
+                assert_eq!(w[0].1, w[1].0);
+                assert_eq!(w[0].1 % TALLY_BLOCK, 0);
+            }
+            let mean = work(n) / b.len() as u64;
+            for &(lo, hi) in &b {
+                assert!(lo < hi);
+                let d = (work(hi) - work(lo)).abs_diff(mean);
+                assert!(d <= block_max, "{ranges}: {b:?} ({d} from the mean)");
+            }
+        }
+        // two ranges: within one block's work of each other
+        let b = balanced_bounds(&offsets, n, 2);
+        assert_eq!(b.len(), 2);
+        let (w0, w1) = (work(b[0].1) - work(b[0].0), work(n) - work(b[1].0));
+        assert!(w0.abs_diff(w1) <= block_max, "{w0} {w1}");
+        // fewer particles than a block: one range
+        assert_eq!(balanced_bounds(&offsets[..101], 100, 4), vec![(0, 100)]);
     }
 
     #[test]

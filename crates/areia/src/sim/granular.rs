@@ -293,6 +293,9 @@ pub(super) struct Granular<'a, V: Vector> {
     pub materials: usize,
     /// one law for every pair: no per-pair look-up
     pub uniform: bool,
+    /// some law has a dashpot `∝ √(k m*)` ([`Compiled::has_roots`]): the
+    /// lean pairs take their copy with those terms
+    pub roots: bool,
     pub walls: &'a [Wall<V>],
     /// image shift vectors by code (periodic runs; unused otherwise)
     pub shifts: [V; 27],
@@ -468,7 +471,7 @@ impl Compiled {
     /// Some dashpot of the law goes with `√(k m*)` (the normal one's
     /// `kvs` or the tangential one's `cts`): the loops compiled with
     /// `ROOT = false` leave those terms out.
-    fn has_roots(&self) -> bool {
+    pub(super) fn has_roots(&self) -> bool {
         self.kvs != 0.0 || self.cts > 0.0
     }
 }
@@ -1405,12 +1408,12 @@ impl<V: Vector> Granular<'_, V> {
         (f, t, fd, ft): (&mut [V], &mut [V::Angular], &mut [V], &mut [V]),
         tl: &mut Tally,
     ) {
-        // a law with a dashpot `∝ √(k m*)` (normal or tangential): else
-        // the loop is compiled without those terms, which would otherwise
-        // be computed and thrown away at every contact (LLVM turns the
-        // test into a select, keeping a square root on the contact's
-        // critical path)
-        let roots = self.laws.iter().any(Compiled::has_roots);
+        // without a law whose dashpot goes with `√(k m*)` (normal or
+        // tangential) the loop is compiled without those terms, which
+        // would otherwise be computed and thrown away at every contact
+        // (LLVM turns the test into a select, keeping a square root on the
+        // contact's critical path)
+        let roots = self.roots;
         let (v, w) = mot.read();
         #[cfg(target_arch = "x86_64")]
         if self.avx2 && crate::simd::avx2() {
@@ -1511,6 +1514,7 @@ impl<V: Vector> Granular<'_, V> {
             inv_mass: &self.inv_mass[..n_all],
             ..*self
         };
+        // a read-only view: the lean pairs only read velocities
         let mot = Split {
             rv: v,
             rw: &w[..n_all],

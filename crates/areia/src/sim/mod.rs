@@ -2551,6 +2551,7 @@ impl<D: Dim> Simulation<D> {
             laws: &self.compiled,
             materials: self.params.laws.materials(),
             uniform: self.uniform_law,
+            roots: self.compiled.iter().any(granular::Compiled::has_roots),
             walls: &self.params.walls,
             shifts,
             kick,
@@ -2671,8 +2672,12 @@ impl<D: Dim> Simulation<D> {
 }
 
 /// `a` cut into the contiguous ranges `bounds` (in order, from 0), as
-/// many mutable slices.
+/// many mutable slices; an empty `a` (an array kept only by some laws or
+/// integrators) gives every range an empty slice.
 fn cut_at<'a, T>(a: &'a mut [T], bounds: &[(usize, usize)]) -> Vec<&'a mut [T]> {
+    if a.is_empty() {
+        return bounds.iter().map(|_| &mut [][..]).collect();
+    }
     let mut rest = a;
     let mut out = Vec::with_capacity(bounds.len());
     let mut at = 0;
@@ -2707,7 +2712,8 @@ fn balanced_bounds(offsets: &[u32], n: usize, ranges: usize) -> Vec<(usize, usiz
     for r in 1..ranges {
         let target = total * r as u64 / ranges as u64;
         // the first block boundary past `lo` whose work reaches the target
-        let (mut b, mut end) = (lo / TALLY_BLOCK + 1, blocks);
+        let first = lo / TALLY_BLOCK + 1;
+        let (mut b, mut end) = (first, blocks);
         while b < end {
             let mid = (b + end) / 2;
             if work(mid) < target {
@@ -2717,7 +2723,7 @@ fn balanced_bounds(offsets: &[u32], n: usize, ranges: usize) -> Vec<(usize, usiz
             }
         }
         // or the boundary before it, when nearer the target
-        if b > lo / TALLY_BLOCK + 1 && b <= blocks && target - work(b - 1) < work(b) - target {
+        if b > first && target - work(b - 1) < work(b) - target {
             b -= 1;
         }
         if b >= blocks {
@@ -2737,41 +2743,21 @@ fn split_hist<'a, V: Vector>(
     offsets: &[u32],
     bounds: &[(usize, usize)],
 ) -> Vec<granular::HistMut<'a, V>> {
-    let (mut t, mut r, mut tw) = (&mut h.t[..], &mut h.r[..], &mut h.tw[..]);
-    let mut out = Vec::with_capacity(bounds.len());
-    let mut start = 0usize;
-    for &(lo, hi) in bounds {
-        debug_assert_eq!(offsets[lo] as usize, start);
-        let end = offsets[hi] as usize;
-        let len = end - start;
-        let (a, rest) = std::mem::take(&mut t).split_at_mut(len);
-        t = rest;
-        let take = |v: &mut &'a mut [V]| {
-            if v.is_empty() {
-                &mut [][..]
-            } else {
-                let (a, rest) = std::mem::take(v).split_at_mut(len);
-                *v = rest;
-                a
-            }
-        };
-        let b = take(&mut r);
-        let c = if tw.is_empty() {
-            &mut [][..]
-        } else {
-            let (c, rest) = std::mem::take(&mut tw).split_at_mut(len);
-            tw = rest;
-            c
-        };
-        out.push(granular::HistMut {
-            t: a,
-            r: b,
-            tw: c,
-            k0: start,
-        });
-        start = end;
-    }
-    out
+    let slots: Vec<(usize, usize)> = bounds
+        .iter()
+        .map(|&(lo, hi)| (offsets[lo] as usize, offsets[hi] as usize))
+        .collect();
+    let (t, r, tw) = (
+        cut_at(&mut h.t, &slots),
+        cut_at(&mut h.r, &slots),
+        cut_at(&mut h.tw, &slots),
+    );
+    t.into_iter()
+        .zip(r)
+        .zip(tw)
+        .zip(&slots)
+        .map(|(((t, r), tw), &(k0, _))| granular::HistMut { t, r, tw, k0 })
+        .collect()
 }
 
 /// One past the last mobile particle: beyond it all particles are frozen.

@@ -1107,8 +1107,18 @@ impl<D: Dim> Simulation<D> {
                 dt,
             )
         };
+        // velocity Verlet's rotational half-kick of the particles the
+        // advance pass visits happens there, in its ranges: one sweep of
+        // the arrays less. Not with rigid bodies, whose particles' ω are set
+        // after this point (`move_bodies`), nor where particles were added
+        // since the list build (the advance pass then visits them all)
+        let unchanged = !self
+            .list
+            .changed(&self.particles.pos, self.particles.generation());
+        let fuse = vv && rot && unchanged && self.params.bodies.is_empty();
         if rot {
-            finite &= self.rotate_first(integrator, verlet);
+            let from = if fuse { self.active } else { 0 };
+            finite &= self.rotate_first(integrator, verlet, from);
         }
         self.step += 1;
         self.time = self.step as f64 * dt;
@@ -1117,7 +1127,8 @@ impl<D: Dim> Simulation<D> {
             self.move_bodies()?;
         }
         let wall_old = self.wall_work_next;
-        let advanced = self.advance(vv);
+        let advanced = self.advance(vv, unchanged, fuse);
+        finite &= !advanced.spin_nonfinite;
         // the advance pass flags a non-finite position as an escape
         if advanced.escaped && vv {
             finite = self.particles.pos.iter().all(|x| x.is_finite());
@@ -1466,13 +1477,15 @@ impl<D: Dim> Simulation<D> {
     /// The rotational part of the integrator's first half (velocity
     /// Verlet: `ω += T/I Δt/2`; Euler: `θ += ω Δt, ω += T/I Δt`; central
     /// difference: `ω(t+Δt) = ω(t−Δt) + 2 T/I Δt`), and the torque reset.
-    /// Returns whether every ω is finite.
-    fn rotate_first(&mut self, integrator: Integrator, verlet: bool) -> bool {
+    /// Of the particles from `from` on (the advance pass kicks those
+    /// before, [`passes::Advance::spin`]). Returns whether every ω is
+    /// finite.
+    fn rotate_first(&mut self, integrator: Integrator, verlet: bool, from: usize) -> bool {
         let dt = self.params.dt;
         let p = &mut self.particles;
         let aux = &mut self.aux;
         let mut finite = true;
-        for i in 0..p.len() {
+        for i in from..p.len() {
             let ii = p.inv_inertia[i];
             let w = p.omega[i];
             let t = p.torque[i];
@@ -2245,10 +2258,7 @@ impl<D: Dim> Simulation<D> {
     }
 
     /// The advance pass ([`passes`]) over every particle.
-    fn advance(&mut self, vv: bool) -> passes::Advanced {
-        let unchanged = !self
-            .list
-            .changed(&self.particles.pos, self.particles.generation());
+    fn advance(&mut self, vv: bool, unchanged: bool, spin: bool) -> passes::Advanced {
         // particles added since the list was built may lie beyond `active`
         let n = if unchanged {
             self.active
@@ -2260,8 +2270,11 @@ impl<D: Dim> Simulation<D> {
             pos,
             vel,
             force,
+            omega,
+            torque,
             mass,
             inv_mass,
+            inv_inertia,
             charge,
             id,
             ..
@@ -2282,17 +2295,31 @@ impl<D: Dim> Simulation<D> {
             box_max,
             dt: self.params.dt,
             vv,
+            spin: spin.then_some(&inv_inertia[..]),
         };
+        // the rotational arrays only where the pass kicks them
+        let m = if spin { n } else { 0 };
+        let (w, t) = (&mut omega[..m], &mut torque[..m]);
         if parallel(n) {
             let threads = RANGES_PER_THREAD * rayon::current_num_threads();
             let len = passes::range_len(n, threads);
             let xv = pos[..n].par_chunks_mut(len).zip(vel.par_chunks_mut(len));
+            let bounds = range_bounds(n, len);
+            let wt = cut_at(w, &bounds).into_par_iter();
+            let tt = cut_at(t, &bounds).into_par_iter();
             xv.zip(force.par_chunks_mut(len))
+                .zip(wt.zip(tt))
                 .enumerate()
-                .map(|(r, ((x, v), f))| a.range(r * len, x, v, f))
+                .map(|(r, (((x, v), f), (w, t)))| {
+                    let mut done = a.range(r * len, x, v, f);
+                    done.spin_nonfinite = !a.spin_range(r * len, w, t);
+                    done
+                })
                 .reduce(passes::Advanced::default, passes::Advanced::merge)
         } else {
-            a.range(0, &mut pos[..n], vel, force)
+            let mut done = a.range(0, &mut pos[..n], vel, force);
+            done.spin_nonfinite = !a.spin_range(0, w, t);
+            done
         }
     }
 
@@ -2689,6 +2716,14 @@ fn cut_at<'a, T>(a: &'a mut [T], bounds: &[(usize, usize)]) -> Vec<&'a mut [T]> 
         at = hi;
     }
     out
+}
+
+/// The ranges `0..n` in pieces of `len` (the last shorter), as
+/// `chunks_mut(len)` cuts a slice of length `n`.
+fn range_bounds(n: usize, len: usize) -> Vec<(usize, usize)> {
+    (0..n.div_ceil(len.max(1)))
+        .map(|r| (r * len, ((r + 1) * len).min(n)))
+        .collect()
 }
 
 /// The general pass's `ranges` ranges of particles `0..n` (whole tally

@@ -42,7 +42,7 @@ use super::Tally;
 use super::ledger::Partner;
 use crate::body::{BodyForce, BodyInput, Fields};
 use crate::contact::{LawKernel, pair_geometry};
-use crate::math::{Dim, Vector};
+use crate::math::{Angular, Dim, Vector};
 use crate::pairlist::PairList;
 use crate::wall::Wall;
 
@@ -591,6 +591,11 @@ pub(super) struct Advance<'a, D: Dim> {
     /// Velocity Verlet: kick and drift here; otherwise the integrator has
     /// moved the particles already.
     pub vv: bool,
+    /// Velocity Verlet with rotation: the inverse moments of inertia
+    /// (1/(kg m²)) when this pass also gives the particles of its ranges
+    /// their rotational half-kick `ω += T/I Δt/2` and resets their torque
+    /// (otherwise [`super::Simulation::rotate_first`] does, alone).
+    pub spin: Option<&'a [f64]>,
 }
 
 /// Order-independent results of the advance pass over a range.
@@ -601,6 +606,8 @@ pub(super) struct Advanced {
     pub escaped: bool,
     /// Largest squared displacement since the list build.
     pub max_sq: f64,
+    /// Some angular velocity of the pass's half-kick is not finite.
+    pub spin_nonfinite: bool,
 }
 
 impl Advanced {
@@ -608,11 +615,34 @@ impl Advanced {
         Self {
             escaped: self.escaped || o.escaped,
             max_sq: self.max_sq.max(o.max_sq),
+            spin_nonfinite: self.spin_nonfinite || o.spin_nonfinite,
         }
     }
 }
 
 impl<D: Dim> Advance<'_, D> {
+    /// The rotational half-kick of velocity Verlet over particles `lo..`
+    /// (the length of `w`, their angular velocities; `t` their torques):
+    /// `ω += T (Δt/2) / I`, then `T = 0`, in
+    /// [`super::Simulation::rotate_first`]'s arithmetic, when
+    /// [`Self::spin`] is set (nothing otherwise). Returns whether every new
+    /// ω is finite.
+    pub(super) fn spin_range(&self, lo: usize, w: &mut [D::Angular], t: &mut [D::Angular]) -> bool {
+        let Some(inv_inertia) = self.spin else {
+            return true;
+        };
+        let n = w.len();
+        let (t, ii) = (&mut t[..n], &inv_inertia[lo..lo + n]);
+        let mut finite = true;
+        for ((w, t), &ii) in w.iter_mut().zip(t.iter_mut()).zip(ii) {
+            let wh = *w + *t * (0.5 * self.dt * ii);
+            *w = wh;
+            *t = D::Angular::ZERO;
+            finite &= wh.is_finite();
+        }
+        finite
+    }
+
     /// The advance pass over particles `lo..` (the length of `x`).
     pub(super) fn range(
         &self,
@@ -734,7 +764,11 @@ impl<D: Dim> Advance<'_, D> {
                 escaped |= !x[p as usize - lo].within(blo, bhi);
             }
         }
-        Advanced { escaped, max_sq }
+        Advanced {
+            escaped,
+            max_sq,
+            spin_nonfinite: false,
+        }
     }
 }
 

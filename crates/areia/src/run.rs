@@ -352,11 +352,63 @@ pub fn run_with<D: Dim>(
 ) -> Result<Summary, RunError> {
     if rayon::current_num_threads() > 1 && rayon::current_thread_index().is_none() {
         // run the loop on a worker of the pool: a parallel pass then starts
-        // on this thread at once instead of waking a worker and sleeping
-        return rayon::scope(move |_| run_loop(setup, resume, out, stop, progress));
+        // on this thread at once instead of waking a worker and sleeping;
+        // the other workers wait for the passes awake (`keep_warm`)
+        let done = AtomicBool::new(false);
+        return rayon::scope(|s| {
+            let me = rayon::current_thread_index();
+            let done = &done;
+            s.spawn_broadcast(move |_, ctx| {
+                if Some(ctx.index()) != me {
+                    keep_warm(done);
+                }
+            });
+            let _finish = Finish(done);
+            run_loop(setup, resume, out, stop, progress)
+        });
     }
     run_loop(setup, resume, out, stop, progress)
 }
+
+/// Sets its flag when dropped, also when the run loop unwinds: the
+/// workers kept awake then return, and the scope can end.
+struct Finish<'a>(&'a AtomicBool);
+
+impl Drop for Finish<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
+/// A worker's wait between the parallel passes of a run, until `done`:
+/// it takes the passes' work as soon as there is some (`rayon::yield_now`)
+/// instead of going to sleep and being woken at every pass, which costs
+/// tens of microseconds on a virtual machine (the vCPU halts). After
+/// [`WARM_SPIN`] without work (output, rendering, a long serial phase) it
+/// checks only every [`WARM_NAP`], leaving the core to other processes.
+fn keep_warm(done: &AtomicBool) {
+    let mut idle_since: Option<std::time::Instant> = None;
+    while !done.load(Ordering::Acquire) {
+        if let Some(rayon::Yield::Executed) = rayon::yield_now() {
+            idle_since = None;
+            continue;
+        }
+        let since = *idle_since.get_or_insert_with(std::time::Instant::now);
+        if since.elapsed() < WARM_SPIN {
+            for _ in 0..64 {
+                std::hint::spin_loop();
+            }
+        } else {
+            std::thread::sleep(WARM_NAP);
+        }
+    }
+}
+
+/// How long a worker waits awake for the next pass ([`keep_warm`]).
+const WARM_SPIN: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// A worker's pause between checks after [`WARM_SPIN`] without work.
+const WARM_NAP: std::time::Duration = std::time::Duration::from_micros(200);
 
 /// [`run_with`] on the calling thread.
 fn run_loop<D: Dim>(

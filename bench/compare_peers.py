@@ -34,8 +34,16 @@ T on P procs for S steps`, areia's `wall time` (the step loop only).
 Throughput = mobile particles x steps / T. Needs `lmp` and `liggghts`
 (Debian packages lammps, liggghts) on PATH and areia built with
 `cargo build --release`.
+
+On a shared virtual machine the hypervisor lends our CPUs to other guests
+now and then (the `steal` column of /proc/stat): a run that lost CPU time
+that way is slower for no reason of its own, by 10-50 % on two threads.
+Each pair prints the share of CPU time stolen during each run, and the
+median ratio is also given over the clean pairs (at most --max-steal
+percent stolen in both runs; pairs are run again, up to twice as many as
+asked, until enough are clean).
 """
-import argparse, math, os, re, statistics, subprocess, sys, tempfile
+import argparse, math, os, re, statistics, subprocess, sys, tempfile, time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PEERS = os.path.join(os.path.dirname(ROOT), "shared", "peers")
@@ -294,19 +302,73 @@ def peer(cmd, n):
     return n * steps / t
 
 
+def steal_ticks():
+    """The machine's stolen time so far (ticks of 1/100 s): the eighth
+    number of /proc/stat's `cpu` line, the time the hypervisor ran other
+    guests on our virtual CPUs. None where the file has no such field."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) if fields[0] == "cpu" and len(fields) > 8 else None
+    except OSError:
+        return None
+
+
+def timed(run):
+    """`run()` and the share of the machine's CPU time stolen meanwhile
+    (stolen CPU-seconds over wall seconds x CPUs; None when unknown)."""
+    s0, t0 = steal_ticks(), time.monotonic()
+    value = run()
+    s1, t1 = steal_ticks(), time.monotonic()
+    if s0 is None or s1 is None:
+        return value, None
+    return value, (s1 - s0) / 100.0 / max(t1 - t0, 1e-9) / (os.cpu_count() or 1)
+
+
 def pairs(a, b, n, title, na, nb):
-    ra, rb = [], []
-    for k in range(n):
+    """`n` pairs A B, B A, ... On a shared virtual machine a run whose CPUs
+    were stolen (by other guests) is slower by an amount unrelated to the
+    code: each run's stolen share is printed, and the median is also given
+    over the pairs where neither run lost more than --max-steal; such pairs
+    are run again, up to 2n extra runs in all, until n are clean."""
+    ra, rb, sa, sb = [], [], [], []
+    extra, k = 0, 0
+    while True:
         for first in ([a, b] if k % 2 == 0 else [b, a]):
-            (ra if first is a else rb).append(first())
+            v, st = timed(first)
+            (ra if first is a else rb).append(v)
+            (sa if first is a else sb).append(st)
+        k += 1
+        clean = [i for i in range(k) if ok(sa[i]) and ok(sb[i])]
+        if k >= n and (len(clean) >= n or extra >= 2 * n):
+            break
+        if k >= n:
+            extra += 1
     ratios = [x / y for x, y in zip(ra, rb)]
     print(title)
     print(f"  {na}: " + " ".join(f"{x:.3e}" for x in ra) + f"  median {statistics.median(ra):.3e} particle-steps/s")
     print(f"  {nb}: " + " ".join(f"{x:.3e}" for x in rb) + f"  median {statistics.median(rb):.3e}")
     print(f"  ratio per pair: " + " ".join(f"{r:.2f}" for r in ratios) + f"  median {statistics.median(ratios):.2f}")
+    if any(s is not None for s in sa + sb):
+        pct = lambda s: "?" if s is None else f"{100 * s:.1f}"
+        print("  CPU stolen per pair (%, A/B): " + " ".join(f"{pct(x)}/{pct(y)}" for x, y in zip(sa, sb)))
+        good = [ratios[i] for i in clean]
+        if good:
+            print(f"  ratio over the {len(good)} pairs with at most {100 * MAX_STEAL:.1f} % stolen: "
+                  + " ".join(f"{r:.2f}" for r in good) + f"  median {statistics.median(good):.2f}")
+        else:
+            print(f"  no pair ran with at most {100 * MAX_STEAL:.1f} % stolen")
+
+
+MAX_STEAL = 0.01
+
+
+def ok(s):
+    return s is None or s <= MAX_STEAL
 
 
 def main():
+    global MAX_STEAL, EXE
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("case", choices=["s2", "s3", "drum"])
     ap.add_argument("--length", type=float, default=0.06, help="drum: its length along the axis (m)")
@@ -320,7 +382,12 @@ def main():
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--np", type=int, default=1)
     ap.add_argument("--trace", action="store_true", help="S2: print both energy traces instead of timing")
+    ap.add_argument("--exe", default=EXE, help="the areia binary (default: this checkout's release build)")
+    ap.add_argument("--max-steal", type=float, default=1.0,
+                    help="percent of the CPU time stolen by other guests above which a pair is not clean")
     args = ap.parse_args()
+    MAX_STEAL = args.max_steal / 100.0
+    EXE = args.exe
     if not os.path.exists(EXE):
         sys.exit("build areia first: cargo build --release")
     with tempfile.TemporaryDirectory(prefix="areia-peers-") as work:

@@ -383,9 +383,12 @@ impl Drop for Finish<'_> {
 /// A worker's wait between the parallel passes of a run, until `done`:
 /// it takes the passes' work as soon as there is some (`rayon::yield_now`)
 /// instead of going to sleep and being woken at every pass, which costs
-/// tens of microseconds on a virtual machine (the vCPU halts). After
+/// tens of microseconds on a virtual machine (the vCPU halts). In between
+/// it yields its core to any other runnable thread (`sched_yield`, as
+/// rayon's own workers do before they sleep), so that runs sharing the
+/// cores with other processes lose little to the waiting. After
 /// [`WARM_SPIN`] without work (output, rendering, a long serial phase) it
-/// checks only every [`WARM_NAP`], leaving the core to other processes.
+/// checks only every [`WARM_NAP`].
 fn keep_warm(done: &AtomicBool) {
     let mut idle_since: Option<std::time::Instant> = None;
     while !done.load(Ordering::Acquire) {
@@ -395,9 +398,7 @@ fn keep_warm(done: &AtomicBool) {
         }
         let since = *idle_since.get_or_insert_with(std::time::Instant::now);
         if since.elapsed() < WARM_SPIN {
-            for _ in 0..64 {
-                std::hint::spin_loop();
-            }
+            std::thread::yield_now();
         } else {
             std::thread::sleep(WARM_NAP);
         }

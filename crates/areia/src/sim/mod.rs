@@ -1131,7 +1131,7 @@ impl<D: Dim> Simulation<D> {
         finite &= !advanced.spin_nonfinite;
         // the advance pass flags a non-finite position as an escape
         if advanced.escaped && vv {
-            finite = self.particles.pos.iter().all(|x| x.is_finite());
+            finite &= self.particles.pos.iter().all(|x| x.is_finite());
         }
         if !finite {
             return Err(self.non_finite());
@@ -3370,6 +3370,63 @@ seed = 4
             Simulation::new(prm, p),
             Err(SetupError::CellTooSmall { .. })
         ));
+    }
+
+    #[test]
+    fn a_non_finite_spin_stops_the_step_that_makes_it() {
+        // frictional discs, velocity Verlet: the advance pass gives the
+        // half-kick of rotation. A NaN angular velocity stops the first
+        // step, also when another particle escapes in the same step (the
+        // escape's position test must not overwrite the spin's)
+        for escape in [false, true] {
+            let speed = if escape { 500.0 } else { 0.0 };
+            let text = format!(
+                r#"
+dimension = 2
+[box]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+[time]
+dt = 1e-4
+steps = 1
+[search]
+skin = 0.02
+[contact.particle]
+law = "linear"
+k_r = 1e3
+friction = 0.5
+[body_forces]
+gravity = [0.0, 0.0]
+[[particles]]
+source = "lattice"
+origin = [0.5, 0.5]
+counts = [1, 1]
+radius = 0.01
+mass = 1.0
+[[particles]]
+source = "lattice"
+origin = [0.985, 0.5]
+counts = [1, 1]
+radius = 0.01
+mass = 1.0
+velocity = [{speed}, 0.0]
+"#
+            );
+            let scenario = crate::scenario::load_str(&text, "spin.toml", std::path::Path::new("."));
+            let crate::scenario::AnyScenario::D2(setup) = scenario.unwrap() else {
+                panic!("a 2D scenario")
+            };
+            let mut sim = setup.simulation().unwrap();
+            assert_eq!(sim.kernel, Kernel::Granular);
+            let a = sim.particles.pos.iter().position(|x| x.x < 0.6).unwrap();
+            sim.particles.omega[a] = f64::NAN;
+            let err = sim.step().unwrap_err();
+            let id = sim.particles.id[a];
+            assert!(
+                matches!(err, StepError::NonFinite { step: 1, id: i, .. } if i == id),
+                "escape {escape}: {err}"
+            );
+        }
     }
 
     #[test]

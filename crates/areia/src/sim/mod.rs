@@ -1490,7 +1490,7 @@ impl<D: Dim> Simulation<D> {
             let w = p.omega[i];
             let t = p.torque[i];
             if verlet {
-                let wh = w + t * (0.5 * dt * ii);
+                let wh = passes::spin_half_kick(w, t, ii, dt);
                 p.omega[i] = wh;
                 if !aux.dtheta.is_empty() {
                     aux.dtheta[i] = wh * dt;
@@ -2310,16 +2310,10 @@ impl<D: Dim> Simulation<D> {
             xv.zip(force.par_chunks_mut(len))
                 .zip(wt.zip(tt))
                 .enumerate()
-                .map(|(r, (((x, v), f), (w, t)))| {
-                    let mut done = a.range(r * len, x, v, f);
-                    done.spin_nonfinite = !a.spin_range(r * len, w, t);
-                    done
-                })
+                .map(|(r, (((x, v), f), wt))| a.range_and_spin(r * len, (x, v, f), wt))
                 .reduce(passes::Advanced::default, passes::Advanced::merge)
         } else {
-            let mut done = a.range(0, &mut pos[..n], vel, force);
-            done.spin_nonfinite = !a.spin_range(0, w, t);
-            done
+            a.range_and_spin(0, (&mut pos[..n], vel, force), (w, t))
         }
     }
 

@@ -627,7 +627,7 @@ impl<D: Dim> Advance<'_, D> {
     /// [`super::Simulation::rotate_first`]'s arithmetic, when
     /// [`Self::spin`] is set (nothing otherwise). Returns whether every new
     /// ω is finite.
-    pub(super) fn spin_range(&self, lo: usize, w: &mut [D::Angular], t: &mut [D::Angular]) -> bool {
+    fn spin_range(&self, lo: usize, w: &mut [D::Angular], t: &mut [D::Angular]) -> bool {
         let Some(inv_inertia) = self.spin else {
             return true;
         };
@@ -635,12 +635,27 @@ impl<D: Dim> Advance<'_, D> {
         let (t, ii) = (&mut t[..n], &inv_inertia[lo..lo + n]);
         let mut finite = true;
         for ((w, t), &ii) in w.iter_mut().zip(t.iter_mut()).zip(ii) {
-            let wh = *w + *t * (0.5 * self.dt * ii);
+            let wh = spin_half_kick(*w, *t, ii, self.dt);
             *w = wh;
             *t = D::Angular::ZERO;
             finite &= wh.is_finite();
         }
         finite
+    }
+
+    /// [`Self::range`] and then [`Self::spin_range`] over the same
+    /// particles.
+    #[inline]
+    #[allow(clippy::type_complexity)]
+    pub(super) fn range_and_spin(
+        &self,
+        lo: usize,
+        (x, v, f): (&mut [D::Vector], &mut [D::Vector], &mut [D::Vector]),
+        (w, t): (&mut [D::Angular], &mut [D::Angular]),
+    ) -> Advanced {
+        let mut done = self.range(lo, x, v, f);
+        done.spin_nonfinite = !self.spin_range(lo, w, t);
+        done
     }
 
     /// The advance pass over particles `lo..` (the length of `x`).
@@ -770,6 +785,16 @@ impl<D: Dim> Advance<'_, D> {
             spin_nonfinite: false,
         }
     }
+}
+
+/// Velocity Verlet's rotational half-kick of one particle: `ω + T (Δt/2)
+/// / I` (rad/s) from its angular velocity `w`, torque `t` (N m) and
+/// inverse moment of inertia `inv_inertia` (1/(kg m²)). The one
+/// expression for the advance pass's ranges and for
+/// [`super::Simulation::rotate_first`], so that both give the same bits.
+#[inline(always)]
+pub(super) fn spin_half_kick<A: Angular>(w: A, t: A, inv_inertia: f64, dt: f64) -> A {
+    w + t * (0.5 * dt * inv_inertia)
 }
 
 /// Body force: gravity only.

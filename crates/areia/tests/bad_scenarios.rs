@@ -1,7 +1,8 @@
 //! The bad-scenario corpus: every file in `tests/scenarios/bad/` must be
 //! refused with one clear message naming the file, the line and the field.
 //! Each file states what it expects in its first three lines:
-//! `# expect-line: N`, `# expect-field: NAME`, `# expect: SUBSTRING`.
+//! `# expect-line: N`, `# expect-field: NAME`, `# expect: SUBSTRING`, and
+//! optionally `# expect-not: SUBSTRING` (a text the message must not hold).
 
 use std::path::Path;
 
@@ -31,6 +32,10 @@ fn every_bad_scenario_gives_its_message() {
             get("expect-field"),
             get("expect"),
         );
+        let not = text
+            .lines()
+            .find_map(|l| l.strip_prefix("# expect-not: "))
+            .map(str::to_string);
         let err = match load_file(f) {
             Ok(_) => {
                 failures.push(format!("{}: accepted", f.display()));
@@ -46,9 +51,12 @@ fn every_bad_scenario_gives_its_message() {
             && err.line == line
             && err.field == field
             && err.message.contains(&msg)
+            && not
+                .as_ref()
+                .is_none_or(|n| !err.message.contains(n.as_str()))
             && shown.starts_with(&format!("{}:{line}:", f.display()));
         if !ok {
-            failures.push(format!("{}: expected line {line}, field `{field}`, message containing {msg:?}; got: {shown}", f.display()));
+            failures.push(format!("{}: expected line {line}, field `{field}`, message containing {msg:?} (and not {not:?}); got: {shown}", f.display()));
         }
     }
     assert!(failures.is_empty(), "\n{}", failures.join("\n"));

@@ -612,14 +612,15 @@ impl Cx<'_> {
                     .to_string()
             });
         // a hint: the nearest of the names serde expected (an unknown
-        // key), or of every key (a value of the wrong type: `count` for
-        // `counts`)
+        // key), or the key's singular or plural (a value of the wrong
+        // type: `count` for `counts`; a key that is right but holds the
+        // wrong type, `dt = "small"`, gets none)
         let hint = if msg.starts_with("unknown field") {
             let expected = msg.split_once("expected").map_or("", |(_, e)| e);
             let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
             nearest(&field, names)
         } else if msg.starts_with("invalid type") {
-            nearest(&field, KEYS.iter().copied())
+            other_number(&field)
         } else {
             None
         };
@@ -627,7 +628,82 @@ impl Cx<'_> {
             Some(h) => format!("{msg}; did you mean `{h}`?"),
             None => msg,
         };
-        self.err(span, if field.is_empty() { "-" } else { &field }, msg)
+        // the field named from the file's root, as the other errors name
+        // it: `particles[1].count`, `time.dt`
+        let prefix = self.table_at(span.start, msg.starts_with("missing field"));
+        let field = match (field.is_empty(), prefix.is_empty()) {
+            (true, _) => "-".to_string(),
+            (false, true) => field,
+            (false, false) => format!("{prefix}.{field}"),
+        };
+        self.err(span, &field, msg)
+    }
+
+    /// The table that holds the key on the line at `offset`, named from
+    /// the root with the index of each array of tables
+    /// (`contact.particle`, `particles[2]`, empty at the root); for a
+    /// table's own header line, the table that holds that table (an
+    /// unknown table's name), or with `own` the table itself (a key it
+    /// lacks).
+    fn table_at(&self, offset: usize, own: bool) -> String {
+        let text = &self.text[..offset.min(self.text.len())];
+        let line_start = text.rfind('\n').map_or(0, |p| p + 1);
+        let mut arrays: Vec<(String, usize)> = Vec::new();
+        let mut current = String::new();
+        let path = |name: &str, arrays: &[(String, usize)], upto: usize| {
+            let parts: Vec<&str> = name
+                .split('.')
+                .map(|p| p.trim().trim_matches('"'))
+                .collect();
+            let mut out = String::new();
+            for (k, part) in parts.iter().take(upto).enumerate() {
+                if k > 0 {
+                    out.push('.');
+                }
+                out.push_str(part);
+                let key = parts[..=k].join(".");
+                if let Some((_, n)) = arrays.iter().find(|(a, _)| *a == key) {
+                    out.push_str(&format!("[{}]", n - 1));
+                }
+            }
+            out
+        };
+        let header = |line: &str| -> Option<(bool, String)> {
+            let l = line.trim_start();
+            if let Some(rest) = l.strip_prefix("[[") {
+                Some((true, rest.split("]]").next()?.trim().to_string()))
+            } else if let Some(rest) = l.strip_prefix('[') {
+                Some((false, rest.split(']').next()?.trim().to_string()))
+            } else {
+                None
+            }
+        };
+        let here = self.text[line_start..].lines().next().unwrap_or("");
+        let upto = if own && header(here).is_some() {
+            line_start + here.len()
+        } else {
+            line_start
+        };
+        for line in self.text[..upto].lines() {
+            let Some((array, name)) = header(line) else {
+                continue;
+            };
+            if array {
+                let key = path(&name, &[], usize::MAX).replace(' ', "");
+                match arrays.iter_mut().find(|(a, _)| *a == key) {
+                    Some((_, n)) => *n += 1,
+                    None => arrays.push((key, 1)),
+                }
+            }
+            current = path(&name, &arrays, usize::MAX);
+        }
+        match header(here).filter(|_| !own) {
+            Some((_, name)) => {
+                let depth = name.split('.').count();
+                path(&name, &arrays, depth - 1)
+            }
+            None => current,
+        }
     }
 
     fn positive(&self, v: &S<f64>, field: &str) -> R<f64> {
@@ -704,6 +780,18 @@ impl Cx<'_> {
             None => Ok(()),
         }
     }
+}
+
+/// The key that differs from `name` only in number (`counts` for
+/// `count`, `radii` for `radius`), if the scenario has one: the usual
+/// reason for a value of the wrong type under a key that exists.
+fn other_number(name: &str) -> Option<&'static str> {
+    KEYS.iter().copied().find(|&c| {
+        c == format!("{name}s")
+            || name == format!("{c}s")
+            || (name, c) == ("radius", "radii")
+            || (name, c) == ("radii", "radius")
+    })
 }
 
 fn quoted(msg: &str) -> Option<String> {

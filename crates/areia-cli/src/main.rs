@@ -66,7 +66,7 @@ enum Command {
     /// Continue a run from a checkpoint (written at the scenario's
     /// checkpoint interval and on Ctrl-C / SIGTERM).
     Resume {
-        /// The checkpoint file.
+        /// The checkpoint file, or the run's folder (its checkpoint.ckp).
         checkpoint: PathBuf,
         /// Output folder (default: the checkpoint's folder). Another folder
         /// receives a copy of the run's files up to the checkpoint, then the
@@ -232,6 +232,20 @@ fn main() -> ExitCode {
             if let Err(code) = set_threads(threads) {
                 return code;
             }
+            // a run's folder stands for its checkpoint
+            let checkpoint = if checkpoint.is_dir() {
+                let c = areia::run::checkpoint_path(&checkpoint);
+                if !c.is_file() {
+                    eprintln!(
+                        "error: {}: the folder holds no checkpoint.ckp (a run writes one every [output] checkpoint_every steps or checkpoint_interval seconds, and when Ctrl-C or SIGTERM stops it)",
+                        checkpoint.display()
+                    );
+                    return ExitCode::from(2);
+                }
+                c
+            } else {
+                checkpoint
+            };
             let from = checkpoint
                 .parent()
                 .map(Path::to_path_buf)

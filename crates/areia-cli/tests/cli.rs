@@ -317,8 +317,22 @@ fn interrupt_and_resume_match_an_uninterrupted_run() {
     assert!(err.contains("areia resume"), "{err}");
     let ckp = cut.join("checkpoint.ckp");
     assert!(ckp.exists());
+    // the run's folder stands for its checkpoint; a folder without one is
+    // refused, naming it
+    let empty = d.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
     let o = areia()
-        .args(["resume", ckp.to_str().unwrap(), "-q", "--threads", "1"])
+        .args(["resume", empty.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("empty: the folder holds no checkpoint.ckp"),
+        "{err}"
+    );
+    let o = areia()
+        .args(["resume", cut.to_str().unwrap(), "-q", "--threads", "1"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

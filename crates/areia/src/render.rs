@@ -1675,17 +1675,23 @@ pub fn render_dir(
     video: Option<bool>,
     style: Option<FrameStyle>,
 ) -> Result<Vec<String>, String> {
-    let text = std::fs::read_to_string(dir.join("render.toml")).map_err(|e| {
-        format!(
-            "{}: {e} (was it written by areia run?)",
-            dir.join("render.toml").display()
-        )
+    let path = dir.join("render.toml");
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("{file}: {e} (was it written by areia run?)"))?;
+    let damaged = "areia run writes it for areia render; run the scenario again to rewrite it";
+    let info: RenderInfo = toml::from_str(&text).map_err(|e| {
+        let at = e.span().map_or(String::new(), |s| {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!("{line}:")
+        });
+        format!("{file}:{at} {} ({damaged})", e.message().trim())
     })?;
-    let info: RenderInfo = toml::from_str(&text).map_err(|e| format!("render.toml: {e}"))?;
+    let named = |e: String| e.replacen("render.toml:", &format!("{file}:"), 1);
     match info.dimension {
-        2 => render_dir_d::<crate::math::D2>(dir, &info, formats, video, style),
-        3 => render_dir_d::<crate::math::D3>(dir, &info, formats, video, style),
-        d => Err(format!("render.toml: dimension {d}")),
+        2 => render_dir_d::<crate::math::D2>(dir, &info, formats, video, style).map_err(named),
+        3 => render_dir_d::<crate::math::D3>(dir, &info, formats, video, style).map_err(named),
+        d => Err(format!("{file}: dimension {d} ({damaged})")),
     }
 }
 
@@ -2110,6 +2116,29 @@ mod tests {
             r.time = f64::INFINITY;
         }
         plots(&rows, &dir.join("plots2")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A damaged `render.toml` is refused naming the file with its folder
+    /// and the line, and saying how to rewrite it.
+    #[test]
+    fn a_damaged_render_file_is_named_with_its_line() {
+        let dir = std::env::temp_dir().join(format!("areia-render-toml-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("render.toml");
+        for (text, line, says) in [
+            ("dimension = 2\n\ngarbage\n", 3, "expected `=`"),
+            ("dimension = 4\n", 1, "missing field"),
+        ] {
+            std::fs::write(&file, text).unwrap();
+            let e = render_dir(&dir, &[], None, None).unwrap_err();
+            let at = format!("{}:{line}: ", file.display());
+            assert!(e.starts_with(&at), "{e}");
+            assert!(
+                e.contains(says) && e.contains("run the scenario again"),
+                "{e}"
+            );
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -815,6 +815,22 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
             ));
         }
     }
+    // the box's diagonal and volume must be numbers: the energies, the
+    // cell grid and the fills all measure across it (a box of 1e300 m
+    // made the body forces' work NaN and blamed gravity)
+    let size = box_max - box_min;
+    let volume: f64 = (0..D::DIM).map(|k| size.get(k)).product();
+    if !(size.length().is_finite() && volume.is_finite()) {
+        return Err(cx.err(
+            raw.box_.get_ref().max.span(),
+            "box.max",
+            format!(
+                "the box from box.min to box.max is too large for double precision (diagonal {:e} m, {} {volume:e}); give it sides well below 1e100 m",
+                size.length(),
+                if D::DIM == 2 { "area" } else { "volume" },
+            ),
+        ));
+    }
 
     // time
     let t = raw.time.get_ref();
@@ -1150,7 +1166,7 @@ fn build<D: Dim>(cx: &Cx, raw: &Raw) -> R<Setup<D>> {
             return Err(cx.err(
                 raw.box_.span(),
                 "box",
-                format!("the cell grid would need {ncell:.0} cells; shrink the box or set a larger search.cell_size"),
+                format!("the cell grid would need {ncell:.3e} cells (at most {} fit); shrink the box or set a larger search.cell_size", 1u64 << 28),
             ));
         }
     }

@@ -619,14 +619,17 @@ impl Cx<'_> {
             let expected = msg.split_once("expected").map_or("", |(_, e)| e);
             let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
             nearest(&field, names)
-        } else if msg.starts_with("invalid type") {
-            other_number(&field)
+        } else if let Some(given) = msg.strip_prefix("invalid type: ") {
+            other_number(&field, given)
         } else {
             None
         };
         let msg = match hint {
             Some(h) => format!("{msg}; did you mean `{h}`?"),
-            None => msg,
+            None => match integral_float(&msg) {
+                Some(n) => format!("{msg}; write it as an integer: {n}"),
+                None => msg,
+            },
         };
         // the field named from the file's root, as the other errors name
         // it: `particles[1].count`, `time.dt`
@@ -782,16 +785,32 @@ impl Cx<'_> {
     }
 }
 
-/// The key that differs from `name` only in number (`counts` for
-/// `count`, `radii` for `radius`), if the scenario has one: the usual
-/// reason for a value of the wrong type under a key that exists.
-fn other_number(name: &str) -> Option<&'static str> {
-    KEYS.iter().copied().find(|&c| {
-        c == format!("{name}s")
-            || name == format!("{c}s")
-            || (name, c) == ("radius", "radii")
-            || (name, c) == ("radii", "radius")
-    })
+/// The key that differs from `name` only in number, if the scenario has
+/// one and it takes what was `given` (serde's "sequence", "integer `5`"):
+/// a list under the singular (`count = [5, 4]` for `counts`), a number
+/// under the plural. A key that is right but holds the wrong type
+/// (`dt = "small"`, `radius = "big"`) gets none.
+fn other_number(name: &str, given: &str) -> Option<&'static str> {
+    let plural =
+        |one: &str, many: &str| many == format!("{one}s") || (one, many) == ("radius", "radii");
+    let list = given.starts_with("sequence");
+    let number = given.starts_with("integer") || given.starts_with("floating point");
+    KEYS.iter()
+        .copied()
+        .find(|&c| (list && plural(name, c)) || (number && plural(c, name)))
+}
+
+/// For serde's "invalid type: floating point `1000.0`, expected i64": the
+/// integer the float stands for (`1e3` where a count is expected), so
+/// that the message can say how to write it.
+fn integral_float(msg: &str) -> Option<i64> {
+    let rest = msg.strip_prefix("invalid type: floating point `")?;
+    let (value, tail) = rest.split_once('`')?;
+    if !(tail.contains("expected i64") || tail.contains("expected u64")) {
+        return None;
+    }
+    let x: f64 = value.parse().ok()?;
+    (x.fract() == 0.0 && x.abs() < 9.0e15).then_some(x as i64)
 }
 
 fn quoted(msg: &str) -> Option<String> {

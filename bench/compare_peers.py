@@ -43,7 +43,7 @@ median ratio is also given over the clean pairs (at most --max-steal
 percent stolen in both runs; pairs are run again, up to twice as many as
 asked, until enough are clean).
 """
-import argparse, math, os, re, statistics, subprocess, sys, tempfile, time
+import argparse, math, os, re, shutil, statistics, subprocess, sys, tempfile, time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PEERS = os.path.join(os.path.dirname(ROOT), "shared", "peers")
@@ -390,6 +390,11 @@ def main():
     EXE = args.exe
     if not os.path.exists(EXE):
         sys.exit("build areia first: cargo build --release")
+    peer, package = ("liggghts", "liggghts") if args.case == "s3" else ("lmp", "lammps")
+    if shutil.which(peer) is None:
+        sys.exit(f"`{peer}` is not on PATH: install it with `apt-get install {package}` (Debian/Ubuntu)")
+    if args.np > 1 and shutil.which("mpirun") is None:
+        sys.exit(f"--np {args.np} needs `mpirun`: install it with `apt-get install openmpi-bin`")
     with tempfile.TemporaryDirectory(prefix="areia-peers-") as work:
         {"s2": s2, "s3": s3, "drum": drum}[args.case](args, work)
 

@@ -1687,10 +1687,9 @@ pub fn render_dir(
         });
         format!("{file}:{at} {} ({damaged})", e.message().trim())
     })?;
-    let named = |e: String| e.replacen("render.toml:", &format!("{file}:"), 1);
     match info.dimension {
-        2 => render_dir_d::<crate::math::D2>(dir, &info, formats, video, style).map_err(named),
-        3 => render_dir_d::<crate::math::D3>(dir, &info, formats, video, style).map_err(named),
+        2 => render_dir_d::<crate::math::D2>(dir, &info, formats, video, style),
+        3 => render_dir_d::<crate::math::D3>(dir, &info, formats, video, style),
         d => Err(format!("{file}: dimension {d} ({damaged})")),
     }
 }
@@ -1702,9 +1701,9 @@ fn render_dir_d<D: Dim>(
     video: Option<bool>,
     style: Option<FrameStyle>,
 ) -> Result<Vec<String>, String> {
-    let vec = |v: &[f64]| {
-        D::Vector::from_slice(v).ok_or("render.toml: vector of the wrong length".to_string())
-    };
+    let file = dir.join("render.toml").display().to_string();
+    let vec =
+        |v: &[f64]| D::Vector::from_slice(v).ok_or(format!("{file}: vector of the wrong length"));
     let (lo, hi) = (vec(&info.box_min)?, vec(&info.box_max)?);
     let walls: Vec<Wall<D::Vector>> = info
         .walls
@@ -1735,7 +1734,7 @@ fn render_dir_d<D: Dim>(
             {
                 w = w
                     .turning(vec(c)?, vec(axis)?, omega)
-                    .ok_or("render.toml: a wall's turn")?;
+                    .ok_or(format!("{file}: a wall's turn"))?;
             }
             Ok(w)
         })

@@ -682,7 +682,8 @@ impl Cx<'_> {
             }
         };
         let here = self.text[line_start..].lines().next().unwrap_or("");
-        let upto = if own && header(here).is_some() {
+        let here_header = header(here);
+        let upto = if own && here_header.is_some() {
             line_start + here.len()
         } else {
             line_start
@@ -692,7 +693,7 @@ impl Cx<'_> {
                 continue;
             };
             if array {
-                let key = path(&name, &[], usize::MAX).replace(' ', "");
+                let key = path(&name, &[], usize::MAX);
                 match arrays.iter_mut().find(|(a, _)| *a == key) {
                     Some((_, n)) => *n += 1,
                     None => arrays.push((key, 1)),
@@ -700,7 +701,7 @@ impl Cx<'_> {
             }
             current = path(&name, &arrays, usize::MAX);
         }
-        match header(here).filter(|_| !own) {
+        match here_header.filter(|_| !own) {
             Some((_, name)) => {
                 let depth = name.split('.').count();
                 path(&name, &arrays, depth - 1)

@@ -1116,6 +1116,9 @@ impl<D: Dim> Simulation<D> {
             .list
             .changed(&self.particles.pos, self.particles.generation());
         let fuse = vv && rot && unchanged && self.params.bodies.is_empty();
+        // the advance pass's kick writes no rotation increment: velocity
+        // Verlet keeps none (`resize_aux`)
+        debug_assert!(!fuse || self.aux.dtheta.is_empty());
         if rot {
             let from = if fuse { self.active } else { 0 };
             finite &= self.rotate_first(integrator, verlet, from);
